@@ -1,0 +1,33 @@
+# Two commands do everything on a fresh machine: `make demo` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+
+.PHONY: setup demo test bench gallery clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q -e ".[dev]"
+	touch $(STAMP)
+
+setup: $(STAMP)
+	$(BIN)/lego-drive towns build
+
+demo: setup
+	$(BIN)/lego-drive run --town grid --command "Stop at the bus stop" --traffic light --weather day \
+		--seed 0 --agent oracle --transport zenoh --out runs/demo
+
+test: setup
+	$(BIN)/python -m pytest
+
+bench: setup
+	$(BIN)/python bench/render.py
+	$(BIN)/python bench/zenoh_rtt.py
+	$(BIN)/python bench/loop.py
+
+gallery: setup
+	$(BIN)/lego-drive gallery --out docs/gallery.png
+
+clean:
+	rm -rf runs .pytest_cache

@@ -1,0 +1,282 @@
+"""Ground-truth goals: from the scene and an atomic command, the goal region and point in the world.
+
+Projected into a camera frame the region is the mask the goal network learns; the point is
+what success is measured against. A command that the scene cannot support raises
+`CommandError` saying why.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cosim.commands import AtomicCommand, CommandError
+from cosim.route import Piece, path_polyline, pieces_ahead
+from cosim.scene import StaticScene
+from sumo_scenarios import geometry as geo
+
+SEARCH_M = 150.0
+LANE_GOAL_AHEAD_M = 35.0
+TURN_GOAL_INTO_M = 15.0
+SLOW_SPEED_MPS = 3.0  # the speed a "slow down" command asks for
+SLOW_SUCCESS_MPS = 4.0  # and the most that still counts as slowed down
+PARK_GAP_M = 1.2
+BAY_APPROACH_M = 9.0  # free length a forward swerve into a bay needs behind the goal
+TURN_DIRS = {"turn_left": ("l", "L"), "turn_right": ("r", "R"), "straight": ("s",)}
+
+
+@dataclass
+class Goal:
+    command: AtomicCommand
+    region: np.ndarray  # (N, 2) world polygon
+    point: np.ndarray  # (2,) world: where the ego's body centre should be
+    heading_rad: float
+    lane_id: str  # lane of the goal point (for parking: the lane the bay is beside)
+    route: list[str]  # edges the ego follows to reach it
+    landmark_id: str = ""
+    speed_limit_mps: float = 0.0  # for slow commands
+    target_lanes: tuple[str, ...] = field(default_factory=tuple)
+    blocking: tuple[str, ...] = ()  # parked vehicles standing in the region (see `allow_blocked`)
+
+    @property
+    def mode(self) -> str:
+        return self.command.mode
+
+
+@dataclass
+class EgoOnMap:
+    """Where the ego is, for grounding: lane, position of its body centre, route, body length."""
+
+    lane_id: str
+    pos_m: float
+    route: list[str]
+    length_m: float = 4.6
+    width_m: float = 1.9
+
+
+class _Path:
+    """The ego's path ahead as a polyline with the lane pieces it is made of."""
+
+    def __init__(self, scene: StaticScene, ego: EgoOnMap, route: list[str]):
+        self.nm = scene.netmap
+        self.pieces = pieces_ahead(self.nm, ego.lane_id, ego.pos_m, route, SEARCH_M)
+        self.poly = path_polyline(self.nm, self.pieces)
+
+    def lane_at(self, s: float) -> tuple[Piece, float]:
+        for p in self.pieces:
+            if p.start_s_m <= s <= p.start_s_m + (p.to_m - p.from_m) + 1e-6:
+                return p, p.from_m + (s - p.start_s_m)
+        p = self.pieces[-1]
+        return p, p.to_m
+
+    def band(self, s0: float, s1: float, half_width: float) -> np.ndarray:
+        return geo.band_polygon(geo.sub_polyline(self.poly, s0, s1, step=1.0), half_width, half_width)
+
+    def point(self, s: float) -> tuple[np.ndarray, float]:
+        p, h = geo.interpolate(self.poly, [s])
+        return p[0], float(h[0])
+
+    def project(self, xy) -> tuple[float, float]:
+        s, d = geo.project(self.poly, [xy])
+        return float(s[0]), float(d[0])
+
+    @property
+    def length(self) -> float:
+        return float(geo.cumulative_length(self.poly)[-1])
+
+
+def ground(cmd: AtomicCommand, scene: StaticScene, ego: EgoOnMap, vehicles=(), allow_blocked: bool = False) -> Goal:
+    """The goal for `cmd` seen from `ego`; `vehicles` are the other vehicles (world states).
+
+    With `allow_blocked`, a park-behind goal whose space is taken is returned with the
+    blockers listed (a scenario may then clear them) instead of raising.
+    """
+    nm = scene.netmap
+    if ego.lane_id not in nm.lanes:
+        raise CommandError(f"the ego is not on a known lane ({ego.lane_id!r})")
+    if cmd.kind in TURN_DIRS:
+        return _ground_turn(cmd, scene, ego)
+    path = _Path(scene, ego, ego.route)
+    width = nm.lanes[ego.lane_id].width_m
+    if cmd.kind == "keep_lane":
+        s = min(LANE_GOAL_AHEAD_M, path.length - 2.0)
+        if s < 10.0:
+            raise CommandError("the lane ends too soon ahead to keep it")
+        piece, _ = path.lane_at(s)
+        pt, h = path.point(s)
+        return Goal(cmd, path.band(s - 5, s + 5, width / 2), pt, h, piece.lane_id, list(ego.route),
+                    target_lanes=(piece.lane_id,))
+    if cmd.kind in ("lane_left", "lane_right"):
+        return _ground_lane_change(cmd, scene, ego)
+    if cmd.kind == "stop_bus_stop":
+        return _ground_bus_stop(cmd, scene, ego, path, vehicles)
+    if cmd.kind == "park_area":
+        return _ground_parking(cmd, scene, ego, path, vehicles)
+    if cmd.kind == "park_behind":
+        return _ground_behind(cmd, scene, ego, path, vehicles, allow_blocked)
+    if cmd.kind in ("stop_at", "slow_at"):
+        return _ground_poi(cmd, scene, ego, path)
+    raise CommandError(f"no annotator for command kind {cmd.kind!r}")
+
+
+def _ground_lane_change(cmd, scene, ego) -> Goal:
+    nm = scene.netmap
+    ln = nm.lanes[ego.lane_id]
+    if ego.lane_id.startswith(":"):
+        raise CommandError("cannot change lanes inside a junction")
+    want = ln.index + (1 if cmd.kind == "lane_left" else -1)
+    side = "left" if cmd.kind == "lane_left" else "right"
+    target = next((l for l in nm.car_lanes_of_edge(ln.edge_id) if nm.lanes[l].index == want), None)
+    if target is None:
+        raise CommandError(f"there is no lane to the {side} of lane {ego.lane_id}")
+    tl = nm.lanes[target]
+    pos = ego.pos_m + LANE_GOAL_AHEAD_M
+    if pos > tl.length_m - 3.0:
+        raise CommandError(f"lane {target} ends {tl.length_m - ego.pos_m:.0f} m ahead: too soon for a lane change")
+    pt, h = nm.point_on_lane(target, pos)
+    return Goal(cmd, nm.lane_polygon(target, pos - 5, pos + 5), pt, h, target, list(ego.route),
+                target_lanes=(target,))
+
+
+def _ground_turn(cmd, scene, ego) -> Goal:
+    nm = scene.netmap
+    dirs = TURN_DIRS[cmd.kind]
+    pieces = pieces_ahead(nm, ego.lane_id, ego.pos_m, ego.route, SEARCH_M)
+    route_prefix = []
+    for p in pieces:
+        if p.lane_id.startswith(":"):
+            continue
+        edge = nm.lanes[p.lane_id].edge_id
+        if not route_prefix or route_prefix[-1] != edge:
+            route_prefix.append(edge)
+        options = nm.successors(p.lane_id)
+        match = [lk for lk in options if lk.direction in dirs]
+        distinct = {lk.direction for lk in options}
+        if match and (len(distinct) > 1 or cmd.kind == "straight"):
+            lk = match[0]
+            to = nm.lanes[lk.to_lane]
+            pos = min(TURN_GOAL_INTO_M, to.length_m - 3.0)
+            pt, h = nm.point_on_lane(lk.to_lane, pos)
+            from cosim.route import straight_route
+
+            route = route_prefix + straight_route(nm, lk.to_lane)
+            return Goal(cmd, nm.lane_polygon(lk.to_lane, max(pos - 5, 0), pos + 5), pt, h, lk.to_lane, route,
+                        target_lanes=(lk.to_lane,))
+        others = [l for l in nm.car_lanes_of_edge(edge) if any(k.direction in dirs for k in nm.successors(l))]
+        if others and len(distinct) > 1:
+            raise CommandError(f"{cmd.kind.replace('_', ' ')} at the next junction needs lane "
+                               f"{others[0]}, the ego is on {p.lane_id}")
+    raise CommandError(f"no junction within {SEARCH_M:.0f} m ahead allows {cmd.kind.replace('_', ' ')}")
+
+
+def _occupied(region: np.ndarray, vehicles, ignore: str = "") -> list[str]:
+    out = []
+    c = region.mean(axis=0)
+    for v in vehicles:
+        if v.id == ignore or math.hypot(v.x_m - c[0], v.y_m - c[1]) > 25:
+            continue
+        corners = v.corners()
+        if geo.points_in_polygon(region, corners).any() or geo.points_in_polygon(corners, region).any() \
+                or geo.points_in_polygon(region, [(v.x_m, v.y_m)])[0]:
+            out.append(v.id)
+    return out
+
+
+def _ground_bus_stop(cmd, scene, ego, path: _Path, vehicles) -> Goal:
+    nm = scene.netmap
+    lanes_ahead = {p.lane_id: p for p in path.pieces}
+    best = None
+    for bs in nm.bus_stops.values():
+        p = lanes_ahead.get(bs.lane)
+        if p is None:
+            continue
+        mid = (bs.start_m + bs.end_m) / 2
+        s = p.start_s_m + (mid - p.from_m)
+        if s >= 10.0 and (best is None or s < best[0]):
+            best = (s, bs)
+    if best is None:
+        raise CommandError(f"no bus stop on the road within {SEARCH_M:.0f} m ahead")
+    s, bs = best
+    pt, h = nm.point_on_lane(bs.lane, (bs.start_m + bs.end_m) / 2)
+    region = nm.bus_stop_polygon(bs)
+    blocked = [v for v in vehicles if v.id in _occupied(region, vehicles) and not v.parked]
+    if blocked:
+        raise CommandError(f"bus stop {bs.id} is blocked by {blocked[0].id}")
+    return Goal(cmd, region, pt, h, bs.lane, list(ego.route), landmark_id=bs.id, target_lanes=(bs.lane,))
+
+
+def _ground_parking(cmd, scene, ego, path: _Path, vehicles) -> Goal:
+    nm = scene.netmap
+    lanes_ahead = {p.lane_id: p for p in path.pieces}
+    full = []
+    for pa in sorted(nm.parking_areas.values(),
+                     key=lambda a: lanes_ahead[a.lane].start_s_m + a.start_m if a.lane in lanes_ahead else 1e9):
+        p = lanes_ahead.get(pa.lane)
+        if p is None:
+            continue
+        ln = nm.lanes[pa.lane]
+        lot_len = (pa.end_m - pa.start_m) / max(pa.capacity, 1)
+        for i, (c, h) in enumerate(nm.parking_lots(pa)):
+            s = p.start_s_m + (pa.start_m + (i + 0.5) * lot_len - p.from_m)
+            if s < 15.0 or i * lot_len < BAY_APPROACH_M:  # the swerve into the lot must stay in the bay
+                continue
+            region = geo.box_corners(c[0], c[1], h, lot_len, pa.width_m)
+            back = c - (lot_len + BAY_APPROACH_M) / 2 * np.array([math.cos(h), math.sin(h)])
+            approach = geo.box_corners(back[0], back[1], h, BAY_APPROACH_M, pa.width_m)
+            if not _occupied(region, vehicles) and not _occupied(approach, vehicles):
+                return Goal(cmd, region, c, h, ln.id, list(ego.route), landmark_id=pa.id,
+                            target_lanes=(ln.id,))
+        full.append(pa.id)
+    if full:
+        raise CommandError(f"parking area {full[0]} ahead has no free lot")
+    raise CommandError(f"no parking area on the road within {SEARCH_M:.0f} m ahead")
+
+
+def _ground_behind(cmd, scene, ego, path: _Path, vehicles, allow_blocked: bool = False) -> Goal:
+    nm = scene.netmap
+    cands = []
+    for v in vehicles:
+        if v.cls != cmd.target or not v.parked:
+            continue
+        s, d = path.project((v.x_m, v.y_m))
+        if 12.0 <= s <= path.length and abs(d) <= 7.0:
+            cands.append((s, v))
+    if not cands:
+        raise CommandError(f"no parked {cmd.target} within {SEARCH_M:.0f} m ahead")
+    s, v = min(cands, key=lambda c: c[0])
+    back = v.length_m / 2 + PARK_GAP_M + ego.length_m / 2
+    c = np.array([v.x_m - back * math.cos(v.yaw_rad), v.y_m - back * math.sin(v.yaw_rad)])
+    region = geo.box_corners(c[0], c[1], v.yaw_rad, ego.length_m + 1.0, max(ego.width_m + 0.4, v.width_m))
+    back = c - (ego.length_m + 1.0 + BAY_APPROACH_M) / 2 * np.array([math.cos(v.yaw_rad), math.sin(v.yaw_rad)])
+    approach = geo.box_corners(back[0], back[1], v.yaw_rad, BAY_APPROACH_M, max(ego.width_m + 0.4, v.width_m))
+    blocking = sorted(set(_occupied(region, vehicles, ignore=v.id)) | set(_occupied(approach, vehicles, ignore=v.id)))
+    if blocking and not allow_blocked:
+        raise CommandError(f"no room behind the {cmd.target} ({v.id}): {blocking[0]} is there")
+    piece, _ = path.lane_at(path.project(c)[0])
+    return Goal(cmd, region, c, float(v.yaw_rad), piece.lane_id, list(ego.route), landmark_id=v.id,
+                target_lanes=(piece.lane_id,), blocking=tuple(blocking))
+
+
+def _ground_poi(cmd, scene, ego, path: _Path) -> Goal:
+    nm = scene.netmap
+    width = nm.lanes[ego.lane_id].width_m
+    cands = []
+    for lm in scene.landmarks:
+        if lm.kind != cmd.target:
+            continue
+        s, d = path.project(lm.centre)
+        if not (10.0 <= s <= path.length - 2.0) or abs(d) > 30.0:
+            continue
+        if (cmd.side == "left" and d <= 0) or (cmd.side == "right" and d >= 0):
+            continue
+        cands.append((s, lm))
+    if not cands:
+        where = f" on the {cmd.side}" if cmd.side else ""
+        raise CommandError(f"no {cmd.target.replace('_', ' ')}{where} within {SEARCH_M:.0f} m ahead")
+    s, lm = min(cands, key=lambda c: c[0])
+    pt, h = path.point(s)
+    piece, _ = path.lane_at(s)
+    return Goal(cmd, path.band(s - 6, s + 6, width / 2), pt, h, piece.lane_id, list(ego.route),
+                landmark_id=lm.id, speed_limit_mps=SLOW_SPEED_MPS if cmd.kind == "slow_at" else 0.0,
+                target_lanes=(piece.lane_id,))

@@ -1,0 +1,331 @@
+"""One closed-loop episode: world, renderer, a transport to the agent, controller, checks, result.
+
+Seeds: one episode seed is split with numpy's SeedSequence into independent streams, in
+this order: scenario (spawn, parked vehicles), demand (traffic), sumo (SUMO's --seed),
+render (rain streaks). Adding a stream at the end never changes the others' draws.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from cosim.annotate import SLOW_SUCCESS_MPS, EgoOnMap, Goal, ground
+from cosim.camera import CameraModel
+from cosim.commands import PAPER_TYPE, AtomicCommand, CommandError, parse_atomic
+from cosim.controller import TrackingController, WorldPlan, bicycle_step
+from cosim.messages import EpisodeEvent, GoalHint, Observation, Plan
+from cosim.render import Renderer
+from cosim.scenario import plan_scenario
+from cosim.scene import StaticScene, build_scene
+from cosim.transport import SimTransport
+from cosim.world import STEP_S, EgoPose, World
+from sumo_scenarios import geometry as geo
+from sumo_scenarios.demand import routes_xml, traffic_trips
+from sumo_scenarios.netmap import NetMap, load_netmap
+from sumo_scenarios.towns import Town, resolve_town
+
+SEED_STREAMS = ("scenario", "demand", "sumo", "render")
+TERMINATIONS = ("goal_reached", "timeout", "collision", "agent_timeout", "error")
+SUCCESS_RADIUS_M = 3.0
+STOPPED_MPS = 0.1
+STOPPED_FOR_S = 1.0
+
+
+@dataclass
+class EpisodeConfig:
+    town: str = "grid"
+    net: str | None = None
+    additional: tuple[str, ...] = ()
+    command: str = "Stop at the bus stop"
+    traffic: str = "light"
+    weather: str = "day"
+    seed: int = 0
+    width_px: int = 640
+    height_px: int = 480
+    replan_every_s: float = 0.5
+    max_sim_s: float = 60.0
+    warmup_s: float = 20.0
+    agent_timeout_s: float = 5.0
+    image_encoding: str = "jpeg"
+    jpeg_quality: int = 90
+    goal_hint: bool = True
+    run_id: str = "episode"
+    strip_frames: int = 6
+
+
+@dataclass
+class TownAssets:
+    """What an episode needs of a town, loaded once and reusable across episodes."""
+
+    town: Town
+    netmap: NetMap
+    scene: StaticScene
+
+    @staticmethod
+    def load(name: str | None = None, net: str | None = None, additional=()) -> "TownAssets":
+        town = resolve_town(name, net, tuple(additional))
+        nm = load_netmap(town)
+        return TownAssets(town, nm, build_scene(nm))
+
+
+def seed_streams(seed: int) -> dict[str, np.random.Generator]:
+    children = np.random.SeedSequence(seed).spawn(len(SEED_STREAMS))
+    return {name: np.random.default_rng(c) for name, c in zip(SEED_STREAMS, children)}
+
+
+@dataclass
+class EpisodeTrace:
+    """Per-step record kept for metrics and pictures (not written to result.json)."""
+
+    t_s: list = field(default_factory=list)
+    xy: list = field(default_factory=list)  # body centre
+    yaw: list = field(default_factory=list)
+    speed: list = field(default_factory=list)
+    accel: list = field(default_factory=list)
+    frames: list = field(default_factory=list)  # (step, image, goal mask)
+    plans: list = field(default_factory=list)  # world xy of each plan
+
+
+def _encode_image(img: np.ndarray, encoding: str, quality: int) -> bytes:
+    if encoding == "raw":
+        return np.ascontiguousarray(img).tobytes()
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise RuntimeError("JPEG encoding failed")
+    return buf.tobytes()
+
+
+def _plan_to_world(plan: Plan, pose: EgoPose, t0: float, stops: bool) -> WorldPlan:
+    xy = geo.local_to_world(np.column_stack([plan.x_m, plan.y_m]), (pose.x_m, pose.y_m, pose.yaw_rad))
+    return WorldPlan(t0 + plan.t_s, xy, plan.speed_mps.astype(float), stops)
+
+
+def _metrics(trace: EpisodeTrace) -> dict:
+    v = np.asarray(trace.speed)
+    if len(v) < 4:
+        return {"mean_abs_jerk_mps3": 0.0, "mean_abs_accel_mps2": 0.0, "mean_speed_mps": 0.0}
+    a = np.diff(v) / STEP_S
+    jerk = np.diff(a) / STEP_S
+    yaw = np.unwrap(np.asarray(trace.yaw))
+    lat = v[1:] * np.diff(yaw) / STEP_S
+    return {"mean_abs_jerk_mps3": float(np.mean(np.abs(jerk))), "mean_abs_accel_mps2": float(np.mean(np.abs(a))),
+            "mean_abs_lat_accel_mps2": float(np.mean(np.abs(lat))), "mean_speed_mps": float(np.mean(v))}
+
+
+def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets | None = None,
+                out_dir: Path | None = None, on_observation=None, agent_name: str = "",
+                transport_name: str = "") -> dict:
+    """Run one episode and return its result (also written to `out_dir`/result.json)."""
+    wall0 = time.perf_counter()
+    result: dict = {"town": cfg.town if cfg.net is None else Path(cfg.net).name, "command": cfg.command,
+                    "traffic": cfg.traffic, "weather": cfg.weather, "seed": cfg.seed, "agent": agent_name,
+                    "transport": transport_name, "success": False, "success_2m": False,
+                    "final_goal_distance_m": None, "collisions": 0, "offroad": False, "termination": "error",
+                    "sim_seconds": 0.0, "wall_seconds": 0.0, "error": ""}
+    trace = EpisodeTrace()
+    world = None
+    goal = None
+    try:
+        cmd = parse_atomic(cfg.command)
+        result.update(command_kind=cmd.kind, paper_type=PAPER_TYPE[cmd.kind], mode=cmd.mode)
+        assets = assets or TownAssets.load(cfg.town if cfg.net is None else None, cfg.net, cfg.additional)
+        rng = seed_streams(cfg.seed)
+        scen = plan_scenario(assets.scene, cmd, rng["scenario"])
+        trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], cfg.warmup_s + cfg.max_sim_s + 10.0)
+        world = World(assets.town, assets.scene, workdir=out_dir)
+        world.start(routes_xml(assets.netmap, trips, scen.parked), int(rng["sumo"].integers(2**31 - 1)))
+        world.warmup(cfg.warmup_s)
+        world.spawn_ego(scen.spawn_lane, scen.spawn_pos_m, scen.spawn_speed_mps, scen.route)
+        goal = _ground_with_room(cmd, assets.scene, world)
+        world.route = goal.route
+        result["spawn"] = {"lane": scen.spawn_lane, "pos_m": round(scen.spawn_pos_m, 3)}
+        result["goal"] = {"x_m": round(float(goal.point[0]), 3), "y_m": round(float(goal.point[1]), 3),
+                          "lane": goal.lane_id, "landmark": goal.landmark_id}
+        camera = CameraModel.front(cfg.width_px, cfg.height_px)
+        renderer = Renderer(assets.scene, camera, cfg.weather, seed=int(rng["render"].integers(2**31 - 1)))
+        _loop(cfg, world, goal, camera, renderer, transport, trace, result, on_observation)
+    except CommandError as e:
+        result["termination"], result["error"] = "error", f"command: {e}"
+    except Exception as e:  # a broken episode is reported, never hidden
+        result["termination"], result["error"] = "error", f"{type(e).__name__}: {e}"
+        result["traceback"] = traceback.format_exc(limit=-4)
+    finally:
+        if world is not None:
+            world.close()
+    result.update(_metrics(trace))
+    result["rejected_messages"] = transport.decoder.rejected_total
+    result["wall_seconds"] = round(time.perf_counter() - wall0, 3)
+    if out_dir is not None:
+        write_artefacts(Path(out_dir), cfg, result, trace, goal, assets)
+    return result
+
+
+def _ground_with_room(cmd: AtomicCommand, scene: StaticScene, world: World) -> Goal:
+    ego = EgoOnMap(world.ego_lane, world.ego_lane_pos_m, world.route,
+                   world.ego_params.length_m, world.ego_params.width_m)
+    goal = ground(cmd, scene, ego, world.vehicles(), allow_blocked=True)
+    for vid in goal.blocking:  # the scenario frees the space behind a "park behind" target
+        world.remove_vehicle(vid)
+    return goal
+
+
+def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, trace, result, on_observation):
+    p = world.ego_params
+    ctrl = TrackingController(p.wheelbase_m, p.max_steer_rad, p.max_steer_rate_radps, p.max_accel_mps2,
+                              p.max_decel_mps2)
+    replan = max(int(round(cfg.replan_every_s / STEP_S)), 1)
+    n_steps = int(round(cfg.max_sim_s / STEP_S))
+    gh = np.array([math.cos(goal.heading_rad), math.sin(goal.heading_rad)])
+    plan_w: WorldPlan | None = None
+    stopped_steps, passed, zone_vmax = 0, False, 0.0
+    n_plans, plan_ms = 0, []
+    min_obstacle = math.inf
+    t_start = world.sim_time_s
+    transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "started", cfg.command))
+    termination = "timeout"
+    for k in range(n_steps):
+        e = world.ego
+        if k % replan == 0:
+            snap = world.snapshot()
+            pose = (e.x_m, e.y_m, e.yaw_rad)
+            frame = renderer.render(pose, world.vehicles(), _tl_states(world), frame_index=world.step_index,
+                                    with_labels=False)
+            hint = None
+            if cfg.goal_hint:
+                gl = geo.world_to_local([goal.point], pose)[0]
+                hint = GoalHint(float(gl[0]), float(gl[1]), float(geo.wrap_angle(goal.heading_rad - e.yaw_rad)),
+                                goal.mode, goal.speed_limit_mps, geo.world_to_local(goal.region, pose))
+            obs = Observation(cfg.run_id, world.step_index, round(world.sim_time_s, 6), cfg.command,
+                              goal.command.kind, camera, cfg.image_encoding,
+                              _encode_image(frame.image, cfg.image_encoding, cfg.jpeg_quality), snap, hint)
+            if on_observation is not None:
+                on_observation(obs)
+            plan = transport.request_plan(obs, cfg.agent_timeout_s)
+            if plan is None:
+                termination = "agent_timeout"
+                break
+            n_plans += 1
+            plan_ms.append(plan.compute_ms)
+            plan_w = _plan_to_world(plan, e, world.sim_time_s, plan.stops)
+            trace.plans.append(plan_w.xy)
+            trace.frames.append((world.step_index, frame.image, renderer.goal_mask(pose, goal.region)))
+            for ob in snap.obstacles:  # centre to centre
+                min_obstacle = min(min_obstacle, math.hypot(ob.x_m - p.centre_m, ob.y_m))
+        a, steer = ctrl.command(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, e.steer_rad, plan_w, world.sim_time_s, STEP_S)
+        x, y, yaw, v = bicycle_step(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, a, steer, p.wheelbase_m, STEP_S,
+                                    p.max_speed_mps)
+        world.set_ego(EgoPose(x, y, yaw, v, (v - e.speed_mps) / STEP_S, steer))
+        world.step()
+        c = world.ego_centre()
+        trace.t_s.append(world.sim_time_s)
+        trace.xy.append(c)
+        trace.yaw.append(yaw)
+        trace.speed.append(v)
+        hits = world.ego_collisions()
+        if hits:
+            result["collisions"] = len(hits)
+            result["collided_with"] = hits
+            transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "collision",
+                                                 ",".join(hits)))
+            termination = "collision"
+            break
+        if not result["offroad"] and world.ego_offroad():
+            result["offroad"] = True
+            transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "offroad", ""))
+        dist = float(np.hypot(*(c - goal.point)))
+        along = float((c - goal.point) @ gh)
+        if goal.mode == "stop":
+            stopped_steps = stopped_steps + 1 if (v < STOPPED_MPS and dist <= SUCCESS_RADIUS_M) else 0
+            result["final_goal_distance_m"] = dist
+            if stopped_steps * STEP_S >= STOPPED_FOR_S:
+                termination = "goal_reached"
+                result["success"] = not result["offroad"]
+                result["success_2m"] = result["success"] and dist <= 2.0
+                break
+        else:
+            if dist <= SUCCESS_RADIUS_M:
+                zone_vmax = max(zone_vmax, v)
+            if not passed:
+                result["final_goal_distance_m"] = dist
+            if not passed and along >= 0.0:
+                passed = True
+                on_lane = world.ego_lane in goal.target_lanes
+                ok = on_lane and dist <= SUCCESS_RADIUS_M and not result["offroad"]
+                if goal.mode == "slow":
+                    ok = ok and zone_vmax <= SLOW_SUCCESS_MPS
+                    result["speed_near_goal_mps"] = round(zone_vmax, 3)
+                result["passed_on_target_lane"] = on_lane
+                if ok:
+                    termination = "goal_reached"
+                    result["success"] = True
+                    result["success_2m"] = dist <= 2.0
+                    break
+    result["termination"] = termination
+    result["sim_seconds"] = round(world.sim_time_s - t_start, 3)
+    result["n_plans"] = n_plans
+    result["mean_plan_ms"] = float(np.mean(plan_ms)) if plan_ms else 0.0
+    result["min_obstacle_distance_m"] = None if min_obstacle == math.inf else round(min_obstacle, 3)
+    if result["final_goal_distance_m"] is not None:
+        result["final_goal_distance_m"] = round(result["final_goal_distance_m"], 4)
+    transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "terminated", termination))
+
+
+def _tl_states(world: World) -> dict:
+    """(tl id, link index) -> r/y/g for every traffic light, as the renderer wants them."""
+    out = {}
+    for tl_id in world.nm.tl_junctions:
+        state = world.sumo.trafficlight.getRedYellowGreenState(tl_id)
+        for i, ch in enumerate(state):
+            out[(tl_id, i)] = "g" if ch in "Gg" else "y" if ch in "yY" else "r"
+    return out
+
+
+def write_artefacts(out: Path, cfg: EpisodeConfig, result: dict, trace: EpisodeTrace, goal: Goal | None,
+                    assets: TownAssets | None) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    (out / "result.json").write_text(json.dumps(result, indent=2, sort_keys=True))
+    if trace.frames:
+        cv2.imwrite(str(out / "camera_strip.png"), camera_strip(trace, cfg.strip_frames))
+    if assets is not None and trace.xy:
+        cv2.imwrite(str(out / "topdown.png"), topdown(assets, trace, goal))
+
+
+def camera_strip(trace: EpisodeTrace, n: int, width: int = 320) -> np.ndarray:
+    idx = np.unique(np.linspace(0, len(trace.frames) - 1, min(n, len(trace.frames))).round().astype(int))
+    tiles = []
+    for i in idx:
+        step, img, mask = trace.frames[i]
+        over = img.copy()
+        over[mask > 0] = (0.5 * over[mask > 0] + np.array([0, 110, 0])).astype(np.uint8)
+        h = int(round(img.shape[0] * width / img.shape[1]))
+        tile = cv2.resize(over, (width, h), interpolation=cv2.INTER_AREA)
+        cv2.putText(tile, f"t={step * STEP_S:.1f}s", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
+                    cv2.LINE_AA)
+        tiles.append(tile)
+    return np.hstack(tiles)
+
+
+def topdown(assets: TownAssets, trace: EpisodeTrace, goal: Goal | None, margin_m: float = 40.0) -> np.ndarray:
+    from sumo_scenarios.topdown import Canvas, draw_net
+
+    xy = np.asarray(trace.xy)
+    pts = [xy] + ([goal.region] if goal is not None else [])
+    allp = np.vstack(pts)
+    canvas = Canvas.fit(allp.min(0), allp.max(0), max_px=900, margin_m=margin_m)
+    draw_net(assets.netmap, canvas, labels=True)
+    if goal is not None:
+        canvas.fill(goal.region, (80, 80, 230))
+        canvas.dot(goal.point, (0, 0, 200), 5)
+    for plan in trace.plans[:: max(len(trace.plans) // 12, 1)]:
+        canvas.line(plan, (200, 160, 60), 1)
+    canvas.line(xy, (200, 40, 20), 2)
+    canvas.dot(xy[0], (0, 160, 0), 5)
+    return canvas.image

@@ -1,0 +1,73 @@
+"""The data that crosses process boundaries. Decoding is strict: see `cosim.codec`."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cosim.camera import CameraModel
+from cosim.snapshot import PTS, VEC, Snapshot
+
+SCHEMA_VERSION = 1
+IMAGE_ENCODINGS = ("jpeg", "raw")
+
+
+@dataclass
+class GoalHint:
+    """The true goal, handed to oracle agents (and used by training), in the ego frame."""
+
+    x_m: float  # where the ego's body centre should end up
+    y_m: float
+    heading_rad: float
+    mode: str  # "stop", "pass" or "slow"
+    speed_limit_mps: float
+    region: np.ndarray = field(metadata=PTS)
+
+
+@dataclass
+class Observation:
+    run_id: str
+    step: int
+    sim_time_s: float
+    command: str  # the driver's words
+    atomic_command: str  # the atomic step being executed (kind[:target[:side]])
+    camera: CameraModel
+    image_encoding: str  # "jpeg" or "raw" (H x W x 3 uint8, BGR)
+    image: bytes
+    snapshot: Snapshot
+    goal_hint: GoalHint | None = None
+
+
+@dataclass
+class Plan:
+    """A trajectory of the rear axle in the ego frame of the observation it answers."""
+
+    run_id: str
+    step: int  # the observation's step
+    t_s: np.ndarray = field(metadata=VEC)  # seconds after the observation
+    x_m: np.ndarray = field(metadata=VEC)
+    y_m: np.ndarray = field(metadata=VEC)
+    speed_mps: np.ndarray = field(metadata=VEC)
+    goal_x_m: float = 0.0
+    goal_y_m: float = 0.0
+    stops: bool = False  # the trajectory ends at rest
+    mask: bytes = b""  # optional predicted goal mask, PNG
+    agent: str = ""
+    compute_ms: float = 0.0
+
+
+@dataclass
+class EpisodeEvent:
+    run_id: str
+    step: int
+    sim_time_s: float
+    kind: str  # started, replanned, collision, offroad, goal_reached, terminated, ...
+    detail: str = ""
+
+
+@dataclass
+class Status:
+    run_id: str
+    sender: str  # "sim" or "agent"
+    state: str  # "ready", "running", "done"
+    detail: str = ""

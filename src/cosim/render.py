@@ -1,0 +1,480 @@
+"""Front-camera frames drawn with OpenCV from the world state, plus a semantic label image.
+
+Ground layers (roads, sidewalks, bays, markings, crossings) are polygons on z=0, projected
+in one batch per frame and clipped at the near plane; 3D things (vehicles, buildings,
+shelters, traffic lights) are shaded boxes drawn far to near, with back faces culled, so
+nothing is drawn through what stands in front of it. Looks change colours, light and
+atmosphere; rain streaks are drawn from the seed and the frame index, so frames repeat.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from cosim import labels as L
+from cosim.camera import CameraModel
+from cosim.looks import Look, get_look
+from cosim.scene import StaticScene
+from sumo_scenarios import geometry as geo
+
+NEAR_M = 0.5
+FAR_M = 400.0
+MARKING_FAR_M = 150.0  # thinner than a pixel beyond this
+OBJECT_FAR_M = 150.0
+LIGHT_SCALE = 60.0  # headlight gain stored as uint8 gain * LIGHT_SCALE
+SHIFT = 2
+SCALE = 1 << SHIFT
+SUN = np.array([0.45, 0.30, 0.84]) / np.linalg.norm([0.45, 0.30, 0.84])
+VEHICLE_COLOURS = {"car": [(40, 40, 170), (150, 150, 150), (160, 90, 30), (30, 30, 30), (210, 210, 210),
+                           (40, 120, 200)],
+                   "van": [(225, 225, 225)], "bus": [(150, 80, 20)], "bike": [(40, 140, 40)]}
+POI_STYLE = {  # kind: (body colour, roof/accent colour)
+    "food_stall": ((40, 40, 200), (235, 235, 235)),
+    "gas_station": ((225, 225, 225), (30, 160, 240)),
+    "cafe": ((70, 110, 160), (190, 220, 235)),
+}
+
+
+@dataclass
+class Box:
+    centre: np.ndarray  # (2,) world
+    z0: float
+    yaw: float
+    length: float
+    width: float
+    height: float
+    colour: tuple
+    label: int
+    tl: tuple | None = None  # (tl_id, link index) for traffic-light heads
+
+    def corners3d(self) -> np.ndarray:
+        c2 = geo.box_corners(self.centre[0], self.centre[1], self.yaw, self.length, self.width)
+        lo = np.column_stack([c2, np.full(4, self.z0)])
+        hi = np.column_stack([c2, np.full(4, self.z0 + self.height)])
+        return np.vstack([lo, hi])
+
+
+# faces of a box by corner index (corners: front-left, rear-left, rear-right, front-right; +4 on top)
+_FACES = [(4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+
+
+@dataclass
+class Frame:
+    image: np.ndarray  # H x W x 3 uint8 BGR
+    labels: np.ndarray | None  # H x W uint8, ids from cosim.labels
+
+
+@dataclass
+class _Layer:
+    colour: tuple
+    label: int
+    polys: list = field(default_factory=list)
+    aa: bool = False
+
+
+def _lane_polys(scene: StaticScene):
+    nm = scene.netmap
+    road, side = [], []
+    for ln in nm.lanes.values():
+        if ln.function == "crossing":
+            continue
+        poly = nm.lane_polygon(ln.id)
+        (road if ln.allows_car else side).append(poly)
+    for j in nm.junctions.values():
+        if len(j.shape) >= 3:
+            road.append(j.shape)
+    return road, side
+
+
+def _quad_along(p0, p1, half_width) -> np.ndarray:
+    d = np.asarray(p1) - np.asarray(p0)
+    n = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-9) * half_width
+    return np.array([p0 + n, p1 + n, p1 - n, p0 - n])
+
+
+def _dashes(line: np.ndarray, on: float, off: float, half_width: float) -> list[np.ndarray]:
+    total = geo.cumulative_length(line)[-1]
+    out = []
+    s = off / 2
+    while s < total:
+        pts, _ = geo.interpolate(line, [s, min(s + on, total)])
+        out.append(_quad_along(pts[0], pts[1], half_width))
+        s += on + off
+    return out
+
+
+def _solid(line: np.ndarray, half_width: float) -> list[np.ndarray]:
+    return [_quad_along(a, b, half_width) for a, b in zip(line[:-1], line[1:]) if np.hypot(*(b - a)) > 1e-3]
+
+
+def _markings(scene: StaticScene):
+    nm = scene.netmap
+    white, yellow, zebra = [], [], []
+    for eid, lane_ids in nm.edges_lanes.items():
+        if eid.startswith(":"):
+            continue
+        car = [l for l in lane_ids if nm.lanes[l].allows_car]
+        if not car:
+            continue
+        idx = sorted(car, key=lambda l: nm.lanes[l].index)
+        for k, lid in enumerate(idx):
+            ln = nm.lanes[lid]
+            left = geo.offset(ln.shape, ln.width_m / 2 - 0.1)
+            if k + 1 < len(idx):
+                white += _dashes(left, 3.0, 6.0, 0.07)
+            else:
+                white += _solid(left, 0.07)
+            if k == 0:
+                white += _solid(geo.offset(ln.shape, -(ln.width_m / 2 - 0.1)), 0.07)
+    for ln in nm.lanes.values():
+        if ln.function == "crossing":  # zebra stripes across the crossing's direction of travel
+            total = geo.cumulative_length(ln.shape)[-1]
+            s = 0.5
+            while s < total - 0.3:
+                pts, h = geo.interpolate(ln.shape, [s, s + 0.5])
+                zebra.append(_quad_along(pts[0], pts[1], ln.width_m / 2 - 0.2))
+                s += 1.0
+    for pa in nm.parking_areas.values():
+        lots = nm.parking_lots(pa)
+        lot_len = (pa.end_m - pa.start_m) / max(pa.capacity, 1)
+        for c, h in lots:
+            corners = geo.box_corners(c[0], c[1], h, lot_len, pa.width_m)
+            white += _solid(np.vstack([corners, corners[:1]]), 0.06)
+    for bs in nm.bus_stops.values():
+        poly = nm.bus_stop_polygon(bs)
+        yellow += _solid(np.vstack([poly, poly[:1]]), 0.12)
+    return white, yellow, zebra
+
+
+def _static_objects(scene: StaticScene) -> list[list[Box]]:
+    nm = scene.netmap
+    objs: list[list[Box]] = []
+    for lm in scene.landmarks:
+        if lm.kind == "bus_stop":
+            ln = nm.lanes[lm.lane_id]
+            c = lm.centre + (ln.width_m / 2 + 1.6) * np.array([math.sin(lm.yaw_rad), -math.cos(lm.yaw_rad)])
+            objs.append([Box(c, 0.0, lm.yaw_rad, 4.0, 1.4, 2.5, (170, 140, 60), L.SHELTER),
+                         Box(c + 2.6 * np.array([math.cos(lm.yaw_rad), math.sin(lm.yaw_rad)]), 0.0, lm.yaw_rad,
+                             0.25, 0.25, 3.0, (20, 180, 230), L.SHELTER)])
+        elif lm.kind in POI_STYLE:
+            body, accent = POI_STYLE[lm.kind]
+            label = L.POI_LABEL[lm.kind]
+            length, depth = (np.hypot(*(lm.footprint[0] - lm.footprint[1])) if False else None), None
+            from cosim.scene import POI_SIZES
+
+            length, depth, height = POI_SIZES[lm.kind]
+            c, y = lm.centre, lm.yaw_rad
+            if lm.kind == "food_stall":
+                objs.append([Box(c, 0.0, y, length, depth, height * 0.75, body, label),
+                             Box(c, height * 0.75, y, length + 0.6, depth + 0.8, 0.25, accent, label)])
+            elif lm.kind == "gas_station":
+                parts = [Box(c, height - 0.8, y, length, depth, 0.8, accent, label)]
+                for sx in (-0.4, 0.4):
+                    for sy in (-0.35, 0.35):
+                        off = geo.rot(y) @ np.array([sx * length, sy * depth])
+                        parts.append(Box(c + off, 0.0, y, 0.4, 0.4, height - 0.8, body, label))
+                back = c + geo.rot(y) @ np.array([0.0, math.copysign(depth * 0.5 + 3.0, 1.0)])
+                parts.append(Box(back, 0.0, y, 8.0, 4.0, 3.0, body, label))
+                objs.append(parts)
+            else:
+                objs.append([Box(c, 0.0, y, length, depth, height, body, label),
+                             Box(c, height, y, length * 0.9, depth * 0.9, 0.6, accent, label)])
+        else:
+            pass
+    # one traffic light per controlled approach lane, at the right kerb before the stop line
+    for lane_id, links in nm.links.items():
+        tl_links = [lk for lk in links if lk.tl_id]
+        if not tl_links:
+            continue
+        ln = nm.lanes[lane_id]
+        sibs = nm.car_lanes_of_edge(ln.edge_id)
+        if ln.index != min(nm.lanes[s].index for s in sibs):
+            continue
+        lk = next((k for k in tl_links if k.direction == "s"), tl_links[0])
+        p, h = nm.point_on_lane(lane_id, ln.length_m - 1.0, -(ln.width_m / 2 + 0.8))
+        objs.append([Box(p, 0.0, h, 0.18, 0.18, 3.2, (40, 40, 40), L.TRAFFIC_LIGHT),
+                     Box(p, 3.2, h, 0.35, 0.35, 0.9, (25, 25, 25), L.TRAFFIC_LIGHT, tl=(lk.tl_id, lk.tl_index))])
+    return objs
+
+
+class Renderer:
+    def __init__(self, scene: StaticScene, camera: CameraModel, look: str = "day", seed: int = 0):
+        self.scene = scene
+        self.cam = camera
+        self.look: Look = get_look(look)
+        self.seed = seed
+        lk = self.look
+        road, side = _lane_polys(scene)
+        white, yellow, zebra = _markings(scene)
+        bays = [scene.netmap.parking_polygon(pa) for pa in scene.netmap.parking_areas.values()]
+        stops = [scene.netmap.bus_stop_polygon(bs) for bs in scene.netmap.bus_stops.values()]
+        road_c = np.array(lk.road)
+        self._layers = [
+            self._pack(_Layer(self._surface(tuple(road_c * 1.35)), L.SIDEWALK, side)),
+            self._pack(_Layer(self._surface(lk.road), L.ROAD, road)),
+            self._pack(_Layer(self._surface(tuple(road_c * 0.8)), L.PARKING, bays)),
+            self._pack(_Layer(self._surface(tuple(road_c * 0.92 + np.array([0, 8, 14]))), L.BUS_STOP, stops)),
+            self._pack(_Layer(self._surface((235, 235, 235)), L.MARKING, white, aa=True), MARKING_FAR_M),
+            self._pack(_Layer(self._surface((30, 200, 235)), L.MARKING, yellow, aa=True), MARKING_FAR_M),
+            self._pack(_Layer(self._surface((240, 240, 240)), L.CROSSING, zebra, aa=True), MARKING_FAR_M),
+        ]
+        self._static = _static_objects(scene)
+        self._static_centres = np.array([o[0].centre for o in self._static]) if self._static else np.zeros((0, 2))
+        self._background, self._bg_labels, self._fog_w, self._light = self._precompute()
+
+    # -- setup ----------------------------------------------------------------------------
+    def _surface(self, colour) -> tuple:
+        lk = self.look
+        c = np.array(colour, float) * (lk.ambient + 0.5 * lk.diffuse) / 0.925 * np.array(lk.tint)
+        return tuple(float(x) for x in np.clip(c, 0, 255))
+
+    @staticmethod
+    def _pack(layer: _Layer, far_m: float = FAR_M) -> dict:
+        polys = [np.asarray(p, float) for p in layer.polys if len(p) >= 3]
+        if polys:
+            verts = np.vstack(polys)
+            offs = np.cumsum([0] + [len(p) for p in polys])
+            centres = np.array([p.mean(0) for p in polys])
+            radii = np.array([np.max(np.hypot(*(p - p.mean(0)).T)) for p in polys])
+        else:
+            verts, offs, centres, radii = np.zeros((0, 2)), np.zeros(1, int), np.zeros((0, 2)), np.zeros(0)
+        return {"layer": layer, "verts": np.column_stack([verts, np.zeros(len(verts))]), "offs": offs,
+                "centres": centres, "radii": radii, "far": far_m}
+
+    def _precompute(self):
+        cam, lk = self.cam, self.look
+        H, W = cam.height_px, cam.width_px
+        vv, uu = np.mgrid[0:H, 0:W]
+        ground = cam.pixel_to_ground(np.column_stack([uu.ravel() + 0.5, vv.ravel() + 0.5]))
+        dist = np.hypot(ground[:, 0], ground[:, 1]).reshape(H, W)
+        is_ground = np.isfinite(dist) & (dist < FAR_M * 4)
+        t_sky = np.clip(vv / max(H * 0.5, 1), 0, 1)[..., None]
+        sky = np.array(lk.sky_top) * (1 - t_sky) + np.array(lk.sky_horizon) * t_sky
+        g_t = np.clip(np.where(is_ground, dist, 1e9) / 150.0, 0, 1)[..., None]
+        gr = np.array(lk.ground_near) * (1 - g_t) + np.array(lk.ground_far) * g_t
+        bg = np.where(is_ground[..., None], gr * np.array(lk.tint), sky)
+        labels = np.where(is_ground, L.GROUND, L.SKY).astype(np.uint8)
+        fog_w = None
+        if lk.fog_m > 0:
+            d = np.where(is_ground, dist, np.inf)
+            w = (1.0 - np.exp(-3.0 * d / lk.fog_m))[..., None]
+            bg = bg * (1 - w) + np.array(lk.fog_colour) * w
+            keep = np.repeat(np.round((1 - w) * 255), 3, axis=2).astype(np.uint8)
+            add = np.round(np.array(lk.fog_colour) * w).astype(np.uint8)
+            fog_w = (keep, add)
+        light = None
+        if lk.headlights:
+            g = ground.reshape(H, W, 2)
+            x, y = g[..., 0], g[..., 1]
+            with np.errstate(invalid="ignore"):
+                beam = np.exp(-((y / np.maximum(0.28 * x, 0.5)) ** 2)) * np.clip((x - 1.5) / 4.0, 0, 1) \
+                    * np.exp(-np.maximum(x - 8.0, 0) / 25.0)
+            beam = np.where(is_ground, np.nan_to_num(beam), 0.0)
+            light = np.repeat(np.round((1.0 + 3.2 * beam) * LIGHT_SCALE)[..., None], 3, axis=2).astype(np.uint8)
+        return np.clip(bg, 0, 255).astype(np.uint8), labels, fog_w, light
+
+    # -- projection -----------------------------------------------------------------------
+    def _world_to_cam(self, pose):
+        x, y, yaw = pose
+        c, s = math.cos(yaw), math.sin(yaw)
+        Rz_T = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        Rc, tc = self.cam.T_cam_from_ego[:3, :3], self.cam.T_cam_from_ego[:3, 3]
+        M = Rc @ Rz_T
+        t = tc - M @ np.array([x, y, 0.0])
+        cam_pos = -M.T @ t
+        return M, t, cam_pos
+
+    def _to_px(self, pc: np.ndarray) -> np.ndarray:
+        K = self.cam.K
+        uv = pc[:, :2] / pc[:, 2:3] * np.array([K[0, 0], K[1, 1]]) + K[:2, 2]
+        return np.round(np.clip(uv, -1e5, 1e5) * SCALE).astype(np.int32)
+
+    @staticmethod
+    def _clip_near(P: np.ndarray) -> np.ndarray:
+        out = []
+        n = len(P)
+        for i in range(n):
+            a, b = P[i], P[(i + 1) % n]
+            ina, inb = a[2] >= NEAR_M, b[2] >= NEAR_M
+            if ina:
+                out.append(a)
+            if ina != inb:
+                t = (NEAR_M - a[2]) / (b[2] - a[2])
+                out.append(a + t * (b - a))
+        return np.array(out) if out else np.zeros((0, 3))
+
+    def _project_polys(self, packed: dict, M, t, cam_xy) -> list[np.ndarray]:
+        if len(packed["centres"]) == 0:
+            return []
+        near = np.hypot(*(packed["centres"] - cam_xy).T) - packed["radii"] < packed["far"]
+        if not near.any():
+            return []
+        P = packed["verts"] @ M.T + t
+        offs = packed["offs"]
+        z = P[:, 2]
+        zmin = np.minimum.reduceat(z, offs[:-1])
+        zmax = np.maximum.reduceat(z, offs[:-1])
+        K = self.cam.K
+        zz = np.maximum(z, NEAR_M)[:, None]
+        px = np.round(np.clip(P[:, :2] / zz * (K[0, 0], K[1, 1]) + K[:2, 2], -1e5, 1e5) * SCALE).astype(np.int32)
+        out = [px[offs[i]:offs[i + 1]] for i in np.flatnonzero(near & (zmin >= NEAR_M))]
+        for i in np.flatnonzero(near & (zmin < NEAR_M) & (zmax >= NEAR_M)):
+            c = self._clip_near(P[offs[i]:offs[i + 1]])
+            if len(c) >= 3:
+                out.append(self._to_px(c))
+        return out
+
+    def project_ground_polygon(self, pose, poly_world: np.ndarray) -> np.ndarray | None:
+        """Pixel polygon (int32, shifted by SHIFT bits) of a ground polygon, or None if unseen."""
+        M, t, _ = self._world_to_cam(pose)
+        P = np.column_stack([poly_world, np.zeros(len(poly_world))]) @ M.T + t
+        if P[:, 2].max() < NEAR_M:
+            return None
+        c = P if P[:, 2].min() >= NEAR_M else self._clip_near(P)
+        return self._to_px(c) if len(c) >= 3 else None
+
+    def goal_mask(self, pose, region_world: np.ndarray) -> np.ndarray:
+        mask = np.zeros((self.cam.height_px, self.cam.width_px), np.uint8)
+        px = self.project_ground_polygon(pose, region_world)
+        if px is not None:
+            cv2.fillPoly(mask, [px], 255, cv2.LINE_8, shift=SHIFT)
+        return mask
+
+    # -- drawing --------------------------------------------------------------------------
+    def _vehicle_boxes(self, v, colour_pick: int) -> list[Box]:
+        cols = VEHICLE_COLOURS.get(v.cls, VEHICLE_COLOURS["car"])
+        col = cols[colour_pick % len(cols)]
+        label = L.VEHICLE_LABEL.get(v.cls, L.CAR)
+        c = np.array([v.x_m, v.y_m])
+        fwd = np.array([math.cos(v.yaw_rad), math.sin(v.yaw_rad)])
+        if v.cls == "car":
+            parts = [Box(c, 0.15, v.yaw_rad, v.length_m, v.width_m, 0.75, col, label),
+                     Box(c - 0.25 * fwd, 0.9, v.yaw_rad, v.length_m * 0.55, v.width_m * 0.85, 0.6,
+                         tuple(0.55 * np.array(col) + 20), label)]
+        elif v.cls == "bike":
+            parts = [Box(c, 0.3, v.yaw_rad, v.length_m, 0.12, 0.6, (30, 30, 30), label),
+                     Box(c, 0.9, v.yaw_rad, 0.4, 0.45, 0.75, col, label)]
+        else:
+            h = v.height_m
+            parts = [Box(c, 0.3, v.yaw_rad, v.length_m, v.width_m, h - 0.3, col, label),
+                     Box(c, h * 0.55, v.yaw_rad, v.length_m + 0.02, v.width_m + 0.02, h * 0.25,
+                         (70, 50, 40), label)]
+        if self.look.headlights and v.cls != "bike":
+            side = np.array([-fwd[1], fwd[0]]) * (v.width_m / 2 - 0.3)
+            for sgn in (-1, 1):
+                parts.append(Box(c - fwd * (v.length_m / 2) + sgn * side, 0.55, v.yaw_rad, 0.06, 0.35, 0.18,
+                                 (40, 40, 255), label))
+                parts.append(Box(c + fwd * (v.length_m / 2) + sgn * side, 0.55, v.yaw_rad, 0.06, 0.35, 0.18,
+                                 (220, 250, 255), label))
+        return parts
+
+    def _shade(self, colour, ndotl: float, dist, cam_local_x, cam_local_y, emissive: bool) -> tuple:
+        lk = self.look
+        if emissive:
+            k = 1.0
+        else:
+            k = lk.ambient + lk.diffuse * max(ndotl, 0.0)
+            if lk.headlights and cam_local_x > 1.0:
+                beam = math.exp(-(cam_local_y / max(0.3 * cam_local_x, 0.5)) ** 2) * math.exp(-max(cam_local_x - 8, 0) / 25)
+                k += 1.2 * beam
+        tb, tg, tr = lk.tint
+        b, g, r = colour[0] * k * tb, colour[1] * k * tg, colour[2] * k * tr
+        if lk.fog_m > 0:
+            f = 1.0 - math.exp(-3.0 * dist / lk.fog_m)
+            fb, fg, fr = lk.fog_colour
+            b, g, r = b * (1 - f) + fb * f, g * (1 - f) + fg * f, r * (1 - f) + fr * f
+        return (min(b, 255.0), min(g, 255.0), min(r, 255.0))
+
+    def render(self, pose, vehicles=(), tl_states: dict | None = None, frame_index: int = 0,
+               with_labels: bool = True) -> Frame:
+        """Draw the view from the ego at `pose` = (x, y, yaw) of its rear axle."""
+        img = self._background.copy()
+        lab = self._bg_labels.copy() if with_labels else None
+        M, t, cam_pos = self._world_to_cam(pose)
+        cam_xy = cam_pos[:2]
+        for packed in self._layers:
+            layer = packed["layer"]
+            polys = self._project_polys(packed, M, t, cam_xy)
+            if not polys:
+                continue
+            cv2.fillPoly(img, polys, layer.colour, cv2.LINE_AA if layer.aa else cv2.LINE_8, shift=SHIFT)
+            if lab is not None:
+                cv2.fillPoly(lab, polys, layer.label, cv2.LINE_8, shift=SHIFT)
+        if self._light is not None:
+            img = cv2.multiply(img, self._light, scale=1.0 / LIGHT_SCALE)
+        if self._fog_w is not None:
+            keep, add = self._fog_w
+            img = cv2.add(cv2.multiply(img, keep, scale=1.0 / 255), add)
+        self._draw_objects(img, lab, pose, M, t, cam_pos, vehicles, tl_states or {})
+        if self.look.rain:
+            self._rain(img, frame_index)
+        return Frame(img, lab)
+
+    def _draw_objects(self, img, lab, pose, M, t, cam_pos, vehicles, tl_states) -> None:
+        objs: list[tuple[float, list[Box]]] = []
+        cam_xy = cam_pos[:2]
+        if len(self._static_centres):
+            d = np.hypot(*(self._static_centres - cam_xy).T)
+            for i in np.flatnonzero(d < OBJECT_FAR_M):
+                objs.append((float(d[i]), self._static[i]))
+        for k, v in enumerate(vehicles):
+            d = math.hypot(v.x_m - cam_xy[0], v.y_m - cam_xy[1])
+            if d < OBJECT_FAR_M:
+                objs.append((d, self._vehicle_boxes(v, sum(map(ord, v.id)))))
+        objs.sort(key=lambda o: -o[0])
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        for dist, parts in objs:
+            for box in parts:
+                self._draw_box(img, lab, box, M, t, cam_pos, dist, c, s, pose, tl_states)
+
+    def _draw_box(self, img, lab, box: Box, M, t, cam_pos, dist, c, s, pose, tl_states) -> None:
+        V = box.corners3d()
+        P = V @ M.T + t
+        if P[:, 2].max() < NEAR_M:
+            return
+        rel = box.centre - np.asarray(pose[:2])
+        lx, ly = rel[0] * c + rel[1] * s, -rel[0] * s + rel[1] * c
+        colour, emissive = box.colour, False
+        if box.tl is not None:
+            st = tl_states.get(box.tl)
+            if st:
+                colour, emissive = {"r": (30, 30, 235), "y": (30, 200, 245), "g": (80, 220, 60)}[st], True
+        cy, sy = math.cos(box.yaw), math.sin(box.yaw)
+        hl, hw = box.length / 2, box.width / 2
+        bx, by = box.centre[0], box.centre[1]
+        ex, ey, ez = cam_pos[0] - bx, cam_pos[1] - by, cam_pos[2]
+        # (normal, distance of the face plane from the box centre) for top, left, rear, right, front
+        faces = ((0.0, 0.0, 1.0, None), (-sy, cy, 0.0, hw), (-cy, -sy, 0.0, hl), (sy, -cy, 0.0, hw),
+                 (cy, sy, 0.0, hl))
+        for face, (nx, ny, nz, off) in zip(_FACES, faces):
+            if off is None:
+                visible = ez > box.z0 + box.height
+            else:
+                visible = nx * ex + ny * ey > off
+            if not visible:
+                continue  # back face
+            Pf = P[list(face)]
+            if Pf[:, 2].min() < NEAR_M:
+                Pf = self._clip_near(Pf)
+                if len(Pf) < 3:
+                    continue
+            px = self._to_px(Pf)
+            ndotl = nx * SUN[0] + ny * SUN[1] + nz * SUN[2]
+            cv2.fillConvexPoly(img, px, self._shade(colour, ndotl, dist, lx, ly, emissive), cv2.LINE_AA, shift=SHIFT)
+            if lab is not None:
+                cv2.fillConvexPoly(lab, px, box.label, cv2.LINE_8, shift=SHIFT)
+
+    def _rain(self, img, frame_index: int) -> None:
+        rng = np.random.default_rng([self.seed, frame_index])
+        H, W = img.shape[:2]
+        n = int(W * H / 2500)
+        x0 = rng.integers(0, W, n)
+        y0 = rng.integers(0, H, n)
+        ln = rng.integers(H // 40, H // 15, n)
+        overlay = img.copy()
+        for x, y, l in zip(x0, y0, ln):
+            cv2.line(overlay, (int(x), int(y)), (int(x - l * 0.15), int(y + l)), (200, 200, 205), 1, cv2.LINE_AA)
+        cv2.addWeighted(overlay, 0.55, img, 0.45, 0, dst=img)

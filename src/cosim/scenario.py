@@ -1,0 +1,164 @@
+"""Where an episode starts and what is parked: chosen from the seed so the command can be grounded.
+
+For a command that names a landmark the ego is spawned 45-70 m before it (walking back
+across junctions where the landmark's lane is short); parked cars fill parking areas and
+buses dwell at bus stops; for "park behind the X" an X is parked with room behind it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cosim.commands import AtomicCommand, CommandError
+from cosim.route import straight_route
+from cosim.scene import StaticScene
+from sumo_scenarios import geometry as geo
+from sumo_scenarios.demand import ParkedVehicle
+from sumo_scenarios.netmap import NetMap
+
+SPAWN_BACK_M = (45.0, 70.0)
+TURN_DIRS = {"turn_left": ("l", "L"), "turn_right": ("r", "R"), "straight": ("s",)}
+
+
+@dataclass
+class ScenarioPlan:
+    command: AtomicCommand
+    spawn_lane: str
+    spawn_pos_m: float
+    spawn_speed_mps: float
+    route: list[str]
+    parked: list[ParkedVehicle] = field(default_factory=list)
+    target_id: str = ""
+
+
+def upstream(nm: NetMap, lane: str, pos: float, back_m: float) -> tuple[str, float, list[str]] | None:
+    """The lane position `back_m` before (lane, pos) along straight predecessors, and the edges between."""
+    edges = [nm.lanes[lane].edge_id]
+    for _ in range(20):
+        if pos - back_m >= 5.0:
+            return lane, pos - back_m, edges
+        back_m -= pos
+        preds = [p for p in nm.predecessors(lane) if nm.lanes[p].function == "normal" and nm.lanes[p].allows_car]
+        if not preds:
+            return None
+        straight = [p for p in preds if any(lk.to_lane == lane and lk.direction == "s" for lk in nm.links[p])]
+        lane = (straight or preds)[0]
+        pos = nm.lanes[lane].length_m
+        edges.insert(0, nm.lanes[lane].edge_id)
+    return None
+
+
+def _normal_car_lanes(nm: NetMap) -> list[str]:
+    return sorted(l for l, ln in nm.lanes.items() if ln.function == "normal" and ln.allows_car)
+
+
+def _spawn_before(nm, lane, pos, rng, kind) -> tuple[str, float, list[str]]:
+    back = float(rng.uniform(*SPAWN_BACK_M))
+    up = upstream(nm, lane, pos, back)
+    if up is None:
+        raise CommandError(f"no room to start {back:.0f} m before the target of {kind}")
+    return up
+
+
+def _side_ok(d: float, side: str) -> bool:
+    return (side == "left" and d > 0) or (side == "right" and d < 0) or (side == "" and d != 0)
+
+
+def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generator,
+                  fill_parking: bool = True) -> ScenarioPlan:
+    """Pick a spawn (and parked vehicles) for `cmd` from `rng`; raise `CommandError` if the town can't."""
+    nm = scene.netmap
+    lanes = _normal_car_lanes(nm)
+    parked = _background_parking(nm, rng) if fill_parking else []
+    kind = cmd.kind
+    target_id = ""
+    if kind == "keep_lane":
+        cands = [l for l in lanes if nm.lanes[l].length_m >= 90]
+        if not cands:
+            raise CommandError("no lane of 90 m or more to keep")
+        lane = cands[rng.integers(len(cands))]
+        pos = float(rng.uniform(5.0, nm.lanes[lane].length_m - 50.0))
+        route = straight_route(nm, lane)
+    elif kind in ("lane_left", "lane_right"):
+        step = 1 if kind == "lane_left" else -1
+        cands = [l for l in lanes if nm.lanes[l].length_m >= 100 and any(
+            nm.lanes[o].index == nm.lanes[l].index + step for o in nm.car_lanes_of_edge(nm.lanes[l].edge_id))]
+        if not cands:
+            raise CommandError(f"this town has no road with a lane to the {kind.split('_')[1]}")
+        lane = cands[rng.integers(len(cands))]
+        pos = float(rng.uniform(5.0, nm.lanes[lane].length_m - 60.0))
+        route = straight_route(nm, lane)
+    elif kind in TURN_DIRS:
+        dirs = TURN_DIRS[kind]
+        cands = [l for l in lanes if any(lk.direction in dirs for lk in nm.successors(l))
+                 and len({lk.direction for lk in nm.successors(l)}) > (0 if kind == "straight" else 1)]
+        if not cands:
+            raise CommandError(f"no junction in this town allows {kind.replace('_', ' ')}")
+        approach = cands[rng.integers(len(cands))]
+        lane, pos, edges = _spawn_before(nm, approach, nm.lanes[approach].length_m, rng, kind)
+        route = edges
+    elif kind == "stop_bus_stop":
+        if not nm.bus_stops:
+            raise CommandError("this net has no bus stops")
+        ids = sorted(nm.bus_stops)
+        bs = nm.bus_stops[ids[rng.integers(len(ids))]]
+        lane, pos, edges = _spawn_before(nm, bs.lane, bs.start_m, rng, kind)
+        route, target_id = edges + straight_route(nm, bs.lane)[1:], bs.id
+        parked = [p for p in parked if p.bus_stop != bs.id]  # the stop itself is free
+    elif kind in ("park_area", "park_behind"):
+        if not nm.parking_areas:
+            raise CommandError("this net has no parking areas")
+        ids = sorted(nm.parking_areas)
+        pa = nm.parking_areas[ids[rng.integers(len(ids))]]
+        lane, pos, edges = _spawn_before(nm, pa.lane, pa.start_m, rng, kind)
+        route, target_id = edges + straight_route(nm, pa.lane)[1:], pa.id
+        parked = [p for p in parked if p.parking_area != pa.id]
+        n_lots = pa.capacity
+        if kind == "park_area":
+            n = int(rng.integers(0, max(n_lots - 1, 1)))
+            parked += [ParkedVehicle(f"parked_{pa.id}_{i}", "car", pa.lane, pa.end_m, parking_area=pa.id)
+                       for i in range(n)]
+        else:
+            if n_lots < 3:
+                raise CommandError(f"parking area {pa.id} is too small to park behind a vehicle")
+            # two cars first so the target never takes the rearmost lot; the episode frees the lot behind it
+            for i in range(2):
+                parked.append(ParkedVehicle(f"parked_{pa.id}_{i}", "car", pa.lane, pa.end_m, parking_area=pa.id))
+            parked.append(ParkedVehicle(f"target_{cmd.target}", cmd.target, pa.lane, pa.end_m, parking_area=pa.id))
+            if n_lots > 4:
+                parked.append(ParkedVehicle(f"parked_{pa.id}_3", "car", pa.lane, pa.end_m, parking_area=pa.id))
+    elif kind in ("stop_at", "slow_at"):
+        cands = []
+        for poi in sorted(nm.pois.values(), key=lambda p: p.id):
+            if poi.type != cmd.target:
+                continue
+            for l in lanes:
+                ln = nm.lanes[l]
+                s, d = geo.project(ln.shape, [(poi.x_m, poi.y_m)])
+                if 0.0 <= s[0] <= ln.length_m and abs(d[0]) <= 25.0 and _side_ok(d[0], cmd.side):
+                    sibs = [nm.lanes[o].index for o in nm.car_lanes_of_edge(ln.edge_id)]
+                    if ln.index == (max(sibs) if d[0] > 0 else min(sibs)):  # kerb-side lane
+                        cands.append((l, float(s[0]), poi.id))
+        if not cands:
+            where = f" on the {cmd.side}" if cmd.side else ""
+            raise CommandError(f"this town has no {cmd.target.replace('_', ' ')}{where} beside a road")
+        l, s, target_id = cands[rng.integers(len(cands))]
+        lane, pos, edges = _spawn_before(nm, l, s, rng, kind)
+        route = edges + straight_route(nm, l)[1:]
+    else:
+        raise CommandError(f"no scenario for command kind {kind!r}")
+    speed = float(min(nm.lanes[lane].speed_mps, 12.0) * rng.uniform(0.5, 0.8))
+    return ScenarioPlan(cmd, lane, float(pos), speed, route, parked, target_id)
+
+
+def _background_parking(nm: NetMap, rng: np.random.Generator) -> list[ParkedVehicle]:
+    """Some parked cars in every parking area and dwelling buses at half the bus stops."""
+    out = []
+    for pa in sorted(nm.parking_areas.values(), key=lambda p: p.id):
+        for i in range(int(rng.integers(0, max(pa.capacity // 2, 1) + 1))):
+            out.append(ParkedVehicle(f"parked_{pa.id}_{i}", "car", pa.lane, pa.end_m, parking_area=pa.id))
+    for bs in sorted(nm.bus_stops.values(), key=lambda b: b.id):
+        if rng.random() < 0.5:
+            out.append(ParkedVehicle(f"bus_{bs.id}", "bus", bs.lane, bs.end_m, bus_stop=bs.id))
+    return out

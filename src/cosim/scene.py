@@ -1,0 +1,84 @@
+"""Static 3D scene of a town: landmark footprints and sizes, derived once from the `NetMap`.
+
+Shared by the world (landmarks in the Snapshot), the renderer and the annotator, so all
+three agree on where a cafe stands.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sumo_scenarios import geometry as geo
+from sumo_scenarios.netmap import NetMap
+
+# kind: (length_m along the road, depth_m, height_m)
+POI_SIZES = {"food_stall": (3.5, 2.5, 2.6), "gas_station": (16.0, 10.0, 5.0), "cafe": (10.0, 8.0, 4.0)}
+DEFAULT_POI_SIZE = (4.0, 4.0, 3.0)
+
+
+@dataclass
+class LandmarkGeom:
+    id: str
+    kind: str  # bus_stop, parking_area, or the POI type
+    centre: np.ndarray  # (2,) world
+    yaw_rad: float
+    footprint: np.ndarray  # (N, 2) world polygon
+    height_m: float
+    lane_id: str = ""  # the lane it belongs to (bus stops, parking areas)
+
+
+@dataclass
+class StaticScene:
+    netmap: NetMap
+    landmarks: list[LandmarkGeom]
+    centres: np.ndarray  # (M, 2) landmark centres, for range queries
+
+    def landmarks_near(self, xy, radius_m: float) -> list[LandmarkGeom]:
+        if not self.landmarks:
+            return []
+        d = np.hypot(*(self.centres - np.asarray(xy)).T)
+        return [self.landmarks[i] for i in np.flatnonzero(d <= radius_m)]
+
+    def by_id(self, lid: str) -> LandmarkGeom:
+        for lm in self.landmarks:
+            if lm.id == lid:
+                return lm
+        raise KeyError(lid)
+
+
+def nearest_lane_heading(nm: NetMap, xy) -> tuple[str, float, float]:
+    """(lane id, heading, signed lateral offset) of the car lane nearest to a point."""
+    best = (None, 0.0, 0.0, np.inf)
+    for ln in nm.lanes.values():
+        if ln.function != "normal" or not ln.allows_car:
+            continue
+        lo, hi = ln.shape.min(0) - 40, ln.shape.max(0) + 40
+        if not (lo[0] <= xy[0] <= hi[0] and lo[1] <= xy[1] <= hi[1]):
+            continue
+        s, d = geo.project(ln.shape, [xy])
+        if 0 <= s[0] <= ln.length_m and abs(d[0]) < best[3]:
+            _, h = geo.interpolate(ln.shape, s)
+            best = (ln.id, float(h[0]), float(d[0]), abs(d[0]))
+    return best[0], best[1], best[2]
+
+
+def build_scene(nm: NetMap) -> StaticScene:
+    lms: list[LandmarkGeom] = []
+    for bs in nm.bus_stops.values():
+        poly = nm.bus_stop_polygon(bs)
+        c, h = nm.point_on_lane(bs.lane, (bs.start_m + bs.end_m) / 2)
+        lms.append(LandmarkGeom(bs.id, "bus_stop", c, h, poly, 2.6, bs.lane))
+    for pa in nm.parking_areas.values():
+        poly = nm.parking_polygon(pa)
+        c, h = nm.point_on_lane(pa.lane, (pa.start_m + pa.end_m) / 2,
+                                -(nm.lanes[pa.lane].width_m / 2 + pa.width_m / 2))
+        lms.append(LandmarkGeom(pa.id, "parking_area", c, h, poly, 0.0, pa.lane))
+    for poi in nm.pois.values():
+        c = np.array([poi.x_m, poi.y_m])
+        lane, h, d = nearest_lane_heading(nm, c)
+        length, depth, height = POI_SIZES.get(poi.type, DEFAULT_POI_SIZE)
+        lms.append(LandmarkGeom(poi.id, poi.type, c, h, geo.box_corners(c[0], c[1], h, length, depth),
+                                height, lane or ""))
+    centres = np.array([lm.centre for lm in lms]) if lms else np.zeros((0, 2))
+    return StaticScene(nm, lms, centres)

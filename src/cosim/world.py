@@ -1,0 +1,370 @@
+"""One libsumo simulation with an externally driven ego vehicle, read out as ego-frame Snapshots.
+
+libsumo holds one simulation per process: a `World` refuses to start while another is
+loaded, and `close()` frees it for the next episode. Parallel episodes are processes.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cosim.route import Piece, centre_line, pieces_ahead
+from cosim.scene import StaticScene
+from cosim.snapshot import EgoState, LaneLine, Landmark, Obstacle, Snapshot, TrafficLightAhead
+from sumo_scenarios import geometry as geo
+from sumo_scenarios.demand import VTYPES
+from sumo_scenarios.towns import Town
+
+STEP_S = 0.1
+EGO_ID = "ego"
+
+
+class WorldError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class EgoParams:
+    length_m: float = 4.6
+    width_m: float = 1.9
+    height_m: float = 1.5
+    wheelbase_m: float = 2.8
+    rear_overhang_m: float = 0.9
+    max_steer_rad: float = 0.6
+    max_steer_rate_radps: float = 1.2
+    max_accel_mps2: float = 3.0
+    max_decel_mps2: float = 7.0
+    max_speed_mps: float = 25.0
+
+    @property
+    def front_m(self) -> float:
+        """From the rear axle to the front bumper."""
+        return self.length_m - self.rear_overhang_m
+
+    @property
+    def centre_m(self) -> float:
+        return self.length_m / 2 - self.rear_overhang_m
+
+
+@dataclass
+class VehicleState:
+    """A non-ego vehicle in world coordinates (centre of the body)."""
+
+    id: str
+    cls: str
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    speed_mps: float
+    length_m: float
+    width_m: float
+    height_m: float
+    parked: bool
+
+    def corners(self) -> np.ndarray:
+        return geo.box_corners(self.x_m, self.y_m, self.yaw_rad, self.length_m, self.width_m)
+
+
+@dataclass
+class EgoPose:
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    speed_mps: float = 0.0
+    accel_mps2: float = 0.0
+    steer_rad: float = 0.0
+
+
+class World:
+    def __init__(self, town: Town, scene: StaticScene, ego: EgoParams = EgoParams(),
+                 workdir: Path | None = None):
+        import libsumo
+
+        self.sumo = libsumo
+        self.town = town
+        self.scene = scene
+        self.nm = scene.netmap
+        self.ego_params = ego
+        self.workdir = workdir
+        self.step_index = 0
+        self.ego: EgoPose | None = None
+        self.route: list[str] = []
+        self._lane = ""
+        self._lane_pos = 0.0
+        self._vehicles: list[VehicleState] | None = None
+        self._started = False
+
+    # -- lifecycle --------------------------------------------------------------------
+    def start(self, routes_xml: str, seed: int) -> None:
+        if self.sumo.simulation.isLoaded():
+            raise WorldError("a libsumo simulation is already running in this process; "
+                             "close it first (one simulation per process)")
+        tmp = Path(self.workdir or tempfile.mkdtemp(prefix="legodrive-"))
+        tmp.mkdir(parents=True, exist_ok=True)
+        routes = tmp / f"routes-{os.getpid()}.rou.xml"
+        routes.write_text(routes_xml)
+        args = ["sumo", "-n", str(self.town.net_file), "-r", str(routes),
+                "--step-length", str(STEP_S), "--seed", str(seed % (2**31)),
+                "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
+                "--collision.action", "none", "--time-to-teleport", "120",
+                "--ignore-route-errors", "true", "--default.speeddev", "0.1"]
+        if self.town.additional_files:
+            args += ["-a", ",".join(str(a) for a in self.town.additional_files)]
+        try:
+            self.sumo.start(args)
+        except Exception as e:  # libsumo raises its own error type
+            raise WorldError(f"SUMO failed to start on {self.town.net_file}: {e}") from e
+        self._started = True
+        self.sumo.vehicletype.copy("DEFAULT_VEHTYPE", "ego_type")
+        p = self.ego_params
+        self.sumo.vehicletype.setLength("ego_type", p.length_m)
+        self.sumo.vehicletype.setWidth("ego_type", p.width_m)
+        self.sumo.vehicletype.setColor("ego_type", (240, 240, 40, 255))
+
+    def close(self) -> None:
+        if self._started:
+            try:
+                self.sumo.close()
+            finally:
+                self._started = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.step_index * STEP_S
+
+    def step(self) -> None:
+        if self.ego is not None:
+            self._push_ego()
+        self.sumo.simulationStep()
+        self.step_index += 1
+        self._vehicles = None
+        if self.ego is not None:
+            self._update_ego_lane()
+
+    def warmup(self, seconds: float) -> None:
+        for _ in range(int(round(seconds / STEP_S))):
+            self.step()
+
+    # -- the ego ------------------------------------------------------------------------
+    def spawn_ego(self, lane_id: str, pos_m: float, speed_mps: float, route: list[str],
+                  clear_ahead_m: float = 25.0, clear_behind_m: float = 15.0) -> None:
+        """Insert the ego on a lane, first removing moving traffic that would overlap it."""
+        if lane_id not in self.nm.lanes:
+            raise WorldError(f"unknown spawn lane {lane_id!r}")
+        (x, y), h = self.nm.point_on_lane(lane_id, pos_m)
+        self._clear_around(np.array([x, y]), h, clear_ahead_m, clear_behind_m)
+        self.route = list(route)
+        self.sumo.route.add("ego_route", self.route or [self.nm.lanes[lane_id].edge_id])
+        self.sumo.vehicle.add(EGO_ID, "ego_route", typeID="ego_type", depart="now",
+                              departLane=str(self.nm.lanes[lane_id].index), departPos=str(max(pos_m, 0.1)),
+                              departSpeed=str(speed_mps))
+        self.sumo.vehicle.setSpeedMode(EGO_ID, 0)
+        self.sumo.vehicle.setLaneChangeMode(EGO_ID, 0)
+        p = self.ego_params
+        # `pos_m` places the body centre; the pose is the rear axle
+        self.ego = EgoPose(x - p.centre_m * math.cos(h), y - p.centre_m * math.sin(h), h, speed_mps)
+        self._lane, self._lane_pos = lane_id, pos_m
+        self._push_ego()
+
+    def set_ego(self, pose: EgoPose) -> None:
+        self.ego = pose
+
+    def _push_ego(self) -> None:
+        e, p = self.ego, self.ego_params
+        fx, fy = e.x_m + p.front_m * math.cos(e.yaw_rad), e.y_m + p.front_m * math.sin(e.yaw_rad)
+        self.sumo.vehicle.moveToXY(EGO_ID, "", -1, fx, fy, geo.yaw_to_sumo_angle(e.yaw_rad), keepRoute=2)
+        self.sumo.vehicle.setSpeed(EGO_ID, max(e.speed_mps, 0.0))
+
+    def _update_ego_lane(self) -> None:
+        """Track the ego along its route; SUMO's own mapping is taken only where it is plausible.
+
+        Inside a junction the internal lanes of different connections overlap, and SUMO maps
+        the ego to the nearest one, which need not be the connection the ego is taking.
+        """
+        sumo_lane = self.sumo.vehicle.getLaneID(EGO_ID)
+        cur = self._lane
+        cand = sumo_lane if sumo_lane in self.nm.lanes and self.nm.lanes[sumo_lane].allows_car else ""
+        ahead = pieces_ahead(self.nm, cur, self._lane_pos, self.route, 40.0)
+        if cand and cand != cur:
+            ahead_lanes = {p.lane_id for p in ahead}
+            ahead_edges = {self.nm.lanes[l].edge_id for l in ahead_lanes if not l.startswith(":")}
+            same_edge = self.nm.lanes[cand].edge_id == self.nm.lanes[cur].edge_id and not cur.startswith(":")
+            if not (same_edge or cand in ahead_lanes or (not cand.startswith(":")
+                                                         and self.nm.lanes[cand].edge_id in ahead_edges)):
+                cand = ""
+        lane = cand or cur
+        c = self.ego_centre()
+        for _ in range(8):  # past the end of the lane: move on along the route
+            ln = self.nm.lanes[lane]
+            s, _ = geo.project(ln.shape, [(c[0], c[1])])
+            if s[0] <= ln.length_m or lane != cur:
+                break
+            nxt = [p.lane_id for p in ahead if p.lane_id != lane]
+            if not nxt:
+                break
+            lane, cur = nxt[0], nxt[0]
+            ahead = pieces_ahead(self.nm, lane, 0.0, self.route, 40.0)
+        self._lane = lane
+        self._lane_pos = float(np.clip(s[0], 0.0, self.nm.lanes[lane].length_m))
+
+    @property
+    def ego_lane(self) -> str:
+        return self._lane
+
+    @property
+    def ego_lane_pos_m(self) -> float:
+        return self._lane_pos
+
+    def ego_on_lane(self) -> bool:
+        return bool(self.sumo.vehicle.getLaneID(EGO_ID))
+
+    def ego_centre(self) -> np.ndarray:
+        e, p = self.ego, self.ego_params
+        return np.array([e.x_m + p.centre_m * math.cos(e.yaw_rad), e.y_m + p.centre_m * math.sin(e.yaw_rad)])
+
+    def ego_corners(self) -> np.ndarray:
+        c, p = self.ego_centre(), self.ego_params
+        return geo.box_corners(c[0], c[1], self.ego.yaw_rad, p.length_m, p.width_m)
+
+    # -- other vehicles -----------------------------------------------------------------
+    def vehicles(self) -> list[VehicleState]:
+        if self._vehicles is None:
+            v = self.sumo.vehicle
+            out = []
+            for vid in v.getIDList():
+                if vid == EGO_ID:
+                    continue
+                vt = v.getTypeID(vid)
+                _, length, width, height, _, _ = VTYPES.get(vt, ("", 4.5, 1.8, 1.5, 0, ""))
+                fx, fy = v.getPosition(vid)
+                yaw = geo.sumo_angle_to_yaw(v.getAngle(vid))
+                out.append(VehicleState(vid, vt if vt in VTYPES else "car",
+                                        fx - length / 2 * math.cos(yaw), fy - length / 2 * math.sin(yaw),
+                                        yaw, v.getSpeed(vid), length, width, height,
+                                        bool(v.getStopState(vid) & 2)))
+            self._vehicles = out
+        return self._vehicles
+
+    def remove_vehicle(self, vid: str) -> None:
+        self.sumo.vehicle.remove(vid)
+        self._vehicles = None
+
+    def _clear_around(self, xy: np.ndarray, heading: float, ahead: float, behind: float) -> None:
+        for veh in self.vehicles():
+            if veh.parked:
+                continue
+            local = geo.world_to_local([(veh.x_m, veh.y_m)], (xy[0], xy[1], heading))[0]
+            if -behind <= local[0] <= ahead and abs(local[1]) <= 5.0:
+                self.remove_vehicle(veh.id)
+
+    # -- checks ---------------------------------------------------------------------------
+    def ego_collisions(self) -> list[str]:
+        """Ids of vehicles whose body overlaps the ego's (oriented-box test)."""
+        c = self.ego_centre()
+        mine = self.ego_corners()
+        hits = []
+        for veh in self.vehicles():
+            if math.hypot(veh.x_m - c[0], veh.y_m - c[1]) > 15.0:
+                continue
+            if geo.boxes_overlap(mine, veh.corners()):
+                hits.append(veh.id)
+        return hits
+
+    def ego_offroad(self) -> bool:
+        """Off every car lane and junction, and not in a parking bay."""
+        if self.ego_on_lane():
+            return False
+        c = self.ego_centre()
+        for lm in self.scene.landmarks_near(c, 60.0):
+            if lm.kind == "parking_area" and geo.points_in_polygon(geo.offset(lm.footprint, 0.0), [c])[0]:
+                return False
+        for j in self.nm.junctions.values():
+            if len(j.shape) >= 3 and abs(j.x_m - c[0]) < 60 and abs(j.y_m - c[1]) < 60:
+                if geo.points_in_polygon(j.shape, [c])[0]:
+                    return False
+        return True
+
+    def tl_state(self, tl_id: str, index: int) -> str:
+        state = self.sumo.trafficlight.getRedYellowGreenState(tl_id)
+        ch = state[index] if 0 <= index < len(state) else "G"
+        return "g" if ch in "Gg" else "y" if ch in "yY" else "r" if ch in "rRu" else "g"
+
+    # -- read-out ---------------------------------------------------------------------------
+    def snapshot(self, ahead_m: float = 50.0, behind_m: float = 50.0, max_obstacles: int = 5,
+                 obstacle_range_m: float = 50.0, landmark_range_m: float = 100.0) -> Snapshot:
+        e, p = self.ego, self.ego_params
+        pose = (e.x_m, e.y_m, e.yaw_rad)
+        lane = self._lane
+        centre, s_ego, fwd = centre_line(self.nm, lane, self._lane_pos, self.route, behind_m, ahead_m)
+        ego_line = self._lane_line(lane, centre, pose)
+        left, right = [], []
+        ln = self.nm.lanes[lane]
+        if not lane.startswith(":"):
+            siblings = self.nm.car_lanes_of_edge(ln.edge_id)
+            for sib in siblings:
+                if sib == lane:
+                    continue
+                poly, _, _ = centre_line(self.nm, sib, self._lane_pos, self.route, behind_m, ahead_m)
+                line = self._lane_line(sib, poly, pose)
+                (left if self.nm.lanes[sib].index > ln.index else right).append(line)
+        left.sort(key=lambda l: self.nm.lanes[l.lane_id].index)
+        right.sort(key=lambda l: -self.nm.lanes[l.lane_id].index)
+        road_left = ln.width_m / 2 + sum(l.width_m for l in left)
+        road_right = -(ln.width_m / 2 + sum(l.width_m for l in right))
+        return Snapshot(self.step_index, round(self.sim_time_s, 6),
+                        EgoState(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, e.accel_mps2, e.steer_rad,
+                                 p.length_m, p.width_m, p.wheelbase_m, p.rear_overhang_m, lane),
+                        ego_line, left, right, road_left, road_right,
+                        self._obstacles(pose, max_obstacles, obstacle_range_m),
+                        self._landmarks(pose, landmark_range_m), self._lights(fwd))
+
+    def _lane_line(self, lane: str, poly: np.ndarray, pose) -> LaneLine:
+        local = geo.world_to_local(poly, pose)
+        s_all = geo.cumulative_length(local)
+        s0, _ = geo.project(local, [(0.0, 0.0)])
+        return LaneLine(lane, local, s_all - s0[0], self.nm.lanes[lane].width_m)
+
+    def _obstacles(self, pose, k: int, rng: float) -> list[Obstacle]:
+        rows = []
+        for veh in self.vehicles():
+            local = geo.world_to_local([(veh.x_m, veh.y_m)], pose)[0]
+            dist = float(np.hypot(*local))
+            if dist <= rng:
+                rows.append((dist, veh, local))
+        rows.sort(key=lambda r: (r[0], r[1].id))
+        out = []
+        for _, veh, local in rows[:k]:
+            rel_yaw = float(geo.wrap_angle(veh.yaw_rad - pose[2]))
+            out.append(Obstacle(veh.id, veh.cls, float(local[0]), float(local[1]), rel_yaw,
+                                veh.speed_mps * math.cos(rel_yaw), veh.speed_mps * math.sin(rel_yaw),
+                                veh.length_m, veh.width_m, veh.parked))
+        return out
+
+    def _landmarks(self, pose, rng: float) -> list[Landmark]:
+        out = []
+        for lm in self.scene.landmarks_near(pose[:2], rng):
+            c = geo.world_to_local([lm.centre], pose)[0]
+            out.append(Landmark(lm.id, lm.kind, float(c[0]), float(c[1]), geo.world_to_local(lm.footprint, pose)))
+        return out
+
+    def _lights(self, fwd: list[Piece]) -> list[TrafficLightAhead]:
+        front = self.ego_params.length_m / 2  # pieces start at the body centre's lane position
+        for piece in fwd:
+            lk = piece.link
+            if lk is not None and lk.tl_id:
+                dist = piece.start_s_m + (piece.to_m - piece.from_m) - front
+                if dist < -2.0:
+                    continue
+                return [TrafficLightAhead(lk.tl_id, float(dist), self.tl_state(lk.tl_id, lk.tl_index))]
+        return []

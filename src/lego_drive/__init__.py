@@ -1,0 +1,1 @@
+"""The agent side: goal network, planner, training, agents. Runs without a simulator."""

@@ -1,0 +1,127 @@
+"""The oracle agent: drives a smooth path to the true goal it is handed (the goal hint).
+
+Lateral: a quintic d(s) in the ego lane's Frenet frame from the current offset to the goal's.
+Longitudinal: a speed profile capped by the lane speed, curvature, a stop at the goal,
+the gap to the vehicle ahead and red lights, integrated forward in time over 6 s.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cosim.messages import Observation, Plan
+from lego_drive.frenet import FrenetFrame, eval_quintic, quintic
+
+HORIZON_S = 6.0
+DT_S = 0.1
+
+
+@dataclass
+class OracleConfig:
+    cruise_mps: float = 11.0
+    accel_mps2: float = 1.5
+    decel_mps2: float = 1.8
+    lat_accel_mps2: float = 2.0
+    min_gap_m: float = 3.0
+    standstill_gap_m: float = 0.8  # to a vehicle that is not moving
+    headway_s: float = 1.2
+    stop_line_margin_m: float = 1.0
+    lateral_s_per_mps: float = 2.6  # lateral manoeuvre length per m/s of speed
+    lateral_min_m: float = 14.0
+    bay_entry_m: float = 11.0  # length of the swerve into a parking bay
+
+
+class OracleAgent:
+    name = "oracle"
+
+    def __init__(self, config: OracleConfig | None = None):
+        self.cfg = config or OracleConfig()
+
+    def __call__(self, obs: Observation) -> Plan:
+        if obs.goal_hint is None:
+            raise ValueError("the oracle agent needs a goal hint in the observation")
+        return self.plan(obs)
+
+    def plan(self, obs: Observation) -> Plan:
+        cfg, snap, g = self.cfg, obs.snapshot, obs.goal_hint
+        ego = snap.ego
+        line = snap.ego_lane
+        fr = FrenetFrame(line.centre, float(line.s_m[0]))
+        c_off = ego.centre_offset_m
+        # the rear axle target that puts the body centre on the goal
+        target = np.array([g.x_m - c_off * math.cos(g.heading_rad), g.y_m - c_off * math.sin(g.heading_rad)])
+        (s0,), (d0,) = fr.to_frenet([(0.0, 0.0)])
+        (sg,), (dg,) = fr.to_frenet([target])
+        rel = float(np.arctan2(np.sin(-fr.heading([s0])[0]), np.cos(fr.heading([s0])[0])))  # ego yaw is 0
+        dd0 = math.tan(max(min(rel, 0.6), -0.6))
+        v0 = ego.speed_mps
+        if sg > float(line.s_m[-1]) - 2.0:
+            dg = 0.0  # the goal lies beyond the lane window: follow the lane until it comes into view
+        lat_len = max(cfg.lateral_min_m, cfg.lateral_s_per_mps * max(v0, 4.0))
+        lat_start = 0.0
+        if g.mode == "stop":
+            lat_len = min(lat_len, max(sg - s0 - 1.0, 4.0))
+            if abs(dg) > line.width_m / 2:  # into a bay beside the lane: leave the lane late
+                lat_start = max(sg - s0 - cfg.bay_entry_m, 0.0)
+                lat_len = max(sg - s0 - lat_start, 4.0)
+        coeff = quintic(d0, dd0 if lat_start == 0.0 else 0.0, 0.0, dg, lat_len)
+
+        s_grid = s0 + np.arange(0.0, 120.0, 0.5)
+        d_grid = self._lateral(coeff, s_grid - s0, lat_start, lat_len, d0)
+        vmax = np.full_like(s_grid, cfg.cruise_mps)
+        kappa = np.abs(fr.curvature(s_grid, 2.0))
+        vmax = np.minimum(vmax, np.sqrt(cfg.lat_accel_mps2 / np.maximum(kappa, 1e-4)))
+        front = ego.length_m - ego.rear_overhang_m
+        stops = g.mode == "stop"
+        if stops:
+            vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(sg - s_grid, 0.0)))
+        if g.mode == "slow":
+            zone = sg - c_off - 12.0
+            vmax = np.minimum(vmax, np.sqrt(g.speed_limit_mps**2 + 2 * cfg.decel_mps2 *
+                                            np.maximum(zone - s_grid, 0.0)))
+            vmax[(s_grid >= zone) & (s_grid <= sg + 6.0)] = min(g.speed_limit_mps, cfg.cruise_mps)
+        vmax = np.minimum(vmax, self._leader_cap(obs, fr, s_grid, d_grid, s0, front))
+        for tl in snap.traffic_lights:
+            stop_at = s0 + tl.distance_m - cfg.stop_line_margin_m  # rear axle moves as the bumper does
+            if tl.state == "r" or (tl.state == "y" and tl.distance_m > v0**2 / (2 * 3.0)):
+                vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(stop_at - s_grid, 0.0)))
+                stops = stops or stop_at - s0 < 30.0
+        # forward integration in time
+        n = int(round(HORIZON_S / DT_S)) + 1
+        t = np.arange(n) * DT_S
+        s = np.empty(n)
+        v = np.empty(n)
+        s[0], v[0] = s0, v0
+        for i in range(1, n):
+            cap = float(np.interp(s[i - 1], s_grid, vmax))
+            vi = min(v[i - 1] + cfg.accel_mps2 * DT_S, cap)
+            vi = max(vi, v[i - 1] - 6.0 * DT_S, 0.0)
+            v[i] = vi
+            s[i] = s[i - 1] + 0.5 * (v[i - 1] + vi) * DT_S
+        d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
+        xy, _ = fr.to_cartesian(s, d)
+        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
+                    bool(stops and v[-1] < 0.3), agent=self.name)
+
+    @staticmethod
+    def _lateral(coeff, u, start: float, length: float, d0: float) -> np.ndarray:
+        u = np.asarray(u, float)
+        return np.where(u < start, d0, eval_quintic(coeff, u - start, length))
+
+    def _leader_cap(self, obs, fr: FrenetFrame, s_grid, d_grid, s0, front) -> np.ndarray:
+        cfg, ego = self.cfg, obs.snapshot.ego
+        cap = np.full_like(s_grid, np.inf)
+        for ob in obs.snapshot.obstacles:
+            (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
+            if so <= s0 + 0.5:
+                continue
+            d_path = float(np.interp(so, s_grid, d_grid))
+            if abs(do - d_path) > (ob.width_m + ego.width_m) / 2 + 0.4:
+                continue
+            v_ob = max(ob.vx_mps, 0.0)
+            gap = cfg.standstill_gap_m if v_ob < 0.5 else cfg.min_gap_m + cfg.headway_s * min(v_ob, ego.speed_mps)
+            free = so - ob.length_m / 2 - gap - front
+            cap = np.minimum(cap, np.sqrt(v_ob**2 + 2 * cfg.decel_mps2 * np.maximum(free - s_grid, 0.0)))
+        return cap

@@ -1,0 +1,117 @@
+"""Traffic demand from a seed, and the parked or dwelling vehicles a scenario places.
+
+Trips are drawn between car-reachable edges; SUMO routes them at insertion. Densities are
+vehicles per lane-kilometre present in steady state, so towns of any size feel alike.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from sumo_scenarios.netmap import NetMap
+
+DENSITIES_VEH_PER_LANE_KM = {"empty": 0.0, "light": 1.0, "medium": 2.5, "dense": 5.0}
+TRIP_DURATION_GUESS_S = 45.0
+
+VTYPES = {
+    # id: (vClass, length_m, width_m, height_m, max_speed_mps, colour)
+    "car": ("passenger", 4.5, 1.8, 1.5, 16.0, "0.7,0.1,0.1"),
+    "van": ("delivery", 6.0, 2.1, 2.4, 14.0, "0.9,0.9,0.9"),
+    "bus": ("bus", 12.0, 2.5, 3.2, 13.0, "0.1,0.3,0.8"),
+    "bike": ("bicycle", 1.8, 0.65, 1.6, 5.5, "0.1,0.6,0.1"),
+}
+TRAFFIC_MIX = (("car", 0.86), ("van", 0.08), ("bus", 0.06))
+
+
+class DemandError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class ParkedVehicle:
+    """A vehicle the scenario puts at a stop: in a parking area, or dwelling at a bus stop."""
+
+    id: str
+    vtype: str  # key of VTYPES
+    lane: str
+    pos_m: float
+    parking_area: str = ""
+    bus_stop: str = ""
+
+
+def vtype_xml() -> str:
+    rows = []
+    for vid, (vclass, length, width, height, vmax, colour) in VTYPES.items():
+        rows.append(f'    <vType id="{vid}" vClass="{vclass}" length="{length}" width="{width}" '
+                    f'height="{height}" maxSpeed="{vmax}" color="{colour}" speedDev="0.1"/>')
+    return "\n".join(rows)
+
+
+def _edge_graph(nm: NetMap) -> dict[str, set[str]]:
+    g: dict[str, set[str]] = {}
+    for frm, links in nm.links.items():
+        fe = nm.lanes[frm].edge_id
+        for lk in links:
+            if nm.lanes[lk.to_lane].allows_car:
+                g.setdefault(fe, set()).add(nm.lanes[lk.to_lane].edge_id)
+    return g
+
+
+def _reachable(g: dict[str, set[str]], start: str) -> set[str]:
+    seen, todo = {start}, [start]
+    while todo:
+        for nxt in g.get(todo.pop(), ()):
+            if nxt not in seen:
+                seen.add(nxt)
+                todo.append(nxt)
+    seen.discard(start)
+    return seen
+
+
+def traffic_trips(nm: NetMap, density: str, rng: np.random.Generator, horizon_s: float,
+                  begin_s: float = 0.0) -> list[tuple[float, str, str, str]]:
+    """(depart_s, vtype, from_edge, to_edge) for the traffic at `density`, sorted by time."""
+    if density not in DENSITIES_VEH_PER_LANE_KM:
+        raise DemandError(f"unknown traffic density {density!r}; use one of "
+                          f"{', '.join(DENSITIES_VEH_PER_LANE_KM)}")
+    edges = sorted(e for e, ls in nm.edges_lanes.items()
+                   if not e.startswith(":") and nm.car_lanes_of_edge(e))
+    lane_km = sum(nm.lanes[l].length_m for e in edges for l in nm.car_lanes_of_edge(e)) / 1000.0
+    rate = DENSITIES_VEH_PER_LANE_KM[density] * lane_km / TRIP_DURATION_GUESS_S
+    if rate <= 0 or not edges:
+        return []
+    g = _edge_graph(nm)
+    reach = {e: sorted(_reachable(g, e)) for e in edges}
+    sources = [e for e in edges if reach[e]]
+    n = rng.poisson(rate * (horizon_s - begin_s))
+    times = np.sort(rng.uniform(begin_s, horizon_s, n))
+    kinds, probs = zip(*TRAFFIC_MIX)
+    out = []
+    for t in times:
+        frm = sources[rng.integers(len(sources))]
+        to = reach[frm][rng.integers(len(reach[frm]))]
+        out.append((round(float(t), 1), kinds[rng.choice(len(kinds), p=probs)], frm, to))
+    return out
+
+
+def routes_xml(nm: NetMap, trips, parked: list[ParkedVehicle]) -> str:
+    """A SUMO route file with the vehicle types, the parked vehicles and the traffic trips."""
+    rows = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>", vtype_xml()]
+    for pv in parked:
+        if pv.vtype not in VTYPES:
+            raise DemandError(f"parked vehicle {pv.id}: unknown type {pv.vtype!r}")
+        edge = nm.lanes[pv.lane].edge_id
+        idx = nm.lanes[pv.lane].index
+        where = (f'parkingArea={quoteattr(pv.parking_area)}' if pv.parking_area else
+                 f'busStop={quoteattr(pv.bus_stop)}' if pv.bus_stop else
+                 f'lane="{pv.lane}" endPos="{pv.pos_m:.2f}"')
+        rows.append(f'    <vehicle id={quoteattr(pv.id)} type="{pv.vtype}" depart="0" departLane="{idx}" '
+                    f'departPos="{max(pv.pos_m - 0.5, 0.0):.2f}" departSpeed="0">'
+                    f'<route edges="{edge}"/><stop {where} duration="1000000" parking="true"/></vehicle>')
+    for i, (t, vt, frm, to) in enumerate(trips):
+        rows.append(f'    <trip id="t{i}" type="{vt}" depart="{t:.1f}" from="{frm}" to="{to}" '
+                    'departLane="best" departSpeed="max"/>')
+    rows.append("</routes>")
+    return "\n".join(rows) + "\n"

@@ -1,0 +1,75 @@
+"""The town catalogue: our six built-in towns, or a user's own net, as one `Town` value."""
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+TOWNS_DIR = Path(__file__).parent / "towns"
+
+
+class TownError(ValueError):
+    """A town that does not exist, does not build, or lacks what a command needs."""
+
+
+@dataclass(frozen=True)
+class TownSource:
+    """A built-in town's source folder and its `town.toml`."""
+
+    name: str
+    description: str
+    folder: Path
+    tool: str  # "netconvert" or "netgenerate"
+    args: tuple[str, ...]
+
+    @staticmethod
+    def load(folder: Path) -> "TownSource":
+        cfg = tomllib.loads((folder / "town.toml").read_text())
+        build = cfg.get("build", {})
+        tool = build.get("tool", "netconvert")
+        if tool not in ("netconvert", "netgenerate"):
+            raise TownError(f"{folder}/town.toml: build.tool must be netconvert or netgenerate, not {tool!r}")
+        return TownSource(cfg["name"], cfg.get("description", ""), folder, tool, tuple(build.get("args", [])))
+
+
+@dataclass(frozen=True)
+class Town:
+    """A runnable SUMO network: a net file plus additional files (landmarks)."""
+
+    name: str
+    net_file: Path
+    additional_files: tuple[Path, ...] = field(default_factory=tuple)
+    sumocfg: Path | None = None
+    description: str = ""
+
+
+def list_town_names() -> list[str]:
+    return sorted(p.name for p in TOWNS_DIR.iterdir() if (p / "town.toml").is_file())
+
+
+def town_source(name: str) -> TownSource:
+    folder = TOWNS_DIR / name
+    if not (folder / "town.toml").is_file():
+        raise TownError(f"unknown town {name!r}; known towns: {', '.join(list_town_names())} "
+                        "(or pass --net FILE.net.xml [--additional FILE.add.xml])")
+    return TownSource.load(folder)
+
+
+def resolve_town(name: str | None = None, net: str | Path | None = None,
+                 additional: tuple[str | Path, ...] | list = (), cache_dir: Path | None = None) -> Town:
+    """A built-in town by name (built into the cache on first use) or a user's own net."""
+    if net is not None:
+        net_path = Path(net)
+        if not net_path.is_file():
+            raise TownError(f"net file not found: {net_path}")
+        adds = tuple(Path(a) for a in additional)
+        for a in adds:
+            if not a.is_file():
+                raise TownError(f"additional file not found: {a}")
+        stem = net_path.name.split(".net.xml")[0]
+        return Town(name or stem, net_path, adds, None, f"user net {net_path}")
+    if name is None:
+        raise TownError("give a town name or --net FILE.net.xml")
+    from sumo_scenarios.build import build_town
+
+    return build_town(town_source(name), cache_dir=cache_dir)
