@@ -32,6 +32,8 @@ from sumo_scenarios.netmap import NetMap, load_netmap
 from sumo_scenarios.towns import Town, resolve_town
 
 SEED_STREAMS = ("scenario", "demand", "sumo", "render")
+# result fields that measure the machine, not the episode: excluded when results are compared
+TIMING_KEYS = ("wall_seconds", "mean_plan_ms")
 TERMINATIONS = ("goal_reached", "timeout", "collision", "agent_timeout", "error")
 SUCCESS_RADIUS_M = 3.0
 STOPPED_MPS = 0.1

@@ -61,7 +61,9 @@ class InProcTransport:
 
     def request_plan(self, obs: Observation, timeout_s: float = DEFAULT_AGENT_TIMEOUT_S) -> Plan | None:
         seen = codec.decode(codec.encode(obs), Observation)
+        t0 = time.perf_counter()
         plan = self.agent(seen)
+        plan.compute_ms = (time.perf_counter() - t0) * 1e3
         return self.decoder(codec.encode(plan), Plan)
 
     def publish_event(self, event: EpisodeEvent) -> None:

@@ -6,7 +6,6 @@ loaded, and `close()` frees it for the next episode. Parallel episodes are proce
 from __future__ import annotations
 
 import math
-import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -98,15 +97,20 @@ class World:
         self._lane_pos = 0.0
         self._vehicles: list[VehicleState] | None = None
         self._started = False
+        self._tmp: tempfile.TemporaryDirectory | None = None
 
     # -- lifecycle --------------------------------------------------------------------
     def start(self, routes_xml: str, seed: int) -> None:
         if self.sumo.simulation.isLoaded():
             raise WorldError("a libsumo simulation is already running in this process; "
                              "close it first (one simulation per process)")
-        tmp = Path(self.workdir or tempfile.mkdtemp(prefix="legodrive-"))
-        tmp.mkdir(parents=True, exist_ok=True)
-        routes = tmp / f"routes-{os.getpid()}.rou.xml"
+        if self.workdir is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="legodrive-")
+            tmp = Path(self._tmp.name)
+        else:
+            tmp = Path(self.workdir)
+            tmp.mkdir(parents=True, exist_ok=True)
+        routes = tmp / "routes.rou.xml"
         routes.write_text(routes_xml)
         args = ["sumo", "-n", str(self.town.net_file), "-r", str(routes),
                 "--step-length", str(STEP_S), "--seed", str(seed % (2**31)),
@@ -132,6 +136,9 @@ class World:
                 self.sumo.close()
             finally:
                 self._started = False
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
 
     def __enter__(self):
         return self

@@ -31,6 +31,8 @@ class OracleConfig:
     lateral_s_per_mps: float = 2.6  # lateral manoeuvre length per m/s of speed
     lateral_min_m: float = 14.0
     bay_entry_m: float = 11.0  # length of the swerve into a parking bay
+    yield_margin_m: float = 2.0
+    max_yield_decel_mps2: float = 4.0
 
 
 class OracleAgent:
@@ -88,7 +90,26 @@ class OracleAgent:
             if tl.state == "r" or (tl.state == "y" and tl.distance_m > v0**2 / (2 * 3.0)):
                 vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(stop_at - s_grid, 0.0)))
                 stops = stops or stop_at - s0 < 30.0
-        # forward integration in time
+        t, s, v = self._integrate(s0, v0, s_grid, vmax)
+        d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
+        xy, _ = fr.to_cartesian(s, d)
+        for _ in range(2):  # yield to crossing and oncoming traffic the plan would meet
+            s_conflict = self._first_conflict(obs, t, s, xy)
+            if s_conflict is None:
+                break
+            stop_at = s_conflict - front - cfg.yield_margin_m
+            if v0 ** 2 / (2 * max(stop_at - s0, 0.1)) > cfg.max_yield_decel_mps2:
+                break  # too late to stop: committing is safer than braking in the conflict zone
+            vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(stop_at - s_grid, 0.0)))
+            stops = True
+            t, s, v = self._integrate(s0, v0, s_grid, vmax)
+            d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
+            xy, _ = fr.to_cartesian(s, d)
+        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
+                    bool(stops and v[-1] < 0.3), agent=self.name)
+
+    def _integrate(self, s0: float, v0: float, s_grid, vmax):
+        """Speeds and positions over the horizon: accelerate up to the cap, never brake harder than 6 m/s²."""
         n = int(round(HORIZON_S / DT_S)) + 1
         t = np.arange(n) * DT_S
         s = np.empty(n)
@@ -96,14 +117,35 @@ class OracleAgent:
         s[0], v[0] = s0, v0
         for i in range(1, n):
             cap = float(np.interp(s[i - 1], s_grid, vmax))
-            vi = min(v[i - 1] + cfg.accel_mps2 * DT_S, cap)
-            vi = max(vi, v[i - 1] - 6.0 * DT_S, 0.0)
+            vi = max(min(v[i - 1] + self.cfg.accel_mps2 * DT_S, cap), v[i - 1] - 6.0 * DT_S, 0.0)
             v[i] = vi
             s[i] = s[i - 1] + 0.5 * (v[i - 1] + vi) * DT_S
-        d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
-        xy, _ = fr.to_cartesian(s, d)
-        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
-                    bool(stops and v[-1] < 0.3), agent=self.name)
+        return t, s, v
+
+    def _first_conflict(self, obs, t, s, xy) -> float | None:
+        """Path position of the first predicted overlap with a moving vehicle ahead or crossing."""
+        ego = obs.snapshot.ego
+        head = np.arctan2(np.gradient(xy[:, 1]), np.gradient(xy[:, 0]) + 1e-9)
+        fwd = np.stack([np.cos(head), np.sin(head)], axis=1)
+        c = xy + ego.centre_offset_m * fwd
+        q = ego.length_m / 4
+        ego_pts = np.stack([c + q * fwd, c - q * fwd], axis=1)  # (T, 2, 2)
+        r_ego = float(np.hypot(q, ego.width_m / 2)) + 0.3
+        best = None
+        for ob in obs.snapshot.obstacles:
+            speed = math.hypot(ob.vx_mps, ob.vy_mps)
+            if speed < 0.5 or (ob.x_m < 0.0 and ob.vx_mps > 0.0 and abs(ob.y_m) < 2.5):
+                continue  # parked, or following us in our lane
+            ofw = np.array([math.cos(ob.heading_rad), math.sin(ob.heading_rad)])
+            oc = np.array([ob.x_m, ob.y_m])[None, :] + t[:, None] * np.array([ob.vx_mps, ob.vy_mps])[None, :]
+            oq = ob.length_m / 4
+            ob_pts = np.stack([oc + oq * ofw, oc - oq * ofw], axis=1)
+            r = r_ego + float(np.hypot(oq, ob.width_m / 2))
+            dist = np.linalg.norm(ego_pts[:, :, None, :] - ob_pts[:, None, :, :], axis=3).min(axis=(1, 2))
+            hit = np.flatnonzero(dist < r)
+            if len(hit) and (best is None or s[hit[0]] < best):
+                best = float(s[hit[0]])
+        return best
 
     @staticmethod
     def _lateral(coeff, u, start: float, length: float, d0: float) -> np.ndarray:

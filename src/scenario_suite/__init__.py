@@ -1,0 +1,1 @@
+"""Suites, the batch runner, regression checks, reports, monitoring and the `lego-drive` CLI."""

@@ -1,0 +1,234 @@
+"""`lego-drive`: a thin command-line shell over the packages' functions."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _town_args(p: argparse.ArgumentParser, default: str | None = "grid") -> None:
+    p.add_argument("--town", default=default, help="built-in town name (see `towns list`)")
+    p.add_argument("--net", help="your own SUMO net (.net.xml or .net.xml.gz) instead of a town")
+    p.add_argument("--additional", action="append", default=[], help="additional file(s) with bus stops, "
+                   "parking areas and POIs for --net (repeatable)")
+
+
+def _assets(args):
+    from cosim.episode import TownAssets
+
+    return TownAssets.load(None if args.net else args.town, args.net, args.additional)
+
+
+def cmd_towns(args) -> int:
+    from sumo_scenarios import list_town_names, resolve_town
+    from sumo_scenarios.build import build_town, default_cache_dir
+    from sumo_scenarios.netmap import load_netmap
+    from sumo_scenarios.towns import town_source
+
+    if args.action == "list":
+        rows = []
+        for name in list_town_names():
+            town = resolve_town(name)
+            nm = load_netmap(town)
+            kinds: dict[str, int] = {}
+            for poi in nm.pois.values():
+                kinds[poi.type] = kinds.get(poi.type, 0) + 1
+            rows.append({"name": name, "description": town.description, "net": str(town.net_file),
+                         "sumocfg": str(town.sumocfg), "bus_stops": len(nm.bus_stops),
+                         "parking_areas": len(nm.parking_areas), "pois": kinds,
+                         "traffic_lights": len(nm.tl_junctions),
+                         "lanes": sum(1 for l in nm.lanes.values() if l.function == "normal" and l.allows_car)})
+        if args.json:
+            print(json.dumps(rows, indent=2))
+        else:
+            for r in rows:
+                pois = ", ".join(f"{v} {k}" for k, v in sorted(r["pois"].items()))
+                print(f"{r['name']:<9} {r['bus_stops']} bus stops, {r['parking_areas']} parking areas, {pois}; "
+                      f"{r['description']}")
+        return 0
+    if args.action == "build":
+        names = args.names or list_town_names()
+        for name in names:
+            town = build_town(town_source(name), force=args.force)
+            print(f"{name}: {town.net_file}")
+        print(f"cache: {default_cache_dir()}")
+        return 0
+    if args.action == "show":
+        import cv2
+
+        from sumo_scenarios.topdown import town_picture
+
+        if not args.names and not args.net:
+            raise SystemExit("towns show: name a town (or pass --net)")
+        town = resolve_town(None if args.net else args.names[0], args.net, tuple(args.additional))
+        out = Path(args.out or f"{town.name}.png")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(out), town_picture(load_netmap(town), title=f"{town.name}: {town.description}"))
+        print(f"wrote {out}")
+        return 0
+    raise SystemExit(f"unknown towns action {args.action!r}")
+
+
+def cmd_render(args) -> int:
+    import cv2
+    import numpy as np
+
+    from cosim.preview import preview
+
+    pv = preview(_assets(args), args.command, args.traffic, args.weather, args.seed, args.width, args.height)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(out), pv.frame.image)
+    stem = out.with_suffix("")
+    cv2.imwrite(f"{stem}_labels.png", pv.frame.labels)
+    colour = cv2.applyColorMap((pv.frame.labels.astype(np.uint16) * 9 % 256).astype(np.uint8), cv2.COLORMAP_JET)
+    cv2.imwrite(f"{stem}_labels_colour.png", colour)
+    cv2.imwrite(f"{stem}_goal_mask.png", pv.goal_mask)
+    print(f"wrote {out}, {stem}_labels.png (ids: cosim.labels), {stem}_labels_colour.png, {stem}_goal_mask.png")
+    return 0
+
+
+def _episode_config(args):
+    from cosim.episode import EpisodeConfig
+
+    return EpisodeConfig(town=args.town, net=args.net, additional=tuple(args.additional), command=args.command,
+                         traffic=args.traffic, weather=args.weather, seed=args.seed, width_px=args.width,
+                         height_px=args.height, max_sim_s=args.max_sim_s, agent_timeout_s=args.agent_timeout_s,
+                         run_id=args.run_id or "run")
+
+
+def cmd_run(args) -> int:
+    from scenario_suite.runner import new_run_id, run_single
+
+    if not args.run_id:
+        args.run_id = new_run_id()
+    cfg = _episode_config(args)
+    out = Path(args.out) if args.out else None
+    result = run_single(cfg, args.agent, args.transport, out)
+    keys = ["success", "success_2m", "final_goal_distance_m", "collisions", "offroad", "termination",
+            "sim_seconds", "wall_seconds"]
+    print(json.dumps({k: result.get(k) for k in keys}))
+    if result.get("error"):
+        print(f"error: {result['error']}", file=sys.stderr)
+    if out:
+        print(f"artefacts in {out}/ (result.json, config.json, camera_strip.png, topdown.png)")
+    return 0 if result["termination"] != "error" else 2
+
+
+def cmd_agent(args) -> int:
+    from cosim.transport import ZenohAgentTransport
+    from lego_drive.agents import make_agent
+
+    agent = make_agent(args.agent)
+    if "torch" in sys.modules:  # learned agents share the cores with the simulator
+        sys.modules["torch"].set_num_threads(1)
+    t = ZenohAgentTransport(args.run_id, args.connect)
+    try:
+        t.serve(agent, idle_timeout_s=args.idle_timeout_s)
+    finally:
+        t.close()
+    return 0
+
+
+def cmd_gallery(args) -> int:
+    from scenario_suite.gallery import make_gallery
+
+    make_gallery(Path(args.out), seed=args.seed)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_suite(args) -> int:
+    from scenario_suite.suite import check_thresholds, load_suite, run_suite, summarise
+
+    suite = load_suite(args.file)
+    out = Path(args.out or f"runs/{suite.name}")
+    results = run_suite(suite, out, workers=args.workers, progress=not args.quiet)
+    summary = summarise(results)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(json.dumps(summary))
+    fails = check_thresholds(summary, suite.thresholds)
+    for f in fails:
+        print(f"threshold failed: {f}", file=sys.stderr)
+    return 1 if fails else 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from cosim.looks import LOOK_NAMES
+    from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
+
+    ap = argparse.ArgumentParser(prog="lego-drive", description="LeGo-Drive on SUMO: language-guided driving testbed")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    t = sub.add_parser("towns", help="list, build or draw the towns")
+    t.add_argument("action", choices=["list", "build", "show"])
+    t.add_argument("names", nargs="*")
+    t.add_argument("--json", action="store_true")
+    t.add_argument("--force", action="store_true", help="rebuild even if cached")
+    t.add_argument("--out", help="PNG path for `show`")
+    t.add_argument("--net")
+    t.add_argument("--additional", action="append", default=[])
+    t.set_defaults(fn=cmd_towns)
+
+    def scene_opts(p):
+        _town_args(p)
+        p.add_argument("--command", default="Keep the lane")
+        p.add_argument("--traffic", default="light", choices=list(DENSITIES_VEH_PER_LANE_KM))
+        p.add_argument("--weather", default="day", choices=list(LOOK_NAMES))
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--width", type=int, default=640)
+        p.add_argument("--height", type=int, default=480)
+
+    r = sub.add_parser("render", help="write one camera frame, its label image and goal mask")
+    scene_opts(r)
+    r.add_argument("--out", default="frame.png")
+    r.set_defaults(fn=cmd_render)
+
+    e = sub.add_parser("run", help="run one closed-loop episode")
+    scene_opts(e)
+    e.add_argument("--agent", default="oracle")
+    e.add_argument("--transport", default="zenoh", choices=["zenoh", "inproc"])
+    e.add_argument("--out", help="output folder (result.json and pictures)")
+    e.add_argument("--run-id")
+    e.add_argument("--max-sim-s", type=float, default=60.0)
+    e.add_argument("--agent-timeout-s", type=float, default=5.0)
+    e.set_defaults(fn=cmd_run)
+
+    a = sub.add_parser("agent", help="serve an agent over zenoh (started by `run`)")
+    a.add_argument("--run-id", required=True)
+    a.add_argument("--connect", required=True, help="zenoh endpoint of the simulator, e.g. tcp/127.0.0.1:7447")
+    a.add_argument("--agent", default="oracle")
+    a.add_argument("--idle-timeout-s", type=float, default=60.0)
+    a.set_defaults(fn=cmd_agent)
+
+    su = sub.add_parser("suite", help="run a suite of episodes from a TOML file")
+    su.add_argument("action", choices=["run"])
+    su.add_argument("file")
+    su.add_argument("--out", help="output folder (default runs/<suite name>)")
+    su.add_argument("--workers", type=int, default=1, help="parallel episode processes")
+    su.add_argument("--quiet", action="store_true")
+    su.set_defaults(fn=cmd_suite)
+
+    g = sub.add_parser("gallery", help="one frame of each town in each look")
+    g.add_argument("--out", default="docs/gallery.png")
+    g.add_argument("--seed", type=int, default=0)
+    g.set_defaults(fn=cmd_gallery)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    from cosim.commands import CommandError
+    from scenario_suite.suite import SuiteError
+    from sumo_scenarios.towns import TownError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except (TownError, CommandError, SuiteError, ValueError) as e:
+        print(f"lego-drive: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

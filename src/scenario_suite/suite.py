@@ -1,0 +1,173 @@
+"""Suites: a TOML grid of towns x traffic x weather x commands x seeds, run as a batch.
+
+Results are appended to `results.jsonl` one episode per line as they finish, so a killed
+run resumes where it stopped: episodes whose id is already in the file are skipped.
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+from multiprocessing import get_context
+from pathlib import Path
+
+from cosim.episode import EpisodeConfig
+
+
+class SuiteError(ValueError):
+    pass
+
+
+_KEYS = {"name": str, "description": str, "agent": str, "transport": str, "towns": list, "commands": list,
+         "traffic": list, "weather": list, "seeds": list, "max_sim_s": (int, float), "thresholds": dict}
+
+
+@dataclass
+class Suite:
+    name: str
+    towns: list[str]
+    commands: list[str]
+    traffic: list[str] = field(default_factory=lambda: ["light"])
+    weather: list[str] = field(default_factory=lambda: ["day"])
+    seeds: list[int] = field(default_factory=lambda: [0])
+    agent: str = "oracle"
+    transport: str = "inproc"
+    max_sim_s: float = 60.0
+    description: str = ""
+    thresholds: dict = field(default_factory=dict)
+
+    def episodes(self) -> list[tuple[str, EpisodeConfig]]:
+        out = []
+        for town, cmd, traffic, weather, seed in itertools.product(self.towns, self.commands, self.traffic,
+                                                                   self.weather, self.seeds):
+            eid = f"{town}|{cmd}|{traffic}|{weather}|{seed}"
+            out.append((eid, EpisodeConfig(town=town, command=cmd, traffic=traffic, weather=weather, seed=seed,
+                                           max_sim_s=self.max_sim_s, run_id=f"suite-{len(out)}")))
+        return out
+
+
+def load_suite(path: str | Path) -> Suite:
+    from cosim.looks import LOOK_NAMES
+    from sumo_scenarios import list_town_names
+    from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
+
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SuiteError(f"suite file not found: {path}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SuiteError(f"{path}: not valid TOML: {e}") from None
+    for k, v in raw.items():
+        if k not in _KEYS:
+            raise SuiteError(f"{path}: unknown key {k!r}; known keys: {', '.join(_KEYS)}")
+        if not isinstance(v, _KEYS[k]):
+            raise SuiteError(f"{path}: {k} has the wrong type ({type(v).__name__})")
+    for k in ("name", "towns", "commands"):
+        if k not in raw:
+            raise SuiteError(f"{path}: missing required key {k!r}")
+    suite = Suite(**raw)
+    known = set(list_town_names())
+    for t in suite.towns:
+        if t not in known:
+            raise SuiteError(f"{path}: unknown town {t!r}; known: {', '.join(sorted(known))}")
+    for t in suite.traffic:
+        if t not in DENSITIES_VEH_PER_LANE_KM:
+            raise SuiteError(f"{path}: unknown traffic {t!r}")
+    for w in suite.weather:
+        if w not in LOOK_NAMES:
+            raise SuiteError(f"{path}: unknown weather {w!r}")
+    if not all(isinstance(s, int) for s in suite.seeds):
+        raise SuiteError(f"{path}: seeds must be integers")
+    from cosim.commands import parse_atomic
+
+    for c in suite.commands:
+        parse_atomic(c)  # raises CommandError with examples
+    return suite
+
+
+@lru_cache(maxsize=8)
+def _assets(town: str):
+    """Town assets of this worker process (each pool worker loads a town once)."""
+    from cosim.episode import TownAssets
+
+    return TownAssets.load(town)
+
+
+def _run_one(eid: str, cfg: EpisodeConfig, agent: str, transport: str) -> dict:
+    from scenario_suite.runner import run_single
+
+    result = run_single(cfg, agent, transport, assets=_assets(cfg.town))
+    result["episode_id"] = eid
+    return result
+
+
+def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = True) -> list[dict]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results_path = out_dir / "results.jsonl"
+    done: dict[str, dict] = {}
+    if results_path.exists():
+        for line in results_path.read_text().splitlines():
+            try:
+                r = json.loads(line)
+                done[r["episode_id"]] = r
+            except (json.JSONDecodeError, KeyError):
+                continue  # a line cut short by a kill: that episode runs again
+    todo = [(eid, cfg) for eid, cfg in suite.episodes() if eid not in done]
+    (out_dir / "suite.json").write_text(json.dumps({"name": suite.name, "episodes": len(suite.episodes())}))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(todo), desc=suite.name, unit="episode")
+    with open(results_path, "a") as fh:
+        if workers <= 1:
+            for eid, cfg in todo:
+                r = _run_one(eid, cfg, suite.agent, suite.transport)
+                fh.write(json.dumps(r, sort_keys=True) + "\n")
+                fh.flush()
+                done[eid] = r
+                if bar:
+                    bar.update()
+        else:
+            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+                futs = [pool.submit(_run_one, eid, cfg, suite.agent, suite.transport) for eid, cfg in todo]
+                for f in as_completed(futs):
+                    r = f.result()
+                    fh.write(json.dumps(r, sort_keys=True) + "\n")
+                    fh.flush()
+                    done[r["episode_id"]] = r
+                    if bar:
+                        bar.update()
+    if bar:
+        bar.close()
+    order = [eid for eid, _ in suite.episodes()]
+    return [done[e] for e in order]
+
+
+def summarise(results: list[dict]) -> dict:
+    n = len(results)
+    ok = sum(bool(r["success"]) for r in results)
+    by_kind: dict[str, list[int]] = {}
+    for r in results:
+        k = r.get("command_kind", "?")
+        by_kind.setdefault(k, [0, 0])
+        by_kind[k][0] += bool(r["success"])
+        by_kind[k][1] += 1
+    return {"episodes": n, "success_rate": ok / n if n else 0.0,
+            "success_2m_rate": sum(bool(r.get("success_2m")) for r in results) / n if n else 0.0,
+            "collisions": sum(int(r.get("collisions", 0)) for r in results),
+            "errors": sum(r["termination"] == "error" for r in results),
+            "by_kind": {k: {"success": a, "episodes": b} for k, (a, b) in sorted(by_kind.items())}}
+
+
+def check_thresholds(summary: dict, thresholds: dict) -> list[str]:
+    fails = []
+    if "success_rate" in thresholds and summary["success_rate"] < thresholds["success_rate"]:
+        fails.append(f"success rate {summary['success_rate']:.3f} < {thresholds['success_rate']}")
+    if "collisions" in thresholds and summary["collisions"] > thresholds["collisions"]:
+        fails.append(f"{summary['collisions']} collisions > {thresholds['collisions']}")
+    return fails
