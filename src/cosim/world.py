@@ -313,6 +313,8 @@ class World:
         e, p = self.ego, self.ego_params
         pose = (e.x_m, e.y_m, e.yaw_rad)
         lane = self._lane
+        # the lane position tracks the body centre; the window is measured from the rear axle
+        behind_m, ahead_m = behind_m + p.centre_m, ahead_m - p.centre_m
         centre, s_ego, fwd = centre_line(self.nm, lane, self._lane_pos, self.route, behind_m, ahead_m)
         ego_line = self._lane_line(lane, centre, pose)
         left, right = [], []

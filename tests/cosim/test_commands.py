@@ -1,0 +1,68 @@
+import pytest
+
+from cosim.annotate import EgoOnMap, ground
+from cosim.commands import AtomicCommand, CommandError, parse_atomic
+
+
+@pytest.mark.parametrize("text,kind,target,side", [
+    ("Keep the lane", "keep_lane", "", ""),
+    ("Maintain the same lane", "keep_lane", "", ""),
+    ("Switch to the left lane", "lane_left", "", ""),
+    ("Please change lanes to the right.", "lane_right", "", ""),
+    ("Take right at the next intersection", "turn_right", "", ""),
+    ("Turn left from the gas station", "turn_left", "", ""),
+    ("Take the straight exit", "straight", "", ""),
+    ("Stop at the bus stop", "stop_bus_stop", "", ""),
+    ("Park in the parking area", "park_area", "", ""),
+    ("Park behind the bike in front", "park_behind", "bike", ""),
+    ("Park behind the bus", "park_behind", "bus", ""),
+    ("Slow down at the food stall on the right", "slow_at", "food_stall", "right"),
+    ("Stop at the cafe on the left", "stop_at", "cafe", "left"),
+    ("pull over near the petrol station", "stop_at", "gas_station", ""),
+])
+def test_phrasings_parse(text, kind, target, side):
+    c = parse_atomic(text)
+    assert (c.kind, c.target, c.side) == (kind, target, side)
+
+
+@pytest.mark.parametrize("text", ["", "Fly to the moon", "Park behind the tractor"])
+def test_unknown_commands_are_errors_with_examples(text):
+    with pytest.raises(CommandError, match="command|try e.g."):
+        parse_atomic(text)
+
+
+def test_unknown_kind_is_rejected():
+    with pytest.raises(CommandError):
+        AtomicCommand("teleport")
+
+
+def test_no_left_lane_is_a_grounding_error(town_assets):
+    a = town_assets("village")
+    ego = EgoOnMap("V0_T1_0", 50.0, ["V0_T1", "T1_T2"])  # one lane each way
+    with pytest.raises(CommandError, match="no lane to the left"):
+        ground(parse_atomic("Switch to the left lane"), a.scene, ego)
+
+
+def test_no_bus_stop_ahead_is_a_grounding_error(town_assets):
+    a = town_assets("highway")
+    ego = EgoOnMap("A_B_1", 20.0, ["A_B", "B_C"])
+    with pytest.raises(CommandError, match="no bus stop"):
+        ground(parse_atomic("Stop at the bus stop"), a.scene, ego)
+
+
+def test_poi_side_is_respected(town_assets):
+    a = town_assets("grid")
+    # the cafe on B2C2 stands to the right of the eastbound lanes
+    ego = EgoOnMap("B2C2_0", 20.0, ["B2C2"])
+    g = ground(parse_atomic("Stop at the cafe on the right"), a.scene, ego)
+    assert g.landmark_id == "cafe_b2c2"
+    with pytest.raises(CommandError, match="no cafe on the left"):
+        ground(parse_atomic("Stop at the cafe on the left"), a.scene, ego)
+
+
+def test_turn_goal_lies_on_the_exit_lane(town_assets):
+    a = town_assets("village")
+    ego = EgoOnMap("V0_T1_0", 300.0, ["V0_T1"])
+    g = ground(parse_atomic("Turn right at the next intersection"), a.scene, ego)
+    assert a.netmap.lanes[g.lane_id].edge_id == "T1_TS1"
+    assert g.route[:2] == ["V0_T1", "T1_TS1"]

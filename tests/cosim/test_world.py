@@ -1,0 +1,76 @@
+import math
+
+import numpy as np
+import pytest
+
+from cosim.world import EgoPose, World, WorldError
+from sumo_scenarios import geometry as geo
+from sumo_scenarios.demand import ParkedVehicle, routes_xml
+
+
+@pytest.fixture()
+def grid_world(town_assets):
+    a = town_assets("grid")
+    parked = [ParkedVehicle(f"p{i}", "car", "B1B2_0", 140.0, parking_area="pa_b1b2") for i in range(3)]
+    w = World(a.town, a.scene)
+    w.start(routes_xml(a.netmap, [], parked), seed=1)
+    w.warmup(3.0)
+    w.spawn_ego("B1B2_0", 95.0, 5.0, ["B1B2", "B2B3"])
+    w.step()
+    yield w
+    w.close()
+
+
+def test_one_simulation_per_process(grid_world, town_assets):
+    a = town_assets("grid")
+    with pytest.raises(WorldError, match="already running"):
+        World(a.town, a.scene).start(routes_xml(a.netmap, [], []), seed=0)
+
+
+def test_snapshot_is_in_the_ego_frame(grid_world):
+    snap = grid_world.snapshot()
+    line = snap.ego_lane
+    # the ego sits on its lane centre facing along it: the centre line passes (0, 0) heading +x
+    s, d = geo.project(line.centre, [(0.0, 0.0)])
+    assert abs(d[0]) < 0.05 and abs(np.interp(0.0, line.s_m, line.centre[:, 1])) < 0.05
+    assert line.s_m[0] == pytest.approx(-50.0, abs=1.0) and line.s_m[-1] == pytest.approx(50.0, abs=1.0)
+    assert len(snap.left_lanes) == 1 and not snap.right_lanes
+    assert snap.road_left_m == pytest.approx(4.8) and snap.road_right_m == pytest.approx(-1.6)
+    # parked cars: world positions map to ego-frame positions by the ego pose
+    e = grid_world.ego
+    by_id = {v.id: v for v in grid_world.vehicles()}
+    assert snap.obstacles, "parked cars within 50 m must be listed"
+    for ob in snap.obstacles:
+        v = by_id[ob.id]
+        loc = geo.world_to_local([(v.x_m, v.y_m)], (e.x_m, e.y_m, e.yaw_rad))[0]
+        assert (ob.x_m, ob.y_m) == pytest.approx(tuple(loc), abs=1e-6)
+        assert ob.parked and ob.y_m < -2.0  # in the bay to the right
+    dists = [math.hypot(o.x_m, o.y_m) for o in snap.obstacles]
+    assert dists == sorted(dists) and len(snap.obstacles) <= 5
+    kinds = {lm.kind for lm in snap.landmarks}
+    assert "parking_area" in kinds
+
+
+def test_collision_with_a_parked_car_is_detected(grid_world):
+    v = next(v for v in grid_world.vehicles() if v.parked)
+    p = grid_world.ego_params
+    # put the ego's body centre on the parked car
+    grid_world.set_ego(EgoPose(v.x_m - p.centre_m * math.cos(v.yaw_rad), v.y_m - p.centre_m * math.sin(v.yaw_rad),
+                               v.yaw_rad, 0.0))
+    grid_world.step()
+    assert v.id in grid_world.ego_collisions()
+
+
+def test_offroad_is_detected_and_bays_are_not_offroad(grid_world, town_assets):
+    nm = town_assets("grid").netmap
+    e = grid_world.ego
+    assert not grid_world.ego_offroad()
+    (x, y), h = nm.point_on_lane("B1B2_0", 60.0, -25.0)  # 25 m to the right: in the field
+    grid_world.set_ego(EgoPose(x, y, h, 0.0))
+    grid_world.step()
+    assert grid_world.ego_offroad()
+    lot, h = nm.parking_lots(nm.parking_areas["pa_b1b2"])[5]
+    p = grid_world.ego_params
+    grid_world.set_ego(EgoPose(lot[0] - p.centre_m * math.cos(h), lot[1] - p.centre_m * math.sin(h), h, 0.0))
+    grid_world.step()
+    assert not grid_world.ego_on_lane() and not grid_world.ego_offroad()

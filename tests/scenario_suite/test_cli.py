@@ -1,0 +1,61 @@
+import json
+
+import pytest
+
+from scenario_suite.cli import main
+
+
+def test_towns_list_json(capsys):
+    assert main(["towns", "list", "--json"]) == 0
+    towns = json.loads(capsys.readouterr().out)
+    assert len(towns) == 6
+    for t in towns:
+        assert t["bus_stops"] >= 2 and t["parking_areas"] >= 2
+        assert all(t["pois"].get(k, 0) >= 1 for k in ("food_stall", "gas_station", "cafe"))
+
+
+def test_towns_show_writes_a_picture(tmp_path):
+    out = tmp_path / "suburb.png"
+    assert main(["towns", "show", "suburb", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+
+
+def test_render_writes_frame_labels_and_mask(tmp_path):
+    out = tmp_path / "frame.png"
+    assert main(["render", "--town", "grid", "--seed", "0", "--weather", "fog", "--out", str(out)]) == 0
+    import cv2
+
+    img = cv2.imread(str(out))
+    lab = cv2.imread(str(tmp_path / "frame_labels.png"), cv2.IMREAD_UNCHANGED)
+    assert img.shape == (480, 640, 3) and lab.shape == (480, 640)
+    assert (tmp_path / "frame_goal_mask.png").exists()
+
+
+def test_run_inproc_writes_result(tmp_path, capsys):
+    assert main(["run", "--town", "village", "--command", "Keep the lane", "--transport", "inproc",
+                 "--out", str(tmp_path)]) == 0
+    r = json.loads((tmp_path / "result.json").read_text())
+    for key in ("success", "success_2m", "final_goal_distance_m", "collisions", "offroad", "termination",
+                "sim_seconds", "wall_seconds"):
+        assert key in r
+    assert r["termination"] in ("goal_reached", "timeout", "collision", "agent_timeout", "error")
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["run", "--town", "atlantis", "--transport", "inproc"], "unknown town"),
+    (["run", "--command", "Fly", "--transport", "inproc"], "cannot understand"),
+    (["suite", "run", "nope.toml"], "suite file not found"),
+])
+def test_bad_input_is_a_clear_error(argv, msg, capsys):
+    assert main(argv) == 2
+    assert msg in capsys.readouterr().err
+
+
+def test_broken_suite_files_are_rejected(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\ntowns = ["grid"]\ncommands = ["Keep the lane"]\nspeed = 3\n')
+    assert main(["suite", "run", str(bad)]) == 2
+    assert "unknown key 'speed'" in capsys.readouterr().err
+    bad.write_text('name = "x"\ntowns = ["grid"\n')
+    assert main(["suite", "run", str(bad)]) == 2
+    assert "not valid TOML" in capsys.readouterr().err

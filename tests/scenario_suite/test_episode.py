@@ -1,0 +1,81 @@
+import time
+
+import pytest
+
+from cosim.episode import TIMING_KEYS, EpisodeConfig, run_episode
+from cosim.transport import InProcTransport
+from lego_drive.agents import make_agent
+from scenario_suite.runner import run_single
+from scenario_suite.suite import load_suite, run_suite, summarise
+
+
+def comparable(r: dict) -> dict:
+    return {k: v for k, v in r.items() if k not in TIMING_KEYS + ("transport",)}
+
+
+def test_same_seed_same_result(town_assets):
+    cfg = EpisodeConfig(town="arterial", command="Turn left at the next intersection", traffic="medium", seed=4)
+    a = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("arterial"))
+    b = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("arterial"))
+    assert a["termination"] != "error", a
+    assert comparable(a) == comparable(b)
+    c = run_episode(EpisodeConfig(town="arterial", command=cfg.command, traffic="medium", seed=5),
+                    InProcTransport(make_agent("oracle")), town_assets("arterial"))
+    assert comparable(c) != comparable(a)
+
+
+def test_zenoh_lockstep_episode_matches_inproc(town_assets, tmp_path):
+    cfg = EpisodeConfig(town="grid", command="Stop at the bus stop", traffic="light", seed=0, run_id="t-zenoh")
+    z = run_single(cfg, "oracle", "zenoh", tmp_path / "z", assets=town_assets("grid"))
+    i = run_single(cfg, "oracle", "inproc", tmp_path / "i", assets=town_assets("grid"))
+    assert z["transport"] == "zenoh" and z["success"] and z["rejected_messages"] == 0
+    assert comparable(z) == comparable(i)
+    for name in ("result.json", "config.json", "camera_strip.png", "topdown.png"):
+        assert (tmp_path / "z" / name).stat().st_size > 0
+
+
+def test_killing_the_agent_gives_agent_timeout_without_a_hang(town_assets):
+    cfg = EpisodeConfig(town="village", command="Keep the lane", traffic="empty", seed=1, run_id="t-kill",
+                        max_sim_s=60.0)
+    box = {}
+
+    def started(proc):
+        box["proc"] = proc
+
+    def on_obs(obs):
+        if obs.step >= 215 and "killed_at" not in box:
+            box["proc"].kill()
+            box["killed_at"] = time.monotonic()
+
+    r = run_single(cfg, "oracle", "zenoh", assets=town_assets("village"), on_observation=on_obs,
+                   on_agent_started=started)
+    took = time.monotonic() - box["killed_at"]
+    assert r["termination"] == "agent_timeout"
+    assert took < 6.0
+
+
+def test_unknown_command_is_an_error_result(town_assets):
+    r = run_episode(EpisodeConfig(town="grid", command="Do a barrel roll"), InProcTransport(make_agent("oracle")),
+                    town_assets("grid"))
+    assert r["termination"] == "error" and "cannot understand" in r["error"]
+
+
+def test_ungroundable_command_says_why(town_assets):
+    r = run_episode(EpisodeConfig(town="suburb", command="Turn left at the next intersection"),
+                    InProcTransport(make_agent("oracle")), town_assets("suburb"))
+    assert r["termination"] == "error" and "allows turn left" in r["error"]
+
+
+def test_oracle_succeeds_on_the_backbone_set(tmp_path):
+    suite = load_suite("suites/backbone_oracle.toml")
+    assert len(suite.episodes()) >= 36 and len(suite.towns) == 6 and len(suite.commands) >= 6
+    results = run_suite(suite, tmp_path, workers=2, progress=False)
+    s = summarise(results)
+    assert s["errors"] == 0, [r["error"] for r in results if r["error"]]
+    assert s["success_rate"] >= 0.9, s
+    stopped_hits = [r for r in results if r["collisions"]]
+    assert not stopped_hits
+    # resuming finds every episode done and runs nothing new
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    run_suite(suite, tmp_path, workers=1, progress=False)
+    assert (tmp_path / "results.jsonl").read_text().splitlines() == lines
