@@ -152,6 +152,8 @@ def _validate(msg) -> None:
                               f"{cam.width_px}x{cam.height_px} frame")
         if msg.image_encoding == "jpeg" and not msg.image.startswith(b"\xff\xd8"):
             raise DecodeError("Observation.image is not a JPEG")
+        if msg.image_encoding == "none" and msg.image:
+            raise DecodeError("Observation.image must be empty when image_encoding is 'none'")
     if isinstance(msg, m.Plan):
         n = len(msg.t_s)
         if not (len(msg.x_m) == len(msg.y_m) == len(msg.speed_mps) == n) or n < 2:

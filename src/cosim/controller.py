@@ -22,6 +22,11 @@ class WorldPlan:
     speed_mps: np.ndarray
     stops: bool  # ends at rest (a stop or park goal)
 
+    def __post_init__(self) -> None:
+        self.path = geo.dedupe(self.xy)  # the geometry the follower needs, computed once per plan
+        self.s_path = geo.cumulative_length(self.path) if len(self.path) >= 2 else np.zeros(1)
+        self.a_ref = np.diff(self.speed_mps) / np.diff(self.t_s)
+
 
 @dataclass
 class ControllerGains:
@@ -50,11 +55,10 @@ class TrackingController:
     def command(self, x: float, y: float, yaw: float, v: float, steer: float, plan: WorldPlan,
                 now_s: float, dt: float) -> tuple[float, float]:
         """(acceleration m/s², steering angle rad) to follow `plan` from the given state."""
-        path = geo.dedupe(plan.xy)
-        if len(path) < 2 or geo.cumulative_length(path)[-1] < 0.05:
+        path, s_path = plan.path, plan.s_path
+        if len(path) < 2 or s_path[-1] < 0.05:
             self._integral = 0.0  # a plan that stays put: brake, keep the wheel
             return -self.max_decel, steer
-        s_path = geo.cumulative_length(path)
         s_me, _ = geo.project(path, [(x, y)])
         ld = max(self.g.lookahead_min_m, self.g.lookahead_gain_s * v)
         target, _ = geo.interpolate(path, [s_me[0] + ld])
@@ -67,7 +71,7 @@ class TrackingController:
 
         tp = now_s + self.g.preview_s
         v_ref = float(np.interp(tp, plan.t_s, plan.speed_mps))
-        a_ff = float(np.interp(tp, plan.t_s[1:], np.diff(plan.speed_mps) / np.diff(plan.t_s)))
+        a_ff = float(np.interp(tp, plan.t_s[1:], plan.a_ref))
         if plan.stops:
             # position feedback near the end, so a time lag does not overshoot the stop
             remaining = max(s_path[-1] - s_me[0] - 0.1, 0.0)

@@ -33,7 +33,7 @@ from sumo_scenarios.towns import Town, resolve_town
 
 SEED_STREAMS = ("scenario", "demand", "sumo", "render")
 # result fields that measure the machine, not the episode: excluded when results are compared
-TIMING_KEYS = ("wall_seconds", "mean_plan_ms")
+TIMING_KEYS = ("wall_seconds", "loop_wall_seconds", "mean_plan_ms")
 TERMINATIONS = ("goal_reached", "timeout", "collision", "agent_timeout", "error")
 SUCCESS_RADIUS_M = 3.0
 STOPPED_MPS = 0.1
@@ -60,6 +60,7 @@ class EpisodeConfig:
     goal_hint: bool = True
     run_id: str = "episode"
     strip_frames: int = 6
+    strip_every_s: float = 2.0  # how often a frame is kept for the strip when the agent reads none
 
 
 @dataclass
@@ -91,7 +92,7 @@ class EpisodeTrace:
     yaw: list = field(default_factory=list)
     speed: list = field(default_factory=list)
     accel: list = field(default_factory=list)
-    frames: list = field(default_factory=list)  # (step, image, goal mask)
+    frames: list = field(default_factory=list)  # (step, image, ego pose): masks are drawn when needed
     plans: list = field(default_factory=list)  # world xy of each plan
 
 
@@ -134,6 +135,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     trace = EpisodeTrace()
     world = None
     goal = None
+    renderer = None
     try:
         cmd = parse_atomic(cfg.command)
         result.update(command_kind=cmd.kind, paper_type=PAPER_TYPE[cmd.kind], mode=cmd.mode)
@@ -152,7 +154,9 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
                           "lane": goal.lane_id, "landmark": goal.landmark_id}
         camera = CameraModel.front(cfg.width_px, cfg.height_px)
         renderer = Renderer(assets.scene, camera, cfg.weather, seed=int(rng["render"].integers(2**31 - 1)))
+        loop0 = time.perf_counter()
         _loop(cfg, world, goal, camera, renderer, transport, trace, result, on_observation)
+        result["loop_wall_seconds"] = round(time.perf_counter() - loop0, 4)
     except CommandError as e:
         result["termination"], result["error"] = "error", f"command: {e}"
     except Exception as e:  # a broken episode is reported, never hidden
@@ -165,7 +169,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     result["rejected_messages"] = transport.decoder.rejected_total
     result["wall_seconds"] = round(time.perf_counter() - wall0, 3)
     if out_dir is not None:
-        write_artefacts(Path(out_dir), cfg, result, trace, goal, assets)
+        write_artefacts(Path(out_dir), cfg, result, trace, goal, assets, renderer)
     return result
 
 
@@ -183,6 +187,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     ctrl = TrackingController(p.wheelbase_m, p.max_steer_rad, p.max_steer_rate_radps, p.max_accel_mps2,
                               p.max_decel_mps2)
     replan = max(int(round(cfg.replan_every_s / STEP_S)), 1)
+    strip_every = replan * max(int(round(cfg.strip_every_s / cfg.replan_every_s)), 1)
     n_steps = int(round(cfg.max_sim_s / STEP_S))
     gh = np.array([math.cos(goal.heading_rad), math.sin(goal.heading_rad)])
     plan_w: WorldPlan | None = None
@@ -197,16 +202,23 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
         if k % replan == 0:
             snap = world.snapshot()
             pose = (e.x_m, e.y_m, e.yaw_rad)
-            frame = renderer.render(pose, world.vehicles(), _tl_states(world), frame_index=world.step_index,
-                                    with_labels=False)
+            # frames are drawn when something reads them: the agent, or the strip now and then
+            keep = k % strip_every == 0
+            frame = None
+            if transport.wants_frames or keep:
+                frame = renderer.render(pose, world.vehicles(), _tl_states(world), frame_index=world.step_index,
+                                        with_labels=False)
             hint = None
             if cfg.goal_hint:
                 gl = geo.world_to_local([goal.point], pose)[0]
                 hint = GoalHint(float(gl[0]), float(gl[1]), float(geo.wrap_angle(goal.heading_rad - e.yaw_rad)),
                                 goal.mode, goal.speed_limit_mps, geo.world_to_local(goal.region, pose))
+            if transport.wants_frames:
+                encoding, image = cfg.image_encoding, _encode_image(frame.image, cfg.image_encoding, cfg.jpeg_quality)
+            else:
+                encoding, image = "none", b""
             obs = Observation(cfg.run_id, world.step_index, round(world.sim_time_s, 6), cfg.command,
-                              goal.command.kind, camera, cfg.image_encoding,
-                              _encode_image(frame.image, cfg.image_encoding, cfg.jpeg_quality), snap, hint)
+                              goal.command.kind, camera, encoding, image, snap, hint)
             if on_observation is not None:
                 on_observation(obs)
             plan = transport.request_plan(obs, cfg.agent_timeout_s)
@@ -217,7 +229,8 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             plan_ms.append(plan.compute_ms)
             plan_w = _plan_to_world(plan, e, world.sim_time_s, plan.stops)
             trace.plans.append(plan_w.xy)
-            trace.frames.append((world.step_index, frame.image, renderer.goal_mask(pose, goal.region)))
+            if keep:
+                trace.frames.append((world.step_index, frame.image, pose))
             for ob in snap.obstacles:  # centre to centre
                 min_obstacle = min(min_obstacle, math.hypot(ob.x_m - p.centre_m, ob.y_m))
         a, steer = ctrl.command(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, e.steer_rad, plan_w, world.sim_time_s, STEP_S)
@@ -272,6 +285,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     result["termination"] = termination
     result["sim_seconds"] = round(world.sim_time_s - t_start, 3)
     result["n_plans"] = n_plans
+    result["agent_reads_frames"] = bool(transport.wants_frames)
     result["mean_plan_ms"] = float(np.mean(plan_ms)) if plan_ms else 0.0
     result["min_obstacle_distance_m"] = None if min_obstacle == math.inf else round(min_obstacle, 3)
     if result["final_goal_distance_m"] is not None:
@@ -290,21 +304,23 @@ def _tl_states(world: World) -> dict:
 
 
 def write_artefacts(out: Path, cfg: EpisodeConfig, result: dict, trace: EpisodeTrace, goal: Goal | None,
-                    assets: TownAssets | None) -> None:
+                    assets: TownAssets | None, renderer: Renderer | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
     (out / "result.json").write_text(json.dumps(result, indent=2, sort_keys=True))
-    if trace.frames:
-        cv2.imwrite(str(out / "camera_strip.png"), camera_strip(trace, cfg.strip_frames))
+    if trace.frames and renderer is not None and goal is not None:
+        cv2.imwrite(str(out / "camera_strip.png"), camera_strip(trace, cfg.strip_frames, renderer, goal))
     if assets is not None and trace.xy:
         cv2.imwrite(str(out / "topdown.png"), topdown(assets, trace, goal))
 
 
-def camera_strip(trace: EpisodeTrace, n: int, width: int = 320) -> np.ndarray:
+def camera_strip(trace: EpisodeTrace, n: int, renderer: Renderer, goal: Goal, width: int = 320) -> np.ndarray:
+    """`n` frames spread over the episode, the true goal region shaded green."""
     idx = np.unique(np.linspace(0, len(trace.frames) - 1, min(n, len(trace.frames))).round().astype(int))
     tiles = []
     for i in idx:
-        step, img, mask = trace.frames[i]
+        step, img, pose = trace.frames[i]
+        mask = renderer.goal_mask(pose, goal.region)
         over = img.copy()
         over[mask > 0] = (0.5 * over[mask > 0] + np.array([0, 110, 0])).astype(np.uint8)
         h = int(round(img.shape[0] * width / img.shape[1]))

@@ -9,7 +9,7 @@ from cosim.camera import CameraModel
 from cosim.snapshot import PTS, VEC, Snapshot
 
 SCHEMA_VERSION = 1
-IMAGE_ENCODINGS = ("jpeg", "raw")
+IMAGE_ENCODINGS = ("jpeg", "raw", "none")  # "none": the agent said it reads no frames
 
 
 @dataclass
@@ -32,7 +32,7 @@ class Observation:
     command: str  # the driver's words
     atomic_command: str  # the atomic step being executed (kind[:target[:side]])
     camera: CameraModel
-    image_encoding: str  # "jpeg" or "raw" (H x W x 3 uint8, BGR)
+    image_encoding: str  # "jpeg", "raw" (H x W x 3 uint8, BGR) or "none" (image is empty)
     image: bytes
     snapshot: Snapshot
     goal_hint: GoalHint | None = None
@@ -71,3 +71,4 @@ class Status:
     sender: str  # "sim" or "agent"
     state: str  # "ready", "running", "done"
     detail: str = ""
+    wants_frames: bool = True  # an agent that plans without the camera lets the simulator skip rendering

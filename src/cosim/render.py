@@ -21,8 +21,8 @@ from cosim.scene import StaticScene
 from sumo_scenarios import geometry as geo
 
 NEAR_M = 0.5
-FAR_M = 400.0
-MARKING_FAR_M = 150.0  # thinner than a pixel beyond this
+FAR_M = 300.0  # ground beyond this is within a couple of pixels of the horizon
+MARKING_FAR_M = 100.0  # a 14 cm line is under half a pixel wide beyond this at 640 px
 OBJECT_FAR_M = 150.0
 LIGHT_SCALE = 60.0  # headlight gain stored as uint8 gain * LIGHT_SCALE
 SHIFT = 2
@@ -51,10 +51,23 @@ class Box:
     tl: tuple | None = None  # (tl_id, link index) for traffic-light heads
 
     def corners3d(self) -> np.ndarray:
-        c2 = geo.box_corners(self.centre[0], self.centre[1], self.yaw, self.length, self.width)
-        lo = np.column_stack([c2, np.full(4, self.z0)])
-        hi = np.column_stack([c2, np.full(4, self.z0 + self.height)])
-        return np.vstack([lo, hi])
+        return _box_corners3d(self)
+
+
+_LOCAL = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
+
+
+def _box_corners3d(b: "Box") -> np.ndarray:
+    c, s = math.cos(b.yaw), math.sin(b.yaw)
+    lx, ly = _LOCAL[:, 0] * b.length, _LOCAL[:, 1] * b.width
+    x = b.centre[0] + lx * c - ly * s
+    y = b.centre[1] + lx * s + ly * c
+    out = np.empty((8, 3))
+    out[:4, 0] = out[4:, 0] = x
+    out[:4, 1] = out[4:, 1] = y
+    out[:4, 2] = b.z0
+    out[4:, 2] = b.z0 + b.height
+    return out
 
 
 # faces of a box by corner index (corners: front-left, rear-left, rear-right, front-right; +4 on top)
@@ -420,23 +433,31 @@ class Renderer:
             d = np.hypot(*(self._static_centres - cam_xy).T)
             for i in np.flatnonzero(d < OBJECT_FAR_M):
                 objs.append((float(d[i]), self._static[i]))
-        for k, v in enumerate(vehicles):
+        for v in vehicles:
             d = math.hypot(v.x_m - cam_xy[0], v.y_m - cam_xy[1])
             if d < OBJECT_FAR_M:
                 objs.append((d, self._vehicle_boxes(v, sum(map(ord, v.id)))))
-        objs.sort(key=lambda o: -o[0])
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        for dist, parts in objs:
-            for box in parts:
-                self._draw_box(img, lab, box, M, t, cam_pos, dist, c, s, pose, tl_states)
-
-    def _draw_box(self, img, lab, box: Box, M, t, cam_pos, dist, c, s, pose, tl_states) -> None:
-        V = box.corners3d()
-        P = V @ M.T + t
-        if P[:, 2].max() < NEAR_M:
+        if not objs:
             return
-        rel = box.centre - np.asarray(pose[:2])
-        lx, ly = rel[0] * c + rel[1] * s, -rel[0] * s + rel[1] * c
+        objs.sort(key=lambda o: -o[0])
+        boxes = [(dist, b) for dist, parts in objs for b in parts]
+        # all corners of all boxes projected in one go
+        V = np.concatenate([_box_corners3d(b) for _, b in boxes])
+        P = (V @ M.T + t).reshape(len(boxes), 8, 3)
+        # frustum culling: a box wholly behind the near plane or wholly left/right of the view
+        z = P[:, :, 2]
+        zc = np.maximum(z, NEAR_M)
+        half = self.cam.width_px / (2 * self.cam.K[0, 0]) * 1.05
+        xr = P[:, :, 0] / zc
+        keep = (z.max(axis=1) >= NEAR_M) & ~np.all(xr > half, axis=1) & ~np.all(xr < -half, axis=1)
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        for i in np.flatnonzero(keep):
+            dist, box = boxes[i]
+            self._draw_box(img, lab, box, P[i], cam_pos, dist, c, s, pose, tl_states)
+
+    def _draw_box(self, img, lab, box: Box, P, cam_pos, dist, c, s, pose, tl_states) -> None:
+        rel_x, rel_y = box.centre[0] - pose[0], box.centre[1] - pose[1]
+        lx, ly = rel_x * c + rel_y * s, -rel_x * s + rel_y * c
         colour, emissive = box.colour, False
         if box.tl is not None:
             st = tl_states.get(box.tl)
@@ -444,16 +465,12 @@ class Renderer:
                 colour, emissive = {"r": (30, 30, 235), "y": (30, 200, 245), "g": (80, 220, 60)}[st], True
         cy, sy = math.cos(box.yaw), math.sin(box.yaw)
         hl, hw = box.length / 2, box.width / 2
-        bx, by = box.centre[0], box.centre[1]
-        ex, ey, ez = cam_pos[0] - bx, cam_pos[1] - by, cam_pos[2]
+        ex, ey, ez = cam_pos[0] - box.centre[0], cam_pos[1] - box.centre[1], cam_pos[2]
         # (normal, distance of the face plane from the box centre) for top, left, rear, right, front
         faces = ((0.0, 0.0, 1.0, None), (-sy, cy, 0.0, hw), (-cy, -sy, 0.0, hl), (sy, -cy, 0.0, hw),
                  (cy, sy, 0.0, hl))
         for face, (nx, ny, nz, off) in zip(_FACES, faces):
-            if off is None:
-                visible = ez > box.z0 + box.height
-            else:
-                visible = nx * ex + ny * ey > off
+            visible = ez > box.z0 + box.height if off is None else nx * ex + ny * ey > off
             if not visible:
                 continue  # back face
             Pf = P[list(face)]

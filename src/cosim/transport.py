@@ -42,6 +42,7 @@ def keys(run_id: str) -> dict[str, str]:
 
 class SimTransport(Protocol):
     decoder: codec.Decoder
+    wants_frames: bool  # whether the agent reads camera frames
 
     def request_plan(self, obs: Observation, timeout_s: float) -> Plan | None: ...
     def publish_event(self, event: EpisodeEvent) -> None: ...
@@ -56,6 +57,7 @@ class InProcTransport:
 
     def __init__(self, agent: Agent):
         self.agent = agent
+        self.wants_frames = bool(getattr(agent, "wants_frames", True))
         self.decoder = codec.Decoder()
         self.events: list[EpisodeEvent] = []
 
@@ -109,17 +111,19 @@ class ZenohSimTransport:
         self.decoder = codec.Decoder()
         self._plans: queue.Queue[bytes] = queue.Queue()
         self._ready = threading.Event()
+        self.wants_frames = True
         self.session = zenoh.open(zenoh_config(listen=[self.endpoint]))
-        self._pub_obs = self.session.declare_publisher(self.k["observation"])
-        self._pub_status = self.session.declare_publisher(self.k["sim_status"])
-        self._pub_events = self.session.declare_publisher(self.k["events"])
+        self._pub_obs = self.session.declare_publisher(self.k["observation"], express=True)
+        self._pub_status = self.session.declare_publisher(self.k["sim_status"], express=True)
+        self._pub_events = self.session.declare_publisher(self.k["events"], express=True)
         self._sub_plan = self.session.declare_subscriber(self.k["plan"], lambda s: self._plans.put(_payload(s)))
         self._sub_status = self.session.declare_subscriber(self.k["agent_status"], self._on_status)
         self.stale_plans = 0
 
     def _on_status(self, sample) -> None:
         st = self.decoder(_payload(sample), Status)
-        if st is not None and st.state == "ready":
+        if st is not None and st.state == "ready" and not self._ready.is_set():
+            self.wants_frames = st.wants_frames
             self._ready.set()
 
     def wait_agent_ready(self, timeout_s: float) -> bool:
@@ -167,8 +171,8 @@ class ZenohAgentTransport:
         self.session = zenoh.open(zenoh_config(connect=[connect]))
         self._sub_obs = self.session.declare_subscriber(self.k["observation"], lambda s: self._obs.put(_payload(s)))
         self._sub_status = self.session.declare_subscriber(self.k["sim_status"], self._on_status)
-        self._pub_plan = self.session.declare_publisher(self.k["plan"])
-        self._pub_status = self.session.declare_publisher(self.k["agent_status"])
+        self._pub_plan = self.session.declare_publisher(self.k["plan"], express=True)
+        self._pub_status = self.session.declare_publisher(self.k["agent_status"], express=True)
 
     def _on_status(self, sample) -> None:
         st = self.decoder(_payload(sample), Status)
@@ -182,7 +186,8 @@ class ZenohAgentTransport:
         last = time.monotonic()
         while not self._done.is_set():
             if answered == 0:
-                self._pub_status.put(codec.encode(Status(self.run_id, "agent", "ready")))
+                wants = bool(getattr(agent, "wants_frames", True))
+                self._pub_status.put(codec.encode(Status(self.run_id, "agent", "ready", wants_frames=wants)))
             try:
                 raw = self._obs.get(timeout=0.2 if answered == 0 else 1.0)
             except queue.Empty:

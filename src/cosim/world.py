@@ -98,6 +98,9 @@ class World:
         self._vehicles: list[VehicleState] | None = None
         self._started = False
         self._tmp: tempfile.TemporaryDirectory | None = None
+        tc = libsumo.constants
+        self._vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE]
+        self._dims: dict[str, tuple] = {}
 
     # -- lifecycle --------------------------------------------------------------------
     def start(self, routes_xml: str, seed: int) -> None:
@@ -156,6 +159,7 @@ class World:
         self.sumo.simulationStep()
         self.step_index += 1
         self._vehicles = None
+        self._subscribe_departed()
         if self.ego is not None:
             self._update_ego_lane()
 
@@ -202,8 +206,9 @@ class World:
         sumo_lane = self.sumo.vehicle.getLaneID(EGO_ID)
         cur = self._lane
         cand = sumo_lane if sumo_lane in self.nm.lanes and self.nm.lanes[sumo_lane].allows_car else ""
-        ahead = pieces_ahead(self.nm, cur, self._lane_pos, self.route, 40.0)
+        ahead = None
         if cand and cand != cur:
+            ahead = pieces_ahead(self.nm, cur, self._lane_pos, self.route, 40.0)
             ahead_lanes = {p.lane_id for p in ahead}
             ahead_edges = {self.nm.lanes[l].edge_id for l in ahead_lanes if not l.startswith(":")}
             same_edge = self.nm.lanes[cand].edge_id == self.nm.lanes[cur].edge_id and not cur.startswith(":")
@@ -217,6 +222,8 @@ class World:
             s, _ = geo.project(ln.shape, [(c[0], c[1])])
             if s[0] <= ln.length_m or lane != cur:
                 break
+            if ahead is None:
+                ahead = pieces_ahead(self.nm, cur, self._lane_pos, self.route, 40.0)
             nxt = [p.lane_id for p in ahead if p.lane_id != lane]
             if not nxt:
                 break
@@ -245,26 +252,48 @@ class World:
         return geo.box_corners(c[0], c[1], self.ego.yaw_rad, p.length_m, p.width_m)
 
     # -- other vehicles -----------------------------------------------------------------
+    def _subscribe_departed(self) -> None:
+        for vid in self.sumo.simulation.getDepartedIDList():
+            if vid == EGO_ID:
+                continue
+            try:
+                self.sumo.vehicle.subscribe(vid, self._vars)
+                self._dims[vid] = self._vehicle_dims(vid)
+            except self.sumo.TraCIException:
+                continue  # departed and already gone (removed or arrived) within the step
+
+    def _vehicle_dims(self, vid: str) -> tuple:
+        vt = self.sumo.vehicle.getTypeID(vid)
+        if vt in VTYPES:
+            _, length, width, height, _, _ = VTYPES[vt]
+            return vt, length, width, height
+        v = self.sumo.vehicle  # a foreign vehicle type: ask SUMO once
+        vclass = v.getVehicleClass(vid)
+        cls = "bus" if vclass == "bus" else "bike" if vclass == "bicycle" else "car"
+        return cls, v.getLength(vid), v.getWidth(vid), v.getHeight(vid)
+
     def vehicles(self) -> list[VehicleState]:
+        """Every other vehicle, read from libsumo subscriptions (one call per step)."""
         if self._vehicles is None:
-            v = self.sumo.vehicle
+            tc = self.sumo.constants
             out = []
-            for vid in v.getIDList():
-                if vid == EGO_ID:
+            for vid, r in sorted(self.sumo.vehicle.getAllSubscriptionResults().items()):
+                dims = self._dims.get(vid)
+                if dims is None or tc.VAR_POSITION not in r:
                     continue
-                vt = v.getTypeID(vid)
-                _, length, width, height, _, _ = VTYPES.get(vt, ("", 4.5, 1.8, 1.5, 0, ""))
-                fx, fy = v.getPosition(vid)
-                yaw = geo.sumo_angle_to_yaw(v.getAngle(vid))
-                out.append(VehicleState(vid, vt if vt in VTYPES else "car",
-                                        fx - length / 2 * math.cos(yaw), fy - length / 2 * math.sin(yaw),
-                                        yaw, v.getSpeed(vid), length, width, height,
-                                        bool(v.getStopState(vid) & 2)))
+                cls, length, width, height = dims
+                fx, fy = r[tc.VAR_POSITION]
+                yaw = geo.sumo_angle_to_yaw(r[tc.VAR_ANGLE])
+                out.append(VehicleState(vid, cls, fx - length / 2 * math.cos(yaw), fy - length / 2 * math.sin(yaw),
+                                        yaw, r[tc.VAR_SPEED], length, width, height, bool(r[tc.VAR_STOPSTATE] & 2)))
             self._vehicles = out
         return self._vehicles
 
     def remove_vehicle(self, vid: str) -> None:
+        if vid in self._dims:
+            self.sumo.vehicle.unsubscribe(vid)  # a removed vehicle's subscription breaks the next step
         self.sumo.vehicle.remove(vid)
+        self._dims.pop(vid, None)
         self._vehicles = None
 
     def _clear_around(self, xy: np.ndarray, heading: float, ahead: float, behind: float) -> None:
@@ -279,14 +308,16 @@ class World:
     def ego_collisions(self) -> list[str]:
         """Ids of vehicles whose body overlaps the ego's (oriented-box test)."""
         c = self.ego_centre()
+        tc = self.sumo.constants
+        # prefilter on SUMO's front-bumper positions: nothing over 15 m + a bus length away can touch us
+        near = [vid for vid, r in self.sumo.vehicle.getAllSubscriptionResults().items()
+                if tc.VAR_POSITION in r and abs(r[tc.VAR_POSITION][0] - c[0]) < 30.0
+                and abs(r[tc.VAR_POSITION][1] - c[1]) < 30.0]
+        if not near:
+            return []
         mine = self.ego_corners()
-        hits = []
-        for veh in self.vehicles():
-            if math.hypot(veh.x_m - c[0], veh.y_m - c[1]) > 15.0:
-                continue
-            if geo.boxes_overlap(mine, veh.corners()):
-                hits.append(veh.id)
-        return hits
+        return [veh.id for veh in self.vehicles() if veh.id in near
+                and math.hypot(veh.x_m - c[0], veh.y_m - c[1]) <= 15.0 and geo.boxes_overlap(mine, veh.corners())]
 
     def ego_offroad(self) -> bool:
         """Off every car lane and junction, and not in a parking bay."""

@@ -120,7 +120,11 @@ def cmd_agent(args) -> int:
     from cosim.transport import ZenohAgentTransport
     from lego_drive.agents import make_agent
 
-    agent = make_agent(args.agent)
+    try:
+        options = json.loads(args.options) if args.options else {}
+    except json.JSONDecodeError as e:
+        raise ValueError(f"--options is not JSON: {e}") from None
+    agent = make_agent(args.agent, **options)
     if "torch" in sys.modules:  # learned agents share the cores with the simulator
         sys.modules["torch"].set_num_threads(1)
     t = ZenohAgentTransport(args.run_id, args.connect)
@@ -200,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--connect", required=True, help="zenoh endpoint of the simulator, e.g. tcp/127.0.0.1:7447")
     a.add_argument("--agent", default="oracle")
     a.add_argument("--idle-timeout-s", type=float, default=60.0)
+    a.add_argument("--options", help='agent constructor options as JSON, e.g. \'{"wants_frames": true}\'')
     a.set_defaults(fn=cmd_agent)
 
     su = sub.add_parser("suite", help="run a suite of episodes from a TOML file")

@@ -1,6 +1,7 @@
 """Run one episode with the agent in-process or in its own process over zenoh."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import time
@@ -23,13 +24,14 @@ def new_run_id(prefix: str = "run") -> str:
     return f"{prefix}-{uuid.uuid4().hex[:8]}"
 
 
-def agent_command(run_id: str, endpoint: str, agent: str) -> list[str]:
-    return [sys.executable, "-m", "scenario_suite.cli", "agent", "--run-id", run_id, "--connect", endpoint,
-            "--agent", agent]
+def agent_command(run_id: str, endpoint: str, agent: str, options: dict | None = None) -> list[str]:
+    cmd = [sys.executable, "-m", "scenario_suite.cli", "agent", "--run-id", run_id, "--connect", endpoint,
+           "--agent", agent]
+    return cmd + (["--options", json.dumps(options)] if options else [])
 
 
-def start_agent_process(run_id: str, endpoint: str, agent: str) -> subprocess.Popen:
-    return subprocess.Popen(agent_command(run_id, endpoint, agent), stdin=subprocess.DEVNULL,
+def start_agent_process(run_id: str, endpoint: str, agent: str, options: dict | None = None) -> subprocess.Popen:
+    return subprocess.Popen(agent_command(run_id, endpoint, agent, options), stdin=subprocess.DEVNULL,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
@@ -43,16 +45,20 @@ def stop_process(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
 
 
 def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zenoh", out_dir: Path | None = None,
-               assets: TownAssets | None = None, on_observation=None, on_agent_started=None) -> dict:
-    """One episode; with zenoh the agent runs as a child process that this function starts and stops."""
+               assets: TownAssets | None = None, on_observation=None, on_agent_started=None,
+               agent_options: dict | None = None) -> dict:
+    """One episode; with zenoh the agent runs as a child process that this function starts and stops.
+
+    `agent_options` are keyword arguments for the agent's constructor (JSON-serialisable).
+    """
     if transport not in TRANSPORTS:
         raise RunError(f"unknown transport {transport!r}; use one of {', '.join(TRANSPORTS)}")
     if transport == "inproc":
-        return run_episode(cfg, InProcTransport(make_agent(agent)), assets, out_dir, on_observation,
-                           agent_name=agent, transport_name="inproc")
-    make_agent(agent)  # fail fast on an unknown agent, before starting processes
+        return run_episode(cfg, InProcTransport(make_agent(agent, **(agent_options or {}))), assets, out_dir,
+                           on_observation, agent_name=agent, transport_name="inproc")
+    make_agent(agent, **(agent_options or {}))  # fail fast on a bad agent, before starting processes
     sim = ZenohSimTransport(cfg.run_id)
-    proc = start_agent_process(cfg.run_id, sim.endpoint, agent)
+    proc = start_agent_process(cfg.run_id, sim.endpoint, agent, agent_options)
     try:
         t0 = time.monotonic()
         while not sim.wait_agent_ready(0.2):

@@ -77,21 +77,22 @@ def project(poly: np.ndarray, pts) -> tuple[np.ndarray, np.ndarray]:
     L = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18)
     ap = pts[:, None, :] - a[None]
     t = np.einsum("kij,ij->ki", ap, ab) / L
-    n_seg = len(ab)
-    lo = np.zeros(n_seg)
-    hi = np.ones(n_seg)
-    lo[0] = -np.inf
-    hi[-1] = np.inf
-    tc = np.clip(t, lo, hi)
+    tc = np.clip(t, 0.0, 1.0)
     foot = a[None] + tc[..., None] * ab[None]
     dist2 = np.sum((pts[:, None, :] - foot) ** 2, axis=2)
     k = np.argmin(dist2, axis=1)
     rows = np.arange(len(pts))
+    tk = tc[rows, k]
+    # only a point whose nearest foot is an end vertex projects onto the extended end segment
+    before = (k == 0) & (t[rows, 0] < 0.0)
+    after = (k == len(ab) - 1) & (t[rows, -1] > 1.0)
+    tk = np.where(before | after, t[rows, k], tk)
     cl = cumulative_length(poly)
     seglen = np.sqrt(L)
-    s = cl[k] + tc[rows, k] * seglen[k]
+    s = cl[k] + tk * seglen[k]
     cross = ab[k, 0] * ap[rows, k, 1] - ab[k, 1] * ap[rows, k, 0]
-    d = np.sign(cross) * np.sqrt(dist2[rows, k])
+    foot_k = a[k] + tk[:, None] * ab[k]
+    d = np.sign(cross) * np.hypot(*(pts - foot_k).T)
     return s, d
 
 

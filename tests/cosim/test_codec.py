@@ -7,28 +7,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cosim import codec
-from cosim.camera import CameraModel
-from cosim.messages import GoalHint, Observation, Plan
-from cosim.snapshot import EgoState, LaneLine, Landmark, Obstacle, Snapshot, TrafficLightAhead
-
-
-def snapshot() -> Snapshot:
-    line = LaneLine("e_0", np.column_stack([np.linspace(-50, 50, 11), np.zeros(11)]), np.linspace(-50, 50, 11))
-    return Snapshot(7, 0.7, EgoState(1.0, 2.0, 0.3, 5.0, 0.1, 0.0, 4.6, 1.9, 2.8, 0.9, "e_0"), line, [line], [],
-                    4.8, -1.6, [Obstacle("v1", "car", 10.0, 0.0, 0.0, 5.0, 0.0, 4.5, 1.8, False)],
-                    [Landmark("bs", "bus_stop", 20.0, -3.0, np.zeros((4, 2)))], [TrafficLightAhead("J", 30.0, "r")])
+from cosim.examples import example_observation, example_plan
+from cosim.messages import Observation, Plan
 
 
 def observation(encoding="raw") -> Observation:
-    cam = CameraModel.front(32, 24)
-    img = np.zeros((24, 32, 3), np.uint8).tobytes() if encoding == "raw" else b"\xff\xd8rest"
-    hint = GoalHint(12.0, 0.5, 0.0, "stop", 0.0, np.ones((4, 2)))
-    return Observation("run1", 7, 0.7, "Stop at the bus stop", "stop_bus_stop", cam, encoding, img, snapshot(), hint)
+    return example_observation(encoding)
 
 
 def plan() -> Plan:
-    t = np.arange(0, 6.1, 0.1)
-    return Plan("run1", 7, t, t * 2, np.zeros_like(t), np.full_like(t, 2.0), 3.0, 0.0, True)
+    return example_plan()
 
 
 def eq(a, b):

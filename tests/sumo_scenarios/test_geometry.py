@@ -60,3 +60,11 @@ def test_points_in_polygon_and_centroid():
 def test_degenerate_polyline_is_a_clear_error():
     with pytest.raises(ValueError, match="two distinct points"):
         geo.project(np.array([[1.0, 1.0], [1.0, 1.0]]), [(0, 0)])
+
+
+def test_far_points_do_not_project_onto_a_stray_end_segment():
+    # a path starting with a 0.3 m sideways stub, then 100 m straight east
+    path = np.array([[0.0, 0.3], [0.0, 0.0], [100.0, 0.0]])
+    s, d = geo.project(path, [(60.0, -15.0), (0.0, 5.0), (110.0, 2.0)])
+    np.testing.assert_allclose(s, [60.3, -4.7, 110.3], atol=1e-9)
+    np.testing.assert_allclose(d, [-15.0, 0.0, 2.0], atol=1e-9)

@@ -38,8 +38,10 @@ class OracleConfig:
 class OracleAgent:
     name = "oracle"
 
-    def __init__(self, config: OracleConfig | None = None):
+    def __init__(self, config: OracleConfig | None = None, wants_frames: bool = False):
         self.cfg = config or OracleConfig()
+        # it plans from the goal hint and the snapshot; asking for frames anyway measures a camera loop
+        self.wants_frames = wants_frames
 
     def __call__(self, obs: Observation) -> Plan:
         if obs.goal_hint is None:

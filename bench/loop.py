@@ -1,0 +1,109 @@
+"""Closed-loop speed, simulated seconds per wall second, measured in one run on the same episodes:
+
+- raw:          libsumo stepping with the same traffic, no readout, no ego;
+- world_render: the episode loop (world, Snapshot, frames at 2 Hz, codec, controller) with a
+                trivial agent that answers a straight cruise, so planning costs nothing;
+- inproc:       the same loop with the oracle agent in-process;
+- zenoh:        the full loop with the oracle agent in a second process over zenoh. The oracle
+                reads no camera frames, so (by design) none are drawn for it but a few for the
+                episode's camera strip;
+- zenoh_frames: the same, with the oracle asking for a JPEG frame at every replan, as a
+                camera-based agent does.
+Loop times exclude SUMO start-up, warm-up and the agent process start.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import emit, single_thread  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from cosim.episode import EpisodeConfig, TownAssets, run_episode, seed_streams  # noqa: E402
+from cosim.messages import Plan  # noqa: E402
+from cosim.scenario import plan_scenario  # noqa: E402
+from cosim.commands import parse_atomic  # noqa: E402
+from cosim.transport import InProcTransport  # noqa: E402
+from cosim.world import World  # noqa: E402
+from lego_drive.agents import make_agent  # noqa: E402
+from scenario_suite.runner import run_single  # noqa: E402
+from sumo_scenarios.demand import routes_xml, traffic_trips  # noqa: E402
+
+TOWN, TRAFFIC = "grid", "medium"
+EPISODES = [("Stop at the bus stop", 0), ("Park in the parking area", 1), ("Turn left at the next intersection", 2),
+            ("Stop at the cafe", 3), ("Switch to the left lane", 4), ("Park behind the car in front", 5)]
+
+
+class Cruise:
+    """Answers a straight 8 m/s cruise at once, and reads the frames as a camera agent would."""
+
+    wants_frames = True
+
+    def __call__(self, obs) -> Plan:
+        return cruise(obs)
+
+
+def cruise(obs) -> Plan:
+    t = np.arange(61) * 0.1
+    v = np.full_like(t, 8.0)
+    return Plan(obs.run_id, obs.step, t, 8.0 * t, np.zeros_like(t), v, 0.0, 0.0, False, agent="cruise")
+
+
+def raw_rate(assets: TownAssets, steps: int = 3000) -> tuple[float, int]:
+    rng = seed_streams(0)
+    scen = plan_scenario(assets.scene, parse_atomic(EPISODES[0][0]), rng["scenario"])
+    trips = traffic_trips(assets.netmap, TRAFFIC, rng["demand"], 20.0 + steps * 0.1)
+    w = World(assets.town, assets.scene)
+    w.start(routes_xml(assets.netmap, trips, scen.parked), 1)
+    try:
+        w.warmup(20.0)
+        n_veh = len(w.sumo.vehicle.getIDList())
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            w.sumo.simulationStep()
+        return steps * 0.1 / (time.perf_counter() - t0), n_veh
+    finally:
+        w.close()
+
+
+def loop_rate(assets, mode: str, options: dict | None = None) -> tuple[float, float]:
+    sim = wall = wall_total = 0.0
+    for i, (cmd, seed) in enumerate(EPISODES):
+        cfg = EpisodeConfig(town=TOWN, command=cmd, traffic=TRAFFIC, seed=seed, max_sim_s=30.0, run_id=f"bench-{i}")
+        if mode == "world_render":
+            r = run_episode(cfg, InProcTransport(Cruise()), assets)
+        else:
+            t0 = time.perf_counter()
+            r = run_single(cfg, "oracle", mode, assets=assets, agent_options=options)
+            wall_total += time.perf_counter() - t0
+        if r["termination"] == "error":
+            raise SystemExit(f"episode failed: {r['error']}")
+        sim += r["sim_seconds"]
+        wall += r["loop_wall_seconds"]
+    return sim / wall, sim / wall_total if wall_total else 0.0
+
+
+def main() -> None:
+    single_thread()
+    assets = TownAssets.load(TOWN)
+    raw, n_veh = raw_rate(assets)
+    wr, _ = loop_rate(assets, "world_render")
+    ip, _ = loop_rate(assets, "inproc")
+    zn, zn_total = loop_rate(assets, "zenoh")
+    ipf, _ = loop_rate(assets, "inproc", {"wants_frames": True})
+    znf, _ = loop_rate(assets, "zenoh", {"wants_frames": True})
+    emit("loop", town=TOWN, traffic=TRAFFIC, vehicles=n_veh, episodes=len(EPISODES),
+         raw_sumo_x_realtime=round(raw, 1), world_render_x_realtime=round(wr, 1),
+         inproc_oracle_x_realtime=round(ip, 1), zenoh_oracle_x_realtime=round(zn, 1),
+         zenoh_oracle_incl_process_start_x_realtime=round(zn_total, 1),
+         inproc_oracle_frames_every_replan_x_realtime=round(ipf, 1),
+         zenoh_oracle_frames_every_replan_x_realtime=round(znf, 1),
+         zenoh_vs_raw_ratio=round(zn / raw, 4), zenoh_vs_inproc_ratio=round(zn / ip, 3),
+         target_zenoh_x_realtime=50, meets_target=zn >= 50)
+
+
+if __name__ == "__main__":
+    main()

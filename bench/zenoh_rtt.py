@@ -1,0 +1,83 @@
+"""Round trip of an Observation carrying a 640x480 frame: sim -> zenoh -> agent process -> Plan back.
+
+The agent process is a real second process that decodes the Observation and answers with a
+Plan at once. The reference, measured in the same run, is the in-process transport's round
+trip (encode + decode both ways, no network): the difference is what zenoh costs.
+"""
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import emit, single_thread, timed  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cosim.examples import example_observation, example_plan  # noqa: E402
+from cosim.messages import Observation, Plan  # noqa: E402
+
+
+def echo_plan(obs: Observation) -> Plan:
+    return example_plan(obs.run_id, obs.step)
+
+
+def make_observation(encoding: str, step: int) -> Observation:
+    rng = np.random.default_rng(step)
+    img = cv2.GaussianBlur(rng.integers(0, 255, (480, 640, 3), dtype=np.uint8), (9, 9), 3)
+    o = example_observation(encoding, 640, 480, img)
+    o.step = step
+    return o
+
+
+def serve(run_id: str, endpoint: str) -> None:
+    from cosim.transport import ZenohAgentTransport
+
+    t = ZenohAgentTransport(run_id, endpoint)
+    t.serve(echo_plan, idle_timeout_s=20.0)
+    t.close()
+
+
+def main() -> None:
+    single_thread()
+    from cosim.transport import InProcTransport, ZenohSimTransport
+
+    out = {}
+    n = 400
+    for enc in ("jpeg", "raw"):
+        run_id = f"rtt-{enc}"
+        sim = ZenohSimTransport(run_id)
+        proc = subprocess.Popen([sys.executable, __file__, "--serve", run_id, sim.endpoint])
+        try:
+            if not sim.wait_agent_ready(30):
+                raise SystemExit("echo agent did not start")
+            obs = [make_observation(enc, i) for i in range(n)]
+            ip = InProcTransport(echo_plan)
+            it = iter(obs)
+            ref = timed(lambda: ip.request_plan(next(it)), n)
+            for o in obs[:20]:
+                sim.request_plan(o, 5.0)  # warm the link
+            it = iter(obs)
+            rtt = timed(lambda: sim.request_plan(next(it), 5.0), n)
+        finally:
+            sim.close()
+            proc.wait(timeout=10)
+        ms = lambda xs, q: float(np.percentile(np.asarray(xs) * 1e3, q))  # noqa: E731
+        out[f"{enc}_payload_kb"] = round(len(obs[0].image) / 1024, 1)
+        out[f"{enc}_zenoh_rtt_median_ms"] = round(ms(rtt, 50), 3)
+        out[f"{enc}_zenoh_rtt_p99_ms"] = round(ms(rtt, 99), 3)
+        out[f"{enc}_inproc_rtt_median_ms"] = round(ms(ref, 50), 3)
+        out[f"{enc}_zenoh_overhead_median_ms"] = round(ms(rtt, 50) - ms(ref, 50), 3)
+    out["target_overhead_ms"] = 3.0
+    out["meets_target"] = out["jpeg_zenoh_overhead_median_ms"] <= 3.0
+    emit("zenoh_rtt", samples=n, **out)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 4 and sys.argv[1] == "--serve":
+        serve(sys.argv[2], sys.argv[3])
+    else:
+        main()
