@@ -86,6 +86,7 @@ class _Layer:
     label: int
     polys: list = field(default_factory=list)
     aa: bool = False
+    convex: bool = False  # every polygon is convex (marking quads): the faster fill applies
 
 
 def _lane_polys(scene: StaticScene):
@@ -230,9 +231,9 @@ class Renderer:
             self._pack(_Layer(self._surface(lk.road), L.ROAD, road)),
             self._pack(_Layer(self._surface(tuple(road_c * 0.8)), L.PARKING, bays)),
             self._pack(_Layer(self._surface(tuple(road_c * 0.92 + np.array([0, 8, 14]))), L.BUS_STOP, stops)),
-            self._pack(_Layer(self._surface((235, 235, 235)), L.MARKING, white, aa=True), MARKING_FAR_M),
-            self._pack(_Layer(self._surface((30, 200, 235)), L.MARKING, yellow, aa=True), MARKING_FAR_M),
-            self._pack(_Layer(self._surface((240, 240, 240)), L.CROSSING, zebra, aa=True), MARKING_FAR_M),
+            self._pack(_Layer(self._surface((235, 235, 235)), L.MARKING, white, aa=True, convex=True), MARKING_FAR_M),
+            self._pack(_Layer(self._surface((30, 200, 235)), L.MARKING, yellow, aa=True, convex=True), MARKING_FAR_M),
+            self._pack(_Layer(self._surface((240, 240, 240)), L.CROSSING, zebra, aa=True, convex=True), MARKING_FAR_M),
         ]
         self._static = _static_objects(scene)
         self._static_centres = np.array([o[0].centre for o in self._static]) if self._static else np.zeros((0, 2))
@@ -411,11 +412,18 @@ class Renderer:
         for packed in self._layers:
             layer = packed["layer"]
             polys = self._project_polys(packed, M, t, cam_xy)
-            if not polys:
-                continue
-            cv2.fillPoly(img, polys, layer.colour, cv2.LINE_AA if layer.aa else cv2.LINE_8, shift=SHIFT)
-            if lab is not None:
-                cv2.fillPoly(lab, polys, layer.label, cv2.LINE_8, shift=SHIFT)
+            # one fill per polygon: a multi-polygon fillPoly uses the even-odd rule, so the
+            # overlapping lanes of a junction would cancel each other out
+            line = cv2.LINE_AA if layer.aa else cv2.LINE_8
+            for poly in polys:
+                if layer.convex:
+                    cv2.fillConvexPoly(img, poly, layer.colour, line, shift=SHIFT)
+                    if lab is not None:
+                        cv2.fillConvexPoly(lab, poly, layer.label, cv2.LINE_8, shift=SHIFT)
+                else:
+                    cv2.fillPoly(img, [poly], layer.colour, line, shift=SHIFT)
+                    if lab is not None:
+                        cv2.fillPoly(lab, [poly], layer.label, cv2.LINE_8, shift=SHIFT)
         if self._light is not None:
             img = cv2.multiply(img, self._light, scale=1.0 / LIGHT_SCALE)
         if self._fog_w is not None:

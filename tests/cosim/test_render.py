@@ -90,3 +90,20 @@ def test_looks_differ(town_assets):
              for lk in LOOK_NAMES}
     assert means["night"] < means["dusk"] < means["day"]
     assert means["fog"] > means["rain"]
+
+
+def test_overlapping_junction_surfaces_do_not_cancel(town_assets):
+    # inside a junction the internal lanes and the junction shape overlap: all of it is road
+    a = town_assets("arterial")
+    j = a.netmap.junctions["J1"]
+    import math
+
+    r = Renderer(a.scene, CameraModel.front(), "day")
+    pose = (j.x_m - 30.0, j.y_m - 4.8, 0.0)  # 30 m before J1 on the eastbound approach
+    lab = r.render(pose).labels
+    cam = r.cam
+    # the ground 5..25 m straight ahead projects to a column of pixels that must all be road-ish
+    pts = np.array([[x, 0.0, 0.0] for x in np.linspace(5, 40, 30)])
+    uv, _ = cam.project(pts)
+    vals = lab[uv[:, 1].astype(int), uv[:, 0].astype(int)]
+    assert np.isin(vals, [L.ROAD, L.MARKING, L.CROSSING]).all(), vals
