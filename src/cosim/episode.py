@@ -52,6 +52,9 @@ class EpisodeConfig:
     width_px: int = 640
     height_px: int = 480
     replan_every_s: float = 0.5
+    # a plan takes effect this long after its observation; meanwhile the world steps on under the
+    # previous plan (0: the simulator waits for every plan before the next step)
+    plan_latency_s: float = 0.5
     max_sim_s: float = 60.0
     warmup_s: float = 20.0
     agent_timeout_s: float = 5.0
@@ -191,14 +194,33 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     n_steps = int(round(cfg.max_sim_s / STEP_S))
     gh = np.array([math.cos(goal.heading_rad), math.sin(goal.heading_rad)])
     plan_w: WorldPlan | None = None
+    latency = int(round(cfg.plan_latency_s / STEP_S))
+    pending = None  # (observation step, ego pose then, sim time then, loop index the plan is due)
     stopped_steps, passed, zone_vmax = 0, False, 0.0
     n_plans, plan_ms = 0, []
     min_obstacle = math.inf
     t_start = world.sim_time_s
     transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "started", cfg.command))
     termination = "timeout"
+
+    def install(obs_step, pose_then, t_then) -> bool:
+        nonlocal plan_w, n_plans
+        plan = transport.receive_plan(obs_step, cfg.agent_timeout_s)
+        if plan is None:
+            return False
+        n_plans += 1
+        plan_ms.append(plan.compute_ms)
+        plan_w = _plan_to_world(plan, pose_then, t_then, plan.stops)
+        trace.plans.append(plan_w.xy)
+        return True
+
     for k in range(n_steps):
         e = world.ego
+        if pending is not None and k >= pending[3]:
+            if not install(*pending[:3]):
+                termination = "agent_timeout"
+                break
+            pending = None
         if k % replan == 0:
             snap = world.snapshot()
             pose = (e.x_m, e.y_m, e.yaw_rad)
@@ -221,14 +243,13 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
                               goal.command.kind, camera, encoding, image, snap, hint)
             if on_observation is not None:
                 on_observation(obs)
-            plan = transport.request_plan(obs, cfg.agent_timeout_s)
-            if plan is None:
-                termination = "agent_timeout"
-                break
-            n_plans += 1
-            plan_ms.append(plan.compute_ms)
-            plan_w = _plan_to_world(plan, e, world.sim_time_s, plan.stops)
-            trace.plans.append(plan_w.xy)
+            transport.send_observation(obs)
+            pending = (obs.step, e, world.sim_time_s, k + latency)
+            if plan_w is None or latency == 0:  # nothing to drive on yet, or plain lockstep: wait now
+                if not install(*pending[:3]):
+                    termination = "agent_timeout"
+                    break
+                pending = None
             if keep:
                 trace.frames.append((world.step_index, frame.image, pose))
             for ob in snap.obstacles:  # centre to centre

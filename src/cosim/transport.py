@@ -41,9 +41,15 @@ def keys(run_id: str) -> dict[str, str]:
 
 
 class SimTransport(Protocol):
+    """The simulator's side. `send_observation` returns at once; `receive_plan` waits (at most
+    `timeout_s`) for the plan answering a given step, so the simulator may keep stepping while
+    the agent thinks. `request_plan` is the two in a row."""
+
     decoder: codec.Decoder
     wants_frames: bool  # whether the agent reads camera frames
 
+    def send_observation(self, obs: Observation) -> None: ...
+    def receive_plan(self, step: int, timeout_s: float) -> Plan | None: ...
     def request_plan(self, obs: Observation, timeout_s: float) -> Plan | None: ...
     def publish_event(self, event: EpisodeEvent) -> None: ...
     def close(self) -> None: ...
@@ -60,13 +66,22 @@ class InProcTransport:
         self.wants_frames = bool(getattr(agent, "wants_frames", True))
         self.decoder = codec.Decoder()
         self.events: list[EpisodeEvent] = []
+        self._pending: dict[int, bytes] = {}
 
-    def request_plan(self, obs: Observation, timeout_s: float = DEFAULT_AGENT_TIMEOUT_S) -> Plan | None:
+    def send_observation(self, obs: Observation) -> None:
         seen = codec.decode(codec.encode(obs), Observation)
         t0 = time.perf_counter()
         plan = self.agent(seen)
         plan.compute_ms = (time.perf_counter() - t0) * 1e3
-        return self.decoder(codec.encode(plan), Plan)
+        self._pending[obs.step] = codec.encode(plan)
+
+    def receive_plan(self, step: int, timeout_s: float = DEFAULT_AGENT_TIMEOUT_S) -> Plan | None:
+        raw = self._pending.pop(step, None)
+        return None if raw is None else self.decoder(raw, Plan)
+
+    def request_plan(self, obs: Observation, timeout_s: float = DEFAULT_AGENT_TIMEOUT_S) -> Plan | None:
+        self.send_observation(obs)
+        return self.receive_plan(obs.step, timeout_s)
 
     def publish_event(self, event: EpisodeEvent) -> None:
         self.events.append(event)
@@ -129,8 +144,14 @@ class ZenohSimTransport:
     def wait_agent_ready(self, timeout_s: float) -> bool:
         return self._ready.wait(timeout_s)
 
-    def request_plan(self, obs: Observation, timeout_s: float = DEFAULT_AGENT_TIMEOUT_S) -> Plan | None:
+    def send_observation(self, obs: Observation) -> None:
         self._pub_obs.put(codec.encode(obs))
+
+    def request_plan(self, obs: Observation, timeout_s: float = DEFAULT_AGENT_TIMEOUT_S) -> Plan | None:
+        self.send_observation(obs)
+        return self.receive_plan(obs.step, timeout_s)
+
+    def receive_plan(self, step: int, timeout_s: float = DEFAULT_AGENT_TIMEOUT_S) -> Plan | None:
         deadline = time.monotonic() + timeout_s
         while True:
             left = deadline - time.monotonic()
@@ -143,7 +164,7 @@ class ZenohSimTransport:
             plan = self.decoder(raw, Plan)
             if plan is None:
                 continue
-            if plan.step == obs.step and plan.run_id == obs.run_id:
+            if plan.step == step and plan.run_id == self.run_id:
                 return plan
             self.stale_plans += 1
 

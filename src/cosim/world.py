@@ -308,16 +308,16 @@ class World:
     def ego_collisions(self) -> list[str]:
         """Ids of vehicles whose body overlaps the ego's (oriented-box test)."""
         c = self.ego_centre()
-        tc = self.sumo.constants
+        pos = self.sumo.constants.VAR_POSITION
+        cx, cy = float(c[0]), float(c[1])
         # prefilter on SUMO's front-bumper positions: nothing over 15 m + a bus length away can touch us
-        near = [vid for vid, r in self.sumo.vehicle.getAllSubscriptionResults().items()
-                if tc.VAR_POSITION in r and abs(r[tc.VAR_POSITION][0] - c[0]) < 30.0
-                and abs(r[tc.VAR_POSITION][1] - c[1]) < 30.0]
+        near = {vid for vid, r in self.sumo.vehicle.getAllSubscriptionResults().items()
+                if pos in r and abs(r[pos][0] - cx) < 30.0 and abs(r[pos][1] - cy) < 30.0}
         if not near:
             return []
         mine = self.ego_corners()
         return [veh.id for veh in self.vehicles() if veh.id in near
-                and math.hypot(veh.x_m - c[0], veh.y_m - c[1]) <= 15.0 and geo.boxes_overlap(mine, veh.corners())]
+                and math.hypot(veh.x_m - cx, veh.y_m - cy) <= 15.0 and geo.boxes_overlap(mine, veh.corners())]
 
     def ego_offroad(self) -> bool:
         """Off every car lane and junction, and not in a parking bay."""
