@@ -32,7 +32,8 @@ from lego_drive.agents import make_agent  # noqa: E402
 from scenario_suite.runner import run_single  # noqa: E402
 from sumo_scenarios.demand import routes_xml, traffic_trips  # noqa: E402
 
-TOWN, TRAFFIC = "grid", "medium"
+TOWN = "grid"
+DENSITIES = ("light", "medium")  # light is the project's default (CLI, demo, acceptance suite)
 EPISODES = [("Stop at the bus stop", 0), ("Park in the parking area", 1), ("Turn left at the next intersection", 2),
             ("Stop at the cafe", 3), ("Switch to the left lane", 4), ("Park behind the car in front", 5)]
 
@@ -52,10 +53,10 @@ def cruise(obs) -> Plan:
     return Plan(obs.run_id, obs.step, t, 8.0 * t, np.zeros_like(t), v, 0.0, 0.0, False, agent="cruise")
 
 
-def raw_rate(assets: TownAssets, steps: int = 3000) -> tuple[float, int]:
+def raw_rate(assets: TownAssets, traffic: str, steps: int = 3000) -> tuple[float, int]:
     rng = seed_streams(0)
     scen = plan_scenario(assets.scene, parse_atomic(EPISODES[0][0]), rng["scenario"])
-    trips = traffic_trips(assets.netmap, TRAFFIC, rng["demand"], 20.0 + steps * 0.1)
+    trips = traffic_trips(assets.netmap, traffic, rng["demand"], 20.0 + steps * 0.1)
     w = World(assets.town, assets.scene)
     w.start(routes_xml(assets.netmap, trips, scen.parked), 1)
     try:
@@ -69,10 +70,10 @@ def raw_rate(assets: TownAssets, steps: int = 3000) -> tuple[float, int]:
         w.close()
 
 
-def loop_rate(assets, mode: str, options: dict | None = None) -> tuple[float, float]:
+def loop_rate(assets, mode: str, traffic: str, options: dict | None = None) -> tuple[float, float]:
     sim = wall = wall_total = 0.0
     for i, (cmd, seed) in enumerate(EPISODES):
-        cfg = EpisodeConfig(town=TOWN, command=cmd, traffic=TRAFFIC, seed=seed, max_sim_s=30.0, run_id=f"bench-{i}")
+        cfg = EpisodeConfig(town=TOWN, command=cmd, traffic=traffic, seed=seed, max_sim_s=30.0, run_id=f"bench-{i}")
         if mode == "world_render":
             r = run_episode(cfg, InProcTransport(Cruise()), assets)
         else:
@@ -89,20 +90,23 @@ def loop_rate(assets, mode: str, options: dict | None = None) -> tuple[float, fl
 def main() -> None:
     single_thread()
     assets = TownAssets.load(TOWN)
-    raw, n_veh = raw_rate(assets)
-    wr, _ = loop_rate(assets, "world_render")
-    ip, _ = loop_rate(assets, "inproc")
-    zn, zn_total = loop_rate(assets, "zenoh")
-    ipf, _ = loop_rate(assets, "inproc", {"wants_frames": True})
-    znf, _ = loop_rate(assets, "zenoh", {"wants_frames": True})
-    emit("loop", town=TOWN, traffic=TRAFFIC, vehicles=n_veh, episodes=len(EPISODES),
-         raw_sumo_x_realtime=round(raw, 1), world_render_x_realtime=round(wr, 1),
-         inproc_oracle_x_realtime=round(ip, 1), zenoh_oracle_x_realtime=round(zn, 1),
-         zenoh_oracle_incl_process_start_x_realtime=round(zn_total, 1),
-         inproc_oracle_frames_every_replan_x_realtime=round(ipf, 1),
-         zenoh_oracle_frames_every_replan_x_realtime=round(znf, 1),
-         zenoh_vs_raw_ratio=round(zn / raw, 4), zenoh_vs_inproc_ratio=round(zn / ip, 3),
-         target_zenoh_x_realtime=50, meets_target=zn >= 50)
+    out = {"town": TOWN, "episodes": len(EPISODES), "plan_latency_s": EpisodeConfig().plan_latency_s}
+    for traffic in DENSITIES:
+        raw, n_veh = raw_rate(assets, traffic)
+        wr, _ = loop_rate(assets, "world_render", traffic)
+        ip, _ = loop_rate(assets, "inproc", traffic)
+        zn, zn_total = loop_rate(assets, "zenoh", traffic)
+        ipf, _ = loop_rate(assets, "inproc", traffic, {"wants_frames": True})
+        znf, _ = loop_rate(assets, "zenoh", traffic, {"wants_frames": True})
+        out[traffic] = {"vehicles": n_veh, "raw_sumo_x_realtime": round(raw, 1),
+                        "world_render_x_realtime": round(wr, 1), "inproc_oracle_x_realtime": round(ip, 1),
+                        "zenoh_oracle_x_realtime": round(zn, 1),
+                        "zenoh_oracle_incl_process_start_x_realtime": round(zn_total, 1),
+                        "inproc_oracle_frames_every_replan_x_realtime": round(ipf, 1),
+                        "zenoh_oracle_frames_every_replan_x_realtime": round(znf, 1),
+                        "zenoh_vs_raw_ratio": round(zn / raw, 4), "zenoh_vs_inproc_ratio": round(zn / ip, 3),
+                        "meets_target": zn >= 50}
+    emit("loop", target_zenoh_x_realtime=50, **out)
 
 
 if __name__ == "__main__":

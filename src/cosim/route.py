@@ -109,13 +109,27 @@ def pieces_behind(nm: NetMap, lane_id: str, pos_m: float, horizon_m: float) -> l
     return out
 
 
+def _lane_slice(nm: NetMap, lane_id: str, from_m: float, to_m: float) -> np.ndarray:
+    """Vertices of a lane's centre line between two lane positions (SUMO lengths, not shape lengths)."""
+    ln = nm.lanes[lane_id]
+    cum = nm.lane_arc(lane_id)
+    scale = ln.length_m / max(cum[-1], 1e-9)
+    a, b = max(from_m / scale, 0.0), min(to_m / scale, cum[-1])
+    if b <= a:
+        b = a
+    i, j = np.searchsorted(cum, [a, b], side="right") - 1
+    i, j = min(max(i, 0), len(cum) - 2), min(max(j, 0), len(cum) - 2)
+    sh = ln.shape
+
+    def at(k, s):
+        u = (s - cum[k]) / max(cum[k + 1] - cum[k], 1e-12)
+        return sh[k] + u * (sh[k + 1] - sh[k])
+
+    return np.vstack([at(i, a)[None], sh[i + 1:j + 1], at(j, b)[None]])
+
+
 def path_polyline(nm: NetMap, pieces: list[Piece]) -> np.ndarray:
-    pts = []
-    for p in pieces:
-        ln = nm.lanes[p.lane_id]
-        scale = ln.length_m / max(geo.cumulative_length(ln.shape)[-1], 1e-9)  # SUMO lengths vs shape
-        seg = geo.sub_polyline(ln.shape, p.from_m / scale, p.to_m / scale)
-        pts.append(seg)
+    pts = [_lane_slice(nm, p.lane_id, p.from_m, p.to_m) for p in pieces]
     return geo.dedupe(np.vstack(pts)) if pts else np.zeros((0, 2))
 
 

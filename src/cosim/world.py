@@ -272,21 +272,22 @@ class World:
         cls = "bus" if vclass == "bus" else "bike" if vclass == "bicycle" else "car"
         return cls, v.getLength(vid), v.getWidth(vid), v.getHeight(vid)
 
+    def _state(self, vid: str, r: dict) -> VehicleState | None:
+        tc = self.sumo.constants
+        dims = self._dims.get(vid)
+        if dims is None or tc.VAR_POSITION not in r:
+            return None
+        cls, length, width, height = dims
+        fx, fy = r[tc.VAR_POSITION]
+        yaw = geo.sumo_angle_to_yaw(r[tc.VAR_ANGLE])
+        return VehicleState(vid, cls, fx - length / 2 * math.cos(yaw), fy - length / 2 * math.sin(yaw),
+                            yaw, r[tc.VAR_SPEED], length, width, height, bool(r[tc.VAR_STOPSTATE] & 2))
+
     def vehicles(self) -> list[VehicleState]:
         """Every other vehicle, read from libsumo subscriptions (one call per step)."""
         if self._vehicles is None:
-            tc = self.sumo.constants
-            out = []
-            for vid, r in sorted(self.sumo.vehicle.getAllSubscriptionResults().items()):
-                dims = self._dims.get(vid)
-                if dims is None or tc.VAR_POSITION not in r:
-                    continue
-                cls, length, width, height = dims
-                fx, fy = r[tc.VAR_POSITION]
-                yaw = geo.sumo_angle_to_yaw(r[tc.VAR_ANGLE])
-                out.append(VehicleState(vid, cls, fx - length / 2 * math.cos(yaw), fy - length / 2 * math.sin(yaw),
-                                        yaw, r[tc.VAR_SPEED], length, width, height, bool(r[tc.VAR_STOPSTATE] & 2)))
-            self._vehicles = out
+            results = self.sumo.vehicle.getAllSubscriptionResults()
+            self._vehicles = [v for v in (self._state(vid, results[vid]) for vid in sorted(results)) if v]
         return self._vehicles
 
     def remove_vehicle(self, vid: str) -> None:
@@ -311,13 +312,18 @@ class World:
         pos = self.sumo.constants.VAR_POSITION
         cx, cy = float(c[0]), float(c[1])
         # prefilter on SUMO's front-bumper positions: nothing over 15 m + a bus length away can touch us
-        near = {vid for vid, r in self.sumo.vehicle.getAllSubscriptionResults().items()
-                if pos in r and abs(r[pos][0] - cx) < 30.0 and abs(r[pos][1] - cy) < 30.0}
+        results = self.sumo.vehicle.getAllSubscriptionResults()
+        near = [vid for vid, r in results.items()
+                if pos in r and abs(r[pos][0] - cx) < 30.0 and abs(r[pos][1] - cy) < 30.0]
         if not near:
             return []
         mine = self.ego_corners()
-        return [veh.id for veh in self.vehicles() if veh.id in near
-                and math.hypot(veh.x_m - cx, veh.y_m - cy) <= 15.0 and geo.boxes_overlap(mine, veh.corners())]
+        hits = []
+        for vid in sorted(near):
+            veh = self._state(vid, results[vid])
+            if veh and math.hypot(veh.x_m - cx, veh.y_m - cy) <= 15.0 and geo.boxes_overlap(mine, veh.corners()):
+                hits.append(veh.id)
+        return hits
 
     def ego_offroad(self) -> bool:
         """Off every car lane and junction, and not in a parking bay."""
@@ -376,12 +382,12 @@ class World:
         return LaneLine(lane, local, s_all - s0[0], self.nm.lanes[lane].width_m)
 
     def _obstacles(self, pose, k: int, rng: float) -> list[Obstacle]:
-        rows = []
-        for veh in self.vehicles():
-            local = geo.world_to_local([(veh.x_m, veh.y_m)], pose)[0]
-            dist = float(np.hypot(*local))
-            if dist <= rng:
-                rows.append((dist, veh, local))
+        vehicles = self.vehicles()
+        if not vehicles:
+            return []
+        local_all = geo.world_to_local(np.array([(v.x_m, v.y_m) for v in vehicles]), pose)
+        dist_all = np.hypot(local_all[:, 0], local_all[:, 1])
+        rows = [(float(dist_all[i]), vehicles[i], local_all[i]) for i in np.flatnonzero(dist_all <= rng)]
         rows.sort(key=lambda r: (r[0], r[1].id))
         out = []
         for _, veh, local in rows[:k]:

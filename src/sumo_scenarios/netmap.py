@@ -123,6 +123,13 @@ class NetMap:
         centre = geo.sub_polyline(ln.shape, bs.start_m, bs.end_m)
         return geo.band_polygon(centre, ln.width_m / 2, ln.width_m / 2)
 
+    def lane_arc(self, lane_id: str) -> np.ndarray:
+        """Cumulative arc length along the lane's shape vertices (cached)."""
+        cum = self._arc.get(lane_id)
+        if cum is None:
+            cum = self._arc[lane_id] = geo.cumulative_length(self.lanes[lane_id].shape)
+        return cum
+
     def car_lanes_of_edge(self, edge_id: str) -> list[str]:
         return [l for l in self.edges_lanes.get(edge_id, []) if self.lanes[l].allows_car]
 
@@ -133,6 +140,7 @@ class NetMap:
         return self._preds.get(lane_id, [])
 
     def __post_init__(self) -> None:
+        self._arc: dict[str, np.ndarray] = {}
         self._preds: dict[str, list[str]] = {}
         for frm, lks in self.links.items():
             for lk in lks:
