@@ -79,3 +79,13 @@ def test_oracle_succeeds_on_the_backbone_set(tmp_path):
     lines = (tmp_path / "results.jsonl").read_text().splitlines()
     run_suite(suite, tmp_path, workers=1, progress=False)
     assert (tmp_path / "results.jsonl").read_text().splitlines() == lines
+
+
+def test_plain_lockstep_also_drives(town_assets):
+    cfg = EpisodeConfig(town="grid", command="Stop at the bus stop", seed=0, plan_latency_s=0.0)
+    r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("grid"))
+    pipelined = run_episode(EpisodeConfig(town="grid", command="Stop at the bus stop", seed=0),
+                            InProcTransport(make_agent("oracle")), town_assets("grid"))
+    assert r["success"] and pipelined["success"]
+    # a plan answering each observation arrives either way; only when it takes effect differs
+    assert r["n_plans"] >= pipelined["n_plans"] - 1
