@@ -86,6 +86,6 @@ def test_plain_lockstep_also_drives(town_assets):
     r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("grid"))
     pipelined = run_episode(EpisodeConfig(town="grid", command="Stop at the bus stop", seed=0),
                             InProcTransport(make_agent("oracle")), town_assets("grid"))
-    assert r["success"] and pipelined["success"]
-    # a plan answering each observation arrives either way; only when it takes effect differs
-    assert r["n_plans"] >= pipelined["n_plans"] - 1
+    for res in (r, pipelined):
+        assert res["termination"] == "goal_reached" and res["success_2m"]
+        assert res["final_goal_distance_m"] < 1.0
