@@ -29,9 +29,15 @@ class FrenetFrame:
         return geo.interpolate(self.centre, np.asarray(s, float) - self.s0)[1]
 
     def curvature(self, s, ds: float = 1.0) -> np.ndarray:
-        s = np.asarray(s, float)
-        h1, h0 = self.heading(s + ds / 2), self.heading(s - ds / 2)
-        return geo.wrap_angle(h1 - h0) / ds
+        """Signed curvature (1/m, left positive) of the circle through the points at s - ds, s, s + ds."""
+        s = np.asarray(s, float).reshape(-1) - self.s0
+        a, _ = geo.interpolate(self.centre, s - ds)
+        b, _ = geo.interpolate(self.centre, s)
+        c, _ = geo.interpolate(self.centre, s + ds)
+        ab, bc, ac = b - a, c - b, c - a
+        cross = ab[:, 0] * bc[:, 1] - ab[:, 1] * bc[:, 0]
+        denom = np.linalg.norm(ab, axis=1) * np.linalg.norm(bc, axis=1) * np.linalg.norm(ac, axis=1)
+        return np.where(denom > 1e-12, 2.0 * cross / np.maximum(denom, 1e-12), 0.0)
 
 
 def quintic(d0: float, dd0: float, ddd0: float, d1: float, length: float):

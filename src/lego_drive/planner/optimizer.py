@@ -10,7 +10,8 @@ as "F_b xi = e_b with e_b in a set" so that they can be met by projection:
   x - x_o(t) = a d cos(alpha), y - y_o(t) = b d sin(alpha), d >= 1;
 - speed:        (x', y') = d_v (cos a_v, sin a_v), 0 <= d_v <= v_max;
 - acceleration and curvature: (x'', y'') = a_lon t^ + a_lat n^ (t^ along the velocity),
-  |a| <= a_max, |a_lat| <= kappa_max d_v^2;
+  |a| <= a_max, |a_lat| <= min(kappa_max (d_v^2 + V0^2), a_max), V0 = 1 m/s: a curvature bound
+  that stays well-posed at standstill, where the lateral direction is undefined;
 - lane bounds:  d_min + w/2 <= y <= d_max - w/2.
 
 Solved by a fixed number of scaled-ADMM iterations: a least-squares step on xi whose matrix
@@ -27,17 +28,21 @@ import torch
 
 from lego_drive.planner.basis import bernstein
 
+V0_SQ = 1.0  # (m/s)^2: the speed floor of the curvature bound
+
 
 @dataclass(frozen=True)
 class OptimizerConfig:
+    """Defaults from a sweep on the seeded scene set (see docs/planner.md)."""
+
     order: int = 10
     horizon_s: float = 6.0
     n_samples: int = 100
     iterations: int = 150
-    rho_obstacle: float = 1.0
-    rho_velocity: float = 1.0
-    rho_accel: float = 1.0
-    rho_lane: float = 1.0
+    rho_obstacle: float = 20.0
+    rho_velocity: float = 20.0
+    rho_accel: float = 20.0
+    rho_lane: float = 20.0
     jerk_weight: float = 1.0
     partial_indices: tuple[int, ...] = ()  # coefficients of xi = (c_x, c_y) fixed by A~ xi = xi~
     ego_length_m: float = 4.6
@@ -105,12 +110,15 @@ class TrajectoryOptimizer(torch.nn.Module):
         My = Mx + c.rho_lane * P.T @ P
         A = np.vstack([P[0], Pd[0], Pdd[0], P[-1], Pd[-1], Pdd[-1]])  # 6 boundary rows per axis
         self.partial = [tuple(i for i in c.partial_indices if i < n), tuple(i - n for i in c.partial_indices if i >= n)]
-        kkt_inv = []
+        kkt_inv, kkt0_inv = [], []
         for M, part in ((Mx, self.partial[0]), (My, self.partial[1])):
             Aa = np.vstack([A] + [np.eye(n)[list(part)]] if part else [A])
             m = Aa.shape[0]
             K = np.block([[M, Aa.T], [Aa, np.zeros((m, m))]])
             kkt_inv.append(np.linalg.inv(K))
+            # the start: minimum jerk under the equalities alone (the boundary rows remove jerk's null space)
+            K0 = np.block([[Q, Aa.T], [Aa, np.zeros((m, m))]])
+            kkt0_inv.append(np.linalg.inv(K0))
         sizes = {len(self.partial[0]), len(self.partial[1])}
         if len(sizes) != 1:
             raise ValueError("partial_indices must fix as many x as y coefficients")
@@ -123,6 +131,7 @@ class TrajectoryOptimizer(torch.nn.Module):
         self.register_buffer("Pddd", as_t(Pddd))
         self.register_buffer("basis", as_t(np.vstack([P, Pd, Pdd])))  # (3N, n)
         self.register_buffer("kkt_inv", as_t(np.stack(kkt_inv)))  # (2, n+m, n+m)
+        self.register_buffer("kkt0_inv", as_t(np.stack(kkt0_inv)))
         self.n = n
 
     @property
@@ -141,10 +150,10 @@ class TrajectoryOptimizer(torch.nn.Module):
             b = torch.cat([b, torch.stack([partial[:, :k], partial[:, k:]], dim=1)], dim=2)
         return b
 
-    def _solve_xi(self, lin: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-        """xi from the fixed KKT inverse: lin (B, 2, n) linear term, b (B, 2, m) equality right side."""
+    def _solve_xi(self, lin: torch.Tensor, b: torch.Tensor, inv: torch.Tensor | None = None) -> torch.Tensor:
+        """xi from a fixed KKT inverse: lin (B, 2, n) linear term, b (B, 2, m) equality right side."""
         rhs = torch.cat([lin, b], dim=2)  # (B, 2, n+m)
-        sol = torch.einsum("aij,baj->bai", self.kkt_inv, rhs)
+        sol = torch.einsum("aij,baj->bai", self.kkt_inv if inv is None else inv, rhs)
         return sol[..., : self.n]
 
     def forward(self, prob: PlanningProblem, iterations: int | None = None, partial: torch.Tensor | None = None,
@@ -169,7 +178,7 @@ class TrajectoryOptimizer(torch.nn.Module):
         y_hi = prob.lane[:, 1:2] - c.ego_width_m / 2
         rho_o, rho_v, rho_a, rho_l = c.rho_obstacle, c.rho_velocity, c.rho_accel, c.rho_lane
 
-        xi = self._solve_xi(torch.zeros(B, 2, self.n, dtype=t.dtype, device=t.device), b)
+        xi = self._solve_xi(torch.zeros(B, 2, self.n, dtype=t.dtype, device=t.device), b, self.kkt0_inv)
         # scaled duals, one per constraint row: obstacles (B,K,2,N), velocity/accel (B,2,N), lane (B,N)
         if init_duals is not None:
             w_o, w_v, w_a, w_l = self.unpack_duals(init_duals)
@@ -198,7 +207,7 @@ class TrajectoryOptimizer(torch.nn.Module):
             za = acc + w_a
             a_lon = za[:, 0] * cos_v + za[:, 1] * sin_v
             a_lat = -za[:, 0] * sin_v + za[:, 1] * cos_v
-            lat_cap = torch.minimum(k_max * d_v**2, a_max)
+            lat_cap = torch.minimum(k_max * (d_v**2 + V0_SQ), a_max)
             a_lat = torch.maximum(torch.minimum(a_lat, lat_cap), -lat_cap)
             a_lon = torch.maximum(torch.minimum(a_lon, a_max), -a_max)
             mag = torch.sqrt(a_lon**2 + a_lat**2 + 1e-12)
@@ -279,7 +288,8 @@ class TrajectoryOptimizer(torch.nn.Module):
             "lane_m": torch.clamp(torch.maximum(pos[:, 1] - lane_hi, lane_lo - pos[:, 1]), min=0).amax(dim=1),
             "speed_mps": torch.clamp(speed - v_max, min=0).amax(dim=1),
             "accel_mps2": torch.clamp(amag - a_max, min=0).amax(dim=1),
-            "lat_accel_mps2": torch.clamp(a_lat.abs() - torch.minimum(k_max * speed**2, a_max), min=0).amax(dim=1),
+            "lat_accel_mps2": torch.clamp(a_lat.abs() - torch.minimum(k_max * (speed**2 + V0_SQ), a_max),
+                                          min=0).amax(dim=1),
             "boundary": bc.abs().amax(dim=1),
         }
         dt = float(self.cfg.horizon_s) / (self.cfg.n_samples - 1)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lego_drive.planner.basis import bernstein
-from lego_drive.planner.optimizer import OptimizerConfig
+from lego_drive.planner.optimizer import V0_SQ, OptimizerConfig
 
 
 @dataclass
@@ -94,11 +94,12 @@ class IpoptSolver:
         lbg += [0.0] * (2 * N)
         ubg += [ca.inf] * (2 * N)
         cross = vx * ay - vy * ax
-        # |a_lat| = |cross| / v <= min(kappa v^2, a_max), written linearly in `cross` (squared forms
-        # with v^6 are badly scaled and stall IPOPT); v is smoothed so the rows stay regular at rest
+        # |a_lat| = |cross| / v <= min(kappa (v^2 + V0^2), a_max), as in the torch layer, written
+        # linearly in `cross` (squared forms with v^6 are badly scaled and stall IPOPT)
         if curvature:
-            v = ca.sqrt(sp2 + 1e-2)
-            g += [kmax * v**3 - cross, kmax * v**3 + cross, amax * v - cross, amax * v + cross]
+            v = ca.sqrt(sp2 + 1e-4)
+            g += [kmax * (sp2 + V0_SQ) * v - cross, kmax * (sp2 + V0_SQ) * v + cross, amax * v - cross,
+                  amax * v + cross]
             lbg += [0.0] * (4 * N)
             ubg += [ca.inf] * (4 * N)
         tt = ca.DM(t)

@@ -1,0 +1,98 @@
+import numpy as np
+import pytest
+import torch
+
+from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptimizer
+from lego_drive.planner.reference import osqp_convex
+from lego_drive.planner.scenes import infeasible_scenes, random_scenes
+
+
+def free_problem(B=3, dtype=torch.float64) -> PlanningProblem:
+    """No obstacles, loose bounds: the convex part alone decides the solution."""
+    init = torch.tensor([[0, 0.2, 8, 0, 0.5, 0], [0, 0, 10, 0.5, 0, 0], [0, -0.3, 6, 0, -0.5, 0.2]], dtype=dtype)[:B]
+    term = torch.tensor([[55, 3.5, 9, 0, 0, 0], [50, 0, 6, 0, 0, 0], [20, 0.1, 0, 0, 0, 0]], dtype=dtype)[:B]
+    return PlanningProblem(init, term, torch.zeros(B, 5, 6, dtype=dtype), torch.zeros(B, 5, dtype=dtype),
+                           torch.tensor([[-20.0, 20.0]] * B, dtype=dtype), torch.tensor([[40.0, 20.0, 5.0]] * B,
+                                                                                         dtype=dtype))
+
+
+def test_matches_osqp_without_obstacles_or_active_bounds():
+    opt = TrajectoryOptimizer(OptimizerConfig(iterations=200))
+    prob = free_problem()
+    sol = opt(prob)
+    for i in range(prob.batch):
+        ref = osqp_convex(opt.cfg, prob.init[i].numpy(), prob.term[i].numpy())
+        assert ref.ok
+        xy_ref = ref.xi @ opt.P.numpy().T
+        err = np.abs(np.stack([sol.x[i].numpy(), sol.y[i].numpy()]) - xy_ref).max()
+        assert err < 1e-3, err
+
+
+def test_boundary_conditions_hold():
+    opt = TrajectoryOptimizer(OptimizerConfig(iterations=60))
+    prob, _ = random_scenes(32, seed=3)
+    sol = opt(prob)
+    assert float(sol.residuals["boundary"].max()) < 1e-4
+
+
+def test_float32_and_float64_agree():
+    prob, _ = random_scenes(8, seed=4)
+    a = TrajectoryOptimizer(OptimizerConfig(iterations=40))(prob)
+    b = TrajectoryOptimizer(OptimizerConfig(iterations=40), dtype=torch.float32)(prob.to(torch.float32))
+    assert b.x.dtype == torch.float32
+    assert float((a.x - b.x.double()).abs().max()) < 0.05
+
+
+def test_active_constraints_are_met_on_simple_scenes():
+    # a stationary car 30 m ahead in our lane and a lane change past it
+    opt = TrajectoryOptimizer(OptimizerConfig(iterations=200))
+    prob = free_problem(1)
+    prob.init[0] = torch.tensor([0, 0, 10, 0, 0, 0], dtype=torch.float64)
+    prob.term[0] = torch.tensor([60, 3.5, 10, 0, 0, 0], dtype=torch.float64)
+    prob.obstacles[0, 0] = torch.tensor([30.0, 0.0, 0.0, 0.0, 4.5, 1.8], dtype=torch.float64)
+    prob.obstacle_mask[0, 0] = 1.0
+    prob.lane[0] = torch.tensor([-1.75, 5.25], dtype=torch.float64)
+    prob.limits[0] = torch.tensor([14.0, 4.0, 0.25], dtype=torch.float64)
+    sol = opt(prob)
+    assert float(sol.max_violation[0]) < 0.05
+    unconstrained = opt(prob, iterations=0)
+    assert float(unconstrained.residuals["collision_m"][0]) > 0.05  # the constraint really was active
+
+
+def test_gradients_agree_with_finite_differences():
+    cfg = OptimizerConfig(iterations=15)
+    opt = TrajectoryOptimizer(cfg)
+    prob, _ = random_scenes(2, seed=5)
+    term = prob.term.clone().requires_grad_(True)
+
+    def f(tm):
+        p = PlanningProblem(prob.init, tm, prob.obstacles, prob.obstacle_mask, prob.lane, prob.limits)
+        s = opt(p)
+        return (s.x[:, 40] ** 2 + 3 * s.y[:, 70] + s.speed[:, 20]).sum()
+
+    f(term).backward()
+    g = term.grad.clone()
+    eps = 1e-6
+    for i, j in [(0, 0), (0, 1), (1, 2), (1, 1)]:
+        tp, tn = prob.term.clone(), prob.term.clone()
+        tp[i, j] += eps
+        tn[i, j] -= eps
+        fd = (f(tp) - f(tn)).item() / (2 * eps)
+        assert g[i, j].item() == pytest.approx(fd, rel=1e-4, abs=1e-6)
+
+
+def test_infeasible_scenes_stay_finite_and_say_so():
+    opt = TrajectoryOptimizer(OptimizerConfig(iterations=100))
+    sol = opt(infeasible_scenes(16))
+    for v in (sol.x, sol.y, sol.speed, sol.coeffs, sol.cost):
+        assert torch.isfinite(v).all()
+    assert (sol.residuals["collision_m"] > 0.05).all()
+
+
+def test_obstacle_slots_are_checked():
+    opt = TrajectoryOptimizer()
+    p = free_problem(1)
+    bad = PlanningProblem(p.init, p.term, torch.zeros(1, 3, 6, dtype=torch.float64), torch.zeros(1, 3,
+                          dtype=torch.float64), p.lane, p.limits)
+    with pytest.raises(ValueError, match="5 obstacle slots"):
+        opt(bad)
