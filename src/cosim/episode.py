@@ -113,16 +113,27 @@ def _plan_to_world(plan: Plan, pose: EgoPose, t0: float, stops: bool) -> WorldPl
     return WorldPlan(t0 + plan.t_s, xy, plan.speed_mps.astype(float), stops)
 
 
-def _metrics(trace: EpisodeTrace) -> dict:
+def _metrics(trace: EpisodeTrace, goal: Goal | None = None) -> dict:
+    """Comfort metrics of the driven trajectory.
+
+    `smoothness_mps2` is our reading of the paper's smoothness ("how gradually the trajectory
+    approaches the goal"): the RMS of the second time derivative of the distance to the goal.
+    """
     v = np.asarray(trace.speed)
     if len(v) < 4:
-        return {"mean_abs_jerk_mps3": 0.0, "mean_abs_accel_mps2": 0.0, "mean_speed_mps": 0.0}
+        return {"mean_abs_jerk_mps3": 0.0, "mean_abs_accel_mps2": 0.0, "mean_speed_mps": 0.0,
+                "smoothness_mps2": 0.0}
     a = np.diff(v) / STEP_S
     jerk = np.diff(a) / STEP_S
     yaw = np.unwrap(np.asarray(trace.yaw))
     lat = v[1:] * np.diff(yaw) / STEP_S
-    return {"mean_abs_jerk_mps3": float(np.mean(np.abs(jerk))), "mean_abs_accel_mps2": float(np.mean(np.abs(a))),
-            "mean_abs_lat_accel_mps2": float(np.mean(np.abs(lat))), "mean_speed_mps": float(np.mean(v))}
+    out = {"mean_abs_jerk_mps3": float(np.mean(np.abs(jerk))), "mean_abs_accel_mps2": float(np.mean(np.abs(a))),
+           "mean_abs_lat_accel_mps2": float(np.mean(np.abs(lat))), "mean_speed_mps": float(np.mean(v)),
+           "smoothness_mps2": 0.0}
+    if goal is not None:
+        dist = np.hypot(*(np.asarray(trace.xy) - goal.point).T)
+        out["smoothness_mps2"] = float(np.sqrt(np.mean((np.diff(dist, 2) / STEP_S**2) ** 2)))
+    return out
 
 
 def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets | None = None,
@@ -168,7 +179,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     finally:
         if world is not None:
             world.close()
-    result.update(_metrics(trace))
+    result.update(_metrics(trace, goal))
     result["rejected_messages"] = transport.decoder.rejected_total
     result["wall_seconds"] = round(time.perf_counter() - wall0, 3)
     if out_dir is not None:

@@ -66,10 +66,16 @@ def test_ungroundable_command_says_why(town_assets):
     assert r["termination"] == "error" and "allows turn left" in r["error"]
 
 
-def test_oracle_succeeds_on_the_backbone_set(tmp_path):
+@pytest.fixture(scope="module")
+def oracle_run(tmp_path_factory):
     suite = load_suite("suites/backbone_oracle.toml")
+    out = tmp_path_factory.mktemp("oracle")
+    return suite, out, run_suite(suite, out, workers=2, progress=False)
+
+
+def test_oracle_succeeds_on_the_backbone_set(oracle_run):
+    suite, tmp_path, results = oracle_run
     assert len(suite.episodes()) >= 36 and len(suite.towns) == 6 and len(suite.commands) >= 6
-    results = run_suite(suite, tmp_path, workers=2, progress=False)
     s = summarise(results)
     assert s["errors"] == 0, [r["error"] for r in results if r["error"]]
     assert s["success_rate"] >= 0.9, s
@@ -89,3 +95,16 @@ def test_plain_lockstep_also_drives(town_assets):
     for res in (r, pipelined):
         assert res["termination"] == "goal_reached" and res["success_2m"]
         assert res["final_goal_distance_m"] < 1.0
+
+
+def test_planner_agent_succeeds_with_less_jerk_than_the_oracle(oracle_run, tmp_path):
+    import statistics
+
+    _, _, oracle = oracle_run
+    suite = load_suite("suites/backbone_planner.toml")
+    planner = run_suite(suite, tmp_path, workers=2, progress=False)
+    s = summarise(planner)
+    assert s["errors"] == 0 and s["collisions"] == 0
+    assert s["success_rate"] >= 0.9, s
+    for metric in ("mean_abs_jerk_mps3", "smoothness_mps2"):
+        assert statistics.mean(r[metric] for r in planner) < statistics.mean(r[metric] for r in oracle), metric

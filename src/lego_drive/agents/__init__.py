@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-AGENTS = ("oracle",)
+AGENTS = ("oracle", "planner")
 
 
 def make_agent(name: str, **kwargs) -> Callable:
@@ -11,4 +11,8 @@ def make_agent(name: str, **kwargs) -> Callable:
         from lego_drive.agents.oracle import OracleAgent
 
         return OracleAgent(**kwargs)
+    if name == "planner":
+        from lego_drive.agents.planner import PlannerAgent
+
+        return PlannerAgent(**kwargs)
     raise ValueError(f"unknown agent {name!r}; available: {', '.join(AGENTS)}")

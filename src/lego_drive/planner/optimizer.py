@@ -8,7 +8,7 @@ as "F_b xi = e_b with e_b in a set" so that they can be met by projection:
 
 - collision with K obstacles, ellipses moving at constant velocity (polar form):
   x - x_o(t) = a d cos(alpha), y - y_o(t) = b d sin(alpha), d >= 1;
-- speed:        (x', y') = d_v (cos a_v, sin a_v), 0 <= d_v <= v_max;
+- speed:        (x', y') = d_v (cos a_v, sin a_v), 0 <= d_v <= v_max, x' >= 0 (no reversing);
 - acceleration and curvature: (x'', y'') = a_lon t^ + a_lat n^ (t^ along the velocity),
   |a| <= a_max, |a_lat| <= min(kappa_max (d_v^2 + V0^2), a_max), V0 = 1 m/s: a curvature bound
   that stays well-posed at standstill, where the lateral direction is undefined;
@@ -200,6 +200,7 @@ class TrajectoryOptimizer(torch.nn.Module):
             ex = torch.where(mask[..., None] > 0, ox + a_ax * d_o * torch.cos(alpha), zx + ox)
             ey = torch.where(mask[..., None] > 0, oy + b_ax * d_o * torch.sin(alpha), zy + oy)
             zv = vel + w_v
+            zv = torch.stack([torch.clamp(zv[:, 0], min=0.0), zv[:, 1]], dim=1)  # forward only
             speed = torch.sqrt(zv[:, 0] ** 2 + zv[:, 1] ** 2 + 1e-12)
             cos_v, sin_v = zv[:, 0] / speed, zv[:, 1] / speed
             d_v = torch.minimum(speed, v_max)
@@ -219,7 +220,7 @@ class TrajectoryOptimizer(torch.nn.Module):
             # dual steps
             w_o = zx + ox - ex, zy + oy - ey
             w_o = torch.stack(w_o, dim=2)
-            w_v = zv - e_v
+            w_v = vel + w_v - e_v
             w_a = za - e_a
             w_l = zl - e_l
             # the least-squares step on xi
@@ -286,7 +287,7 @@ class TrajectoryOptimizer(torch.nn.Module):
         residuals = {
             "collision_m": pen.amax(dim=(1, 2)),
             "lane_m": torch.clamp(torch.maximum(pos[:, 1] - lane_hi, lane_lo - pos[:, 1]), min=0).amax(dim=1),
-            "speed_mps": torch.clamp(speed - v_max, min=0).amax(dim=1),
+            "speed_mps": torch.maximum(torch.clamp(speed - v_max, min=0), torch.clamp(-vel[:, 0], min=0)).amax(dim=1),
             "accel_mps2": torch.clamp(amag - a_max, min=0).amax(dim=1),
             "lat_accel_mps2": torch.clamp(a_lat.abs() - torch.minimum(k_max * (speed**2 + V0_SQ), a_max),
                                           min=0).amax(dim=1),

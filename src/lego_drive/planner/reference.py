@@ -90,9 +90,9 @@ class IpoptSolver:
         lbg += [0.0] * (2 * N)
         ubg += [ca.inf] * (2 * N)
         sp2 = vx**2 + vy**2
-        g += [vmax**2 - sp2, amax**2 - (ax**2 + ay**2)]
-        lbg += [0.0] * (2 * N)
-        ubg += [ca.inf] * (2 * N)
+        g += [vmax**2 - sp2, amax**2 - (ax**2 + ay**2), vx]  # speed, acceleration, no reversing
+        lbg += [0.0] * (3 * N)
+        ubg += [ca.inf] * (3 * N)
         cross = vx * ay - vy * ax
         # |a_lat| = |cross| / v <= min(kappa (v^2 + V0^2), a_max), as in the torch layer, written
         # linearly in `cross` (squared forms with v^6 are badly scaled and stall IPOPT)

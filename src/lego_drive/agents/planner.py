@@ -1,0 +1,71 @@
+"""The planner agent: goal hint -> terminal state -> differentiable optimizer -> Plan.
+
+The terminal state p_term (where the ego should be, and how fast, 6 s from now) comes from the
+oracle's longitudinal reasoning — the stop at the goal, the gap to the vehicle ahead, red
+lights, yielding — the role LeGo-Drive gives its NeuralPlanner. The trajectory itself is the
+optimizer's: minimum jerk under speed, acceleration, curvature, lane and collision
+constraints with the 5 nearest obstacles, in the Frenet frame of the ego lane.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from cosim.messages import Observation, Plan
+from lego_drive.agents.oracle import OracleAgent, OracleConfig
+from lego_drive.frenet import FrenetFrame
+from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptimizer
+
+V_MAX_MPS, A_MAX_MPS2, KAPPA_MAX = 16.0, 4.0, 0.25
+
+
+class PlannerAgent:
+    name = "planner"
+
+    def __init__(self, iterations: int = 100, wants_frames: bool = False, oracle: OracleConfig | None = None):
+        self.oracle = OracleAgent(oracle)
+        self.opt = TrajectoryOptimizer(OptimizerConfig(iterations=iterations))
+        self.wants_frames = wants_frames
+        self.last_violation = 0.0
+
+    def __call__(self, obs: Observation) -> Plan:
+        if obs.goal_hint is None:
+            raise ValueError("the planner agent needs a goal hint in the observation (or a goal network)")
+        ref = self.oracle.plan(obs)  # the terminal state comes from here
+        snap = obs.snapshot
+        line = snap.ego_lane
+        fr = FrenetFrame(line.centre, float(line.s_m[0]))
+        # initial state: the rear axle at the ego-frame origin, heading +x
+        (s0,), (d0,) = fr.to_frenet([(0.0, 0.0)])
+        h0 = float(fr.heading([s0])[0])
+        v0 = snap.ego.speed_mps
+        rel = -h0  # ego yaw is 0 in its own frame
+        init = [s0, d0, v0 * math.cos(rel), v0 * math.sin(rel), snap.ego.accel_mps2 * math.cos(rel), 0.0]
+        (sf,), (df,) = fr.to_frenet([(ref.x_m[-1], ref.y_m[-1])])
+        vf = float(ref.speed_mps[-1])
+        term = [sf, df, vf, 0.0, 0.0, 0.0]
+        obst = np.zeros((self.opt.max_obstacles, 6))
+        mask = np.zeros(self.opt.max_obstacles)
+        for k, ob in enumerate(snap.obstacles[: self.opt.max_obstacles]):
+            (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
+            ho = float(fr.heading([so])[0])
+            vs = ob.vx_mps * math.cos(ho) + ob.vy_mps * math.sin(ho)
+            vd = -ob.vx_mps * math.sin(ho) + ob.vy_mps * math.cos(ho)
+            obst[k] = [so, do, vs, vd, ob.length_m, ob.width_m]
+            mask[k] = 1.0
+        half_w = snap.ego.width_m / 2 + 0.3
+        lane = [min(snap.road_right_m, d0 - half_w, df - half_w), max(snap.road_left_m, d0 + half_w, df + half_w)]
+        T = lambda a: torch.as_tensor(np.asarray(a, float)[None], dtype=torch.float64)  # noqa: E731
+        prob = PlanningProblem(T(init), T(term), T(obst), T(mask), T(lane),
+                               T([max(V_MAX_MPS, v0 + 1.0), A_MAX_MPS2, KAPPA_MAX]))
+        with torch.no_grad():
+            sol = self.opt(prob)
+        self.last_violation = float(sol.max_violation[0])
+        s, d = sol.x[0].numpy(), sol.y[0].numpy()
+        xy, _ = fr.to_cartesian(s, d)
+        t = self.opt.t.numpy()
+        speed = np.maximum(sol.speed[0].numpy(), 0.0)
+        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(obs.goal_hint.x_m),
+                    float(obs.goal_hint.y_m), bool(ref.stops), agent=self.name)
