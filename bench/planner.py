@@ -74,7 +74,21 @@ def main() -> None:
         out[f"{key}_max_violation"] = round(max(ip_viol), 4) if ip_viol else None
         out[f"torch_max_violation_on_{key}_solved"] = round(max(t_viol), 4) if t_viol else None
     out["targets"] = {"speed_ratio_batch64": 100, "cost_ratio": 1.05, "batch1_ms": 5}
-    out["neural_planner"] = None  # not built yet: see the planner issue's note
+    from lego_drive.planner.neural import CHECKPOINT, evaluate_iterations, load
+
+    if CHECKPOINT.is_file():
+        model = load()
+        neural = {"iterations": model.cfg.iterations}
+        for b in (1, 64):
+            p = take(prob, slice(0, b)).to(torch.float32)
+            with torch.no_grad():
+                ts = timed(lambda: model(p), 5)
+            neural[f"ms_per_problem_batch{b}"] = round(statistics.median(ts) * 1e3 / b, 3)
+        ev = evaluate_iterations(model)
+        neural.update({k: ev[k] for k in ("target_share", "plain_iterations_to_target",
+                                          "neural_iterations_to_target")})
+        neural["share_within_0p05_by_iterations"] = {"plain": ev["plain"], "neural": ev["neural"]}
+        out["neural_planner"] = neural
     emit("planner", **out)
 
 

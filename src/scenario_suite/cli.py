@@ -158,6 +158,25 @@ def cmd_suite(args) -> int:
     return 1 if fails else 0
 
 
+def cmd_planner(args) -> int:
+    import torch
+
+    from lego_drive.planner import neural
+
+    torch.set_num_threads(1)
+    out = Path(args.out) if args.out else neural.CHECKPOINT
+    if args.action == "train":
+        metrics = neural.train(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, out=out)
+        print(json.dumps(metrics))
+        print(f"wrote {out}")
+        return 0
+    if not out.is_file():
+        raise ValueError(f"no checkpoint at {out}; train one with `lego-drive planner train`")
+    model = neural.load(out)
+    print(json.dumps(neural.evaluate_iterations(model)))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from cosim.looks import LOOK_NAMES
     from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
@@ -214,6 +233,15 @@ def build_parser() -> argparse.ArgumentParser:
     su.add_argument("--workers", type=int, default=1, help="parallel episode processes")
     su.add_argument("--quiet", action="store_true")
     su.set_defaults(fn=cmd_suite)
+
+    pl = sub.add_parser("planner", help="train or evaluate the NeuralPlanner")
+    pl.add_argument("action", choices=["train", "eval"])
+    pl.add_argument("--out", help="checkpoint path (default: the shipped lego_drive/models/neural_planner.pt)")
+    pl.add_argument("--steps", type=int, default=400)
+    pl.add_argument("--batch", type=int, default=32)
+    pl.add_argument("--lr", type=float, default=1e-3)
+    pl.add_argument("--seed", type=int, default=0)
+    pl.set_defaults(fn=cmd_planner)
 
     g = sub.add_parser("gallery", help="one frame of each town in each look")
     g.add_argument("--out", default="docs/gallery.png")

@@ -157,7 +157,9 @@ class TrajectoryOptimizer(torch.nn.Module):
         return sol[..., : self.n]
 
     def forward(self, prob: PlanningProblem, iterations: int | None = None, partial: torch.Tensor | None = None,
-                init_duals: torch.Tensor | None = None, return_history: bool = False) -> Solution:
+                init_duals: torch.Tensor | None = None, init_xi: torch.Tensor | None = None,
+                return_history: bool = False) -> Solution:
+        """Solve a batch. `init_xi` (B, 2, n) replaces the minimum-jerk start (a learned warm start)."""
         c = self.cfg
         K = self._K_obs
         B = prob.batch
@@ -178,7 +180,10 @@ class TrajectoryOptimizer(torch.nn.Module):
         y_hi = prob.lane[:, 1:2] - c.ego_width_m / 2
         rho_o, rho_v, rho_a, rho_l = c.rho_obstacle, c.rho_velocity, c.rho_accel, c.rho_lane
 
-        xi = self._solve_xi(torch.zeros(B, 2, self.n, dtype=t.dtype, device=t.device), b, self.kkt0_inv)
+        if init_xi is None:
+            xi = self._solve_xi(torch.zeros(B, 2, self.n, dtype=t.dtype, device=t.device), b, self.kkt0_inv)
+        else:
+            xi = init_xi
         # scaled duals, one per constraint row: obstacles (B,K,2,N), velocity/accel (B,2,N), lane (B,N)
         if init_duals is not None:
             w_o, w_v, w_a, w_l = self.unpack_duals(init_duals)
@@ -194,11 +199,11 @@ class TrajectoryOptimizer(torch.nn.Module):
             # projections of F xi + w onto the constraint sets
             zx = pos[:, None, 0] + w_o[:, :, 0] - ox
             zy = pos[:, None, 1] + w_o[:, :, 1] - oy
-            alpha = torch.atan2(zy * a_ax, zx * b_ax)
-            dist = torch.sqrt((zx / a_ax) ** 2 + (zy / b_ax) ** 2 + 1e-12)
-            d_o = torch.clamp(dist, min=1.0)
-            ex = torch.where(mask[..., None] > 0, ox + a_ax * d_o * torch.cos(alpha), zx + ox)
-            ey = torch.where(mask[..., None] > 0, oy + b_ax * d_o * torch.sin(alpha), zy + oy)
+            # radial projection in ellipse-normalised coordinates: the polar form's closed solution
+            # (alpha = atan2(a zy, b zx), d = max(1, r)) without any trigonometry
+            r = torch.sqrt((zx / a_ax) ** 2 + (zy / b_ax) ** 2 + 1e-12)
+            grow = torch.where(mask[..., None] > 0, torch.clamp(1.0 / r, min=1.0), torch.ones_like(r))
+            ex, ey = ox + zx * grow, oy + zy * grow
             zv = vel + w_v
             zv = torch.stack([torch.clamp(zv[:, 0], min=0.0), zv[:, 1]], dim=1)  # forward only
             speed = torch.sqrt(zv[:, 0] ** 2 + zv[:, 1] ** 2 + 1e-12)
@@ -256,6 +261,28 @@ class TrajectoryOptimizer(torch.nn.Module):
     def dual_size(self) -> int:
         N, K = self.cfg.n_samples, self._K_obs
         return K * 2 * N + 2 * N + 2 * N + N
+
+    def violation_norm(self, xi: torch.Tensor, prob: PlanningProblem) -> torch.Tensor:
+        """(B,) ||max(0, g)||_2 over every constraint sample: L_planner of the paper."""
+        c = self.cfg
+        pos, vel, acc = xi @ self.P.T, xi @ self.Pd.T, xi @ self.Pdd.T
+        ob, t = prob.obstacles, self.t
+        wx = pos[:, None, 0] - (ob[:, :, 0:1] + ob[:, :, 2:3] * t)
+        wy = pos[:, None, 1] - (ob[:, :, 1:2] + ob[:, :, 3:4] * t)
+        a_ax = (ob[:, :, 4:5] + c.ego_length_m) / 2 + c.obstacle_margin_m
+        b_ax = (ob[:, :, 5:6] + c.ego_width_m) / 2 + c.obstacle_margin_m
+        r = torch.sqrt((wx / a_ax) ** 2 + (wy / b_ax) ** 2 + 1e-9)
+        pen = torch.clamp(1.0 - r, min=0.0) * torch.minimum(a_ax, b_ax) * prob.obstacle_mask[..., None]
+        speed = torch.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2 + 1e-9)
+        v_max, a_max, k_max = prob.limits[:, 0:1], prob.limits[:, 1:2], prob.limits[:, 2:3]
+        amag = torch.sqrt(acc[:, 0] ** 2 + acc[:, 1] ** 2 + 1e-9)
+        a_lat = (vel[:, 0] * acc[:, 1] - vel[:, 1] * acc[:, 0]) / torch.clamp(speed, min=1e-3)
+        lo = prob.lane[:, 0:1] + c.ego_width_m / 2
+        hi = prob.lane[:, 1:2] - c.ego_width_m / 2
+        parts = [pen.flatten(1), torch.clamp(pos[:, 1] - hi, min=0), torch.clamp(lo - pos[:, 1], min=0),
+                 torch.clamp(speed - v_max, min=0), torch.clamp(-vel[:, 0], min=0), torch.clamp(amag - a_max, min=0),
+                 torch.clamp(a_lat.abs() - torch.minimum(k_max * (speed**2 + V0_SQ), a_max), min=0)]
+        return torch.sqrt((torch.cat(parts, dim=1) ** 2).sum(dim=1) + 1e-12)
 
     def evaluate(self, xi: torch.Tensor, prob: PlanningProblem) -> Solution:
         """Sampled trajectory, cost and true constraint violations of coefficients `xi`."""

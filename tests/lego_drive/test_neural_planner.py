@@ -1,0 +1,43 @@
+import torch
+
+from lego_drive.planner.neural import CHECKPOINT, NeuralPlanner, evaluate_iterations, load
+from lego_drive.planner.scenes import random_scenes
+
+
+def test_shipped_checkpoint_loads_safely_and_plans():
+    assert CHECKPOINT.is_file()
+    ckpt = torch.load(CHECKPOINT, map_location="cpu", weights_only=True)
+    assert {"state_dict", "config", "optimizer_config", "train", "metrics"} <= set(ckpt)
+    assert ckpt["train"]["validation_data_hash"]
+    model = load()
+    prob, _ = random_scenes(8, seed=21)
+    with torch.no_grad():
+        sol = model(prob)
+    assert torch.isfinite(sol.x).all() and float(sol.residuals["boundary"].max()) < 1e-3
+
+
+def test_gradients_reach_the_network_through_the_optimizer():
+    model = NeuralPlanner()
+    with torch.no_grad():  # leave the zero init so the outputs actually depend on the weights
+        model.head_term.weight.normal_(0, 0.01)
+        model.head_xi.weight.normal_(0, 0.01)
+    prob, _ = random_scenes(16, seed=22)
+    loss, parts = model.loss(prob)
+    loss.backward()
+    for p in (model.head_term.weight, model.head_xi.weight, model.obstacle_net[0].weight):
+        assert p.grad is not None and torch.isfinite(p.grad).all() and p.grad.abs().sum() > 0
+
+
+def test_obstacle_encoding_is_permutation_invariant():
+    model = NeuralPlanner()
+    prob, _ = random_scenes(4, seed=23, dtype=torch.float32)
+    perm = torch.tensor([3, 0, 4, 1, 2])
+    shuffled = type(prob)(prob.init, prob.term, prob.obstacles[:, perm], prob.obstacle_mask[:, perm], prob.lane,
+                          prob.limits)
+    assert torch.allclose(model.features(prob), model.features(shuffled))
+
+
+def test_iteration_evaluation_reports_both_counts():
+    out = evaluate_iterations(load(), n=24)
+    assert out["plain_iterations_to_target"] in out["plain"]
+    assert set(out["plain"]) == set(out["neural"])
