@@ -28,7 +28,6 @@ from cosim.scenario import plan_scenario  # noqa: E402
 from cosim.commands import parse_atomic  # noqa: E402
 from cosim.transport import InProcTransport  # noqa: E402
 from cosim.world import World  # noqa: E402
-from lego_drive.agents import make_agent  # noqa: E402
 from scenario_suite.runner import run_single  # noqa: E402
 from sumo_scenarios.demand import routes_xml, traffic_trips  # noqa: E402
 

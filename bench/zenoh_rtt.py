@@ -6,7 +6,6 @@ trip (encode + decode both ways, no network): the difference is what zenoh costs
 """
 from __future__ import annotations
 
-import statistics
 import subprocess
 import sys
 from pathlib import Path

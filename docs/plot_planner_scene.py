@@ -5,7 +5,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse, Rectangle  # noqa: E402
 
 from lego_drive.planner import TrajectoryOptimizer  # noqa: E402
@@ -24,7 +23,6 @@ def main(out=Path(__file__).parent / "planner_scene.png", seed: int = 7):
     for y in (lo, hi):
         ax.axhline(y, color="k", lw=2)
     ax.axhline((lo + hi) / 2, color="k", lw=1, ls="--")
-    t = opt.t.numpy()
     cfg = opt.cfg
     for k in range(opt.max_obstacles):
         if prob.obstacle_mask[i, k] < 1:

@@ -234,7 +234,6 @@ def _ground_parking(cmd, scene, ego, path: _Path, vehicles) -> Goal:
 
 
 def _ground_behind(cmd, scene, ego, path: _Path, vehicles, allow_blocked: bool = False) -> Goal:
-    nm = scene.netmap
     cands = []
     for v in vehicles:
         if v.cls != cmd.target or not v.parked:

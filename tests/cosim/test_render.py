@@ -96,7 +96,6 @@ def test_overlapping_junction_surfaces_do_not_cancel(town_assets):
     # inside a junction the internal lanes and the junction shape overlap: all of it is road
     a = town_assets("arterial")
     j = a.netmap.junctions["J1"]
-    import math
 
     r = Renderer(a.scene, CameraModel.front(), "day")
     pose = (j.x_m - 30.0, j.y_m - 4.8, 0.0)  # 30 m before J1 on the eastbound approach

@@ -63,7 +63,6 @@ def test_collision_with_a_parked_car_is_detected(grid_world):
 
 def test_offroad_is_detected_and_bays_are_not_offroad(grid_world, town_assets):
     nm = town_assets("grid").netmap
-    e = grid_world.ego
     assert not grid_world.ego_offroad()
     (x, y), h = nm.point_on_lane("B1B2_0", 60.0, -25.0)  # 25 m to the right: in the field
     grid_world.set_ego(EgoPose(x, y, h, 0.0))

@@ -52,9 +52,9 @@ def osqp_convex(cfg: OptimizerConfig, init, term, lane=None) -> RefResult:
         hi.append(np.full(cfg.n_samples, lane[1] - hw))
     m = osqp.OSQP()
     m.setup(H, np.zeros(2 * n), sp.vstack(rows, format="csc"), np.concatenate(lo), np.concatenate(hi),
-            verbose=False, eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polish=True)
+            verbose=False, eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True)
     t0 = time.perf_counter()
-    r = m.solve()
+    r = m.solve(raise_error=False)
     return RefResult(r.x.reshape(2, n), r.info.status == "solved", time.perf_counter() - t0, r.info.iter)
 
 
