@@ -1,15 +1,19 @@
 """Planner speed and quality against IPOPT on the same seeded scenes, one thread.
 
-- ms per problem of the torch layer at batch 1, 16, 64, 256 (float64, CPU, default iterations);
-- IPOPT (CasADi SX, warm-started from the same minimum-jerk guess, 1 thread) ms per scene,
-  on the full problem and without the curvature rows;
-- cost ratio (torch / IPOPT) and max violation of both where IPOPT succeeds;
-- forward + backward ms at batch 64.
+Two configurations of the torch layer, both at the default iteration count:
+- `eager_f64`: plain eager torch in float64 (the reference, what the tests check);
+- `compiled_f32`: blocks of iterations fused with torch.compile, float32 (what you would deploy;
+  compilation happens once before timing and is reported as compile_s).
+For each: ms per problem at batch 1, 16, 64, 256, share of 200 seeded scenes within 0.05, and, on
+the scenes IPOPT solves, the cost ratio (torch / IPOPT) and torch's max violation. IPOPT (CasADi
+SX, warm-started from the same minimum-jerk guess, 1 thread) ms per scene, with and without
+the curvature rows; forward + backward ms at batch 64; the NeuralPlanner's iteration counts.
 """
 from __future__ import annotations
 
 import statistics
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -22,58 +26,85 @@ from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptim
 from lego_drive.planner.reference import IpoptSolver  # noqa: E402
 from lego_drive.planner.scenes import random_scenes  # noqa: E402
 
-N_IPOPT = 12
+N_IPOPT = 16
+FIELDS = ("init", "term", "obstacles", "obstacle_mask", "lane", "limits")
 
 
 def take(prob: PlanningProblem, idx) -> PlanningProblem:
-    return PlanningProblem(*(getattr(prob, k)[idx] for k in
-                             ("init", "term", "obstacles", "obstacle_mask", "lane", "limits")))
+    return PlanningProblem(*(getattr(prob, k)[idx] for k in FIELDS))
+
+
+def speed(opt: TrajectoryOptimizer, prob: PlanningProblem, dtype) -> dict:
+    out = {}
+    with torch.no_grad():
+        for b in (1, 16, 64, 256):
+            p = take(prob, slice(0, b)).to(dtype)
+            opt(p)  # warm-up (and compilation)
+            ts = timed(lambda: opt(p), 7 if b < 256 else 3)
+            out[f"ms_per_problem_batch{b}"] = round(statistics.median(ts) * 1e3 / b, 3)
+    return out
 
 
 def main() -> None:
     single_thread()
     cfg = OptimizerConfig()
-    opt = TrajectoryOptimizer(cfg)
     prob, _ = random_scenes(256, seed=11)
-    out = {"iterations": cfg.iterations, "dtype": "float64"}
-    for b in (1, 16, 64, 256):
-        p = take(prob, slice(0, b))
-        ts = timed(lambda: opt(p), 5 if b < 256 else 2)
-        out[f"ms_per_problem_batch{b}"] = round(statistics.median(ts) * 1e3 / b, 3)
+    scenes200, _ = random_scenes(200, seed=0)
     p64 = take(prob, slice(0, 64))
+    configs = {"eager_f64": (TrajectoryOptimizer(cfg), torch.float64),
+               "compiled_f32": (TrajectoryOptimizer(cfg, dtype=torch.float32, compile=True), torch.float32)}
+    out = {"iterations": cfg.iterations}
+    sols = {}
+    for name, (opt, dtype) in configs.items():
+        t0 = time.perf_counter()
+        with torch.no_grad():
+            opt(take(prob, slice(0, 2)).to(dtype))
+        res = {"compile_s": round(time.perf_counter() - t0, 1)} if opt.compiled else {}
+        res.update(speed(opt, prob, dtype))
+        with torch.no_grad():
+            v = opt(scenes200.to(dtype)).max_violation
+            sols[name] = opt(p64.to(dtype))
+        res["share_within_0p05_200_scenes"] = round(float((v <= 0.05).double().mean()), 3)
+        out[name] = res
+
+    eager = configs["eager_f64"][0]
     term = p64.term.clone().requires_grad_(True)
 
     def fwd_bwd():
-        s = opt(PlanningProblem(p64.init, term, p64.obstacles, p64.obstacle_mask, p64.lane, p64.limits))
+        s = eager(PlanningProblem(p64.init, term, p64.obstacles, p64.obstacle_mask, p64.lane, p64.limits))
         (s.x[:, -1].sum() + s.max_violation.sum()).backward()
 
-    out["fwd_bwd_ms_batch64"] = round(statistics.median(timed(fwd_bwd, 3)) * 1e3, 1)
-    sol = opt(p64)
-    viol = sol.max_violation.numpy()
-    out["torch_share_violation_le_0p05_batch64"] = round(float((viol <= 0.05).mean()), 3)
-    guess = opt(p64, iterations=0).coeffs.numpy()
+    out["fwd_bwd_ms_batch64_eager_f64"] = round(statistics.median(timed(fwd_bwd, 3)) * 1e3, 1)
+
+    guess = eager(p64, iterations=0).coeffs.detach().numpy()
     for curv in (True, False):
         ip = IpoptSolver(cfg, curvature=curv)
-        times, ratios, ip_viol, t_viol, ok = [], [], [], [], 0
+        times, ip_viol, ok = [], [], []
+        ratios = {name: [] for name in sols}
+        t_viol = {name: [] for name in sols}
         for i in range(N_IPOPT):
-            args = [getattr(p64, k)[i].numpy() for k in ("init", "term", "obstacles", "obstacle_mask", "lane", "limits")]
-            r = ip.solve(*args, guess[i])
+            r = ip.solve(*(getattr(p64, k)[i].numpy() for k in FIELDS), guess[i])
             times.append(r.seconds)
             if not r.ok:
                 continue
-            ok += 1
-            ev = opt.evaluate(torch.as_tensor(r.xi)[None], take(p64, slice(i, i + 1)))
-            ratios.append(float(sol.cost[i] / ev.cost[0]))
+            ok.append(i)
+            ev = eager.evaluate(torch.as_tensor(r.xi)[None], take(p64, slice(i, i + 1)))
             ip_viol.append(float(ev.max_violation[0]))
-            t_viol.append(float(viol[i]))
+            for name, s in sols.items():
+                ratios[name].append(float(s.cost[i]) / float(ev.cost[0]))
+                t_viol[name].append(float(s.max_violation[i]))
         key = "ipopt" if curv else "ipopt_no_curvature"
-        out[f"{key}_ms_per_problem"] = round(statistics.median(times) * 1e3, 1)
-        out[f"{key}_solved"] = f"{ok}/{N_IPOPT}"
-        out[f"{key}_speed_ratio_batch64"] = round(out[f"{key}_ms_per_problem"] / out["ms_per_problem_batch64"], 1)
-        out[f"{key}_cost_ratio_median"] = round(float(np.median(ratios)), 4) if ratios else None
-        out[f"{key}_max_violation"] = round(max(ip_viol), 4) if ip_viol else None
-        out[f"torch_max_violation_on_{key}_solved"] = round(max(t_viol), 4) if t_viol else None
-    out["targets"] = {"speed_ratio_batch64": 100, "cost_ratio": 1.05, "batch1_ms": 5}
+        ms = round(statistics.median(times) * 1e3, 1)
+        res = {"ms_per_problem": ms, "solved": f"{len(ok)}/{N_IPOPT}",
+               "max_violation": round(max(ip_viol), 4) if ip_viol else None}
+        for name in sols:
+            res[f"{name}_speed_ratio_batch64"] = round(ms / out[name]["ms_per_problem_batch64"], 1)
+            res[f"{name}_cost_ratio_median"] = round(float(np.median(ratios[name])), 4) if ok else None
+            res[f"{name}_cost_ratio_max"] = round(float(np.max(ratios[name])), 4) if ok else None
+            res[f"{name}_max_violation"] = round(max(t_viol[name]), 4) if ok else None
+        out[key] = res
+    out["targets"] = {"speed_ratio_batch64": 100, "cost_ratio": 1.05, "batch1_ms": 5, "share_within_0p05": 0.95}
+
     from lego_drive.planner.neural import CHECKPOINT, evaluate_iterations, load
 
     if CHECKPOINT.is_file():

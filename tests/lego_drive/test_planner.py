@@ -96,3 +96,52 @@ def test_obstacle_slots_are_checked():
                           dtype=torch.float64), p.lane, p.limits)
     with pytest.raises(ValueError, match="5 obstacle slots"):
         opt(bad)
+
+
+def test_seeded_scenes_meet_every_constraint():
+    """The acceptance set: 200 seeded scenes (2-5 obstacles, lane changes, stops), default config."""
+    prob, kinds = random_scenes(200, seed=0)
+    assert set(kinds) == {"lane_change", "stop", "keep"}
+    n_obs = prob.obstacle_mask.sum(dim=1)
+    assert int(n_obs.min()) >= 2 and int(n_obs.max()) <= 5
+    opt = TrajectoryOptimizer()
+    start = opt(prob, iterations=0)
+    # the set is not trivial: the minimum-jerk start runs into an obstacle in a good share of it
+    assert float((start.residuals["collision_m"] > 0.05).double().mean()) > 0.15
+    sol = opt(prob)
+    share = float((sol.max_violation <= 0.05).double().mean())
+    assert share >= 0.95, share
+    assert float(sol.residuals["boundary"].max()) < 1e-4
+
+
+def test_cost_is_within_five_percent_of_ipopt_where_it_succeeds():
+    from lego_drive.planner.reference import IpoptSolver
+
+    prob, _ = random_scenes(60, seed=11)
+    opt = TrajectoryOptimizer()
+    start = opt(prob, iterations=0)
+    active = (start.residuals["collision_m"] > 0.05).nonzero()[:, 0][:6].tolist()  # obstacles that matter
+    sol = opt(prob)
+    ip = IpoptSolver(opt.cfg)
+    ratios = []
+    for i in active:
+        args = [getattr(prob, k)[i].numpy() for k in ("init", "term", "obstacles", "obstacle_mask", "lane", "limits")]
+        r = ip.solve(*args, start.coeffs[i].numpy())
+        if not r.ok:
+            continue
+        ev = opt.evaluate(torch.as_tensor(r.xi)[None], PlanningProblem(
+            *(getattr(prob, k)[i:i + 1] for k in ("init", "term", "obstacles", "obstacle_mask", "lane", "limits"))))
+        assert float(ev.max_violation[0]) < 0.05  # IPOPT's answer is feasible too
+        ratios.append(float(sol.cost[i] / ev.cost[0]))
+    assert len(ratios) >= 4
+    assert float(np.median(ratios)) <= 1.05, ratios
+
+
+def test_compiled_iterations_match_eager():
+    prob, _ = random_scenes(4, seed=6)
+    eager = TrajectoryOptimizer(OptimizerConfig(iterations=7))
+    compiled = TrajectoryOptimizer(OptimizerConfig(iterations=7), compile=True, compile_block=3)
+    with torch.no_grad():
+        a, b = eager(prob), compiled(prob)
+    assert compiled.compiled and not eager.compiled  # it really compiled, no silent fallback
+    assert float((a.coeffs - b.coeffs).abs().max()) < 1e-9

@@ -84,13 +84,34 @@ class NeuralPlanner(nn.Module):
         improved, xi0 = self.behavioural_inputs(prob)
         return self.opt(improved, iterations=self.cfg.iterations if iterations is None else iterations, init_xi=xi0)
 
-    def loss(self, prob: PlanningProblem, goal_weight: float = 0.05) -> tuple[torch.Tensor, dict]:
+    def loss(self, prob: PlanningProblem, goal_weight: float = 0.05, imitation_weight: float = 0.0
+             ) -> tuple[torch.Tensor, dict]:
+        """L_planner + w_goal L_goal; optionally + w_imit ||P (xi~ - xi*)||^2 / N, the warm start
+        against the plain optimizer's converged solution (amortising the iterations)."""
         prob = prob.to(torch.float32)
-        sol = self(prob)
+        improved, xi0 = self.behavioural_inputs(prob)
+        sol = self.opt(improved, iterations=self.cfg.iterations, init_xi=xi0)
         l_planner = self.opt.violation_norm(sol.coeffs, prob).mean()
         end = torch.stack([sol.x[:, -1], sol.y[:, -1]], dim=1)
         l_goal = ((end - prob.term[:, :2]) ** 2).sum(dim=1).mean()
-        return l_planner + goal_weight * l_goal, {"planner": float(l_planner.detach()), "goal": float(l_goal.detach())}
+        loss = l_planner + goal_weight * l_goal
+        parts = {"planner": float(l_planner.detach()), "goal": float(l_goal.detach())}
+        if imitation_weight > 0:
+            with torch.no_grad():
+                target = self.opt(_detach(improved),
+                                  iterations=IMITATION_ITERATIONS).coeffs
+            l_imit = (((xi0 - target) @ self.opt.P.T) ** 2).mean()
+            loss = loss + imitation_weight * l_imit
+            parts["imitation"] = float(l_imit.detach())
+        return loss, parts
+
+
+IMITATION_ITERATIONS = 150
+
+
+def _detach(prob: PlanningProblem) -> PlanningProblem:
+    return PlanningProblem(*(getattr(prob, k).detach() for k in ("init", "term", "obstacles", "obstacle_mask",
+                                                                 "lane", "limits")))
 
 
 def data_hash(seed: int, n: int) -> str:
@@ -102,10 +123,11 @@ def data_hash(seed: int, n: int) -> str:
 
 
 def train(steps: int = 300, batch: int = 32, lr: float = 1e-3, seed: int = 0, out: Path = CHECKPOINT,
-          progress: bool = True) -> dict:
+          progress: bool = True, imitation_weight: float = 0.0, config: NeuralPlannerConfig = NeuralPlannerConfig()
+          ) -> dict:
     """Train on freshly sampled seeded scenes; save a checkpoint with config, data hash and metrics."""
     torch.manual_seed(seed)
-    model = NeuralPlanner()
+    model = NeuralPlanner(config)
     optim = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=5e-4)
     sched = torch.optim.lr_scheduler.PolynomialLR(optim, total_iters=steps, power=0.9)
     bar = None
@@ -117,7 +139,7 @@ def train(steps: int = 300, batch: int = 32, lr: float = 1e-3, seed: int = 0, ou
     history = []
     for step in range(steps):
         prob, _ = random_scenes(batch, seed=seed * 100_000 + step, dtype=torch.float32)
-        loss, parts = model.loss(prob)
+        loss, parts = model.loss(prob, imitation_weight=imitation_weight)
         optim.zero_grad()
         loss.backward()
         optim.step()
@@ -132,7 +154,7 @@ def train(steps: int = 300, batch: int = 32, lr: float = 1e-3, seed: int = 0, ou
     metrics["train_seconds"] = round(time.perf_counter() - t0, 1)
     metrics["final_loss"] = history[-1]
     ckpt = {"state_dict": model.state_dict(), "config": asdict(model.cfg), "optimizer_config": asdict(model.opt.cfg),
-            "train": {"steps": steps, "batch": batch, "lr": lr, "seed": seed,
+            "train": {"steps": steps, "batch": batch, "lr": lr, "seed": seed, "imitation_weight": imitation_weight,
                       "validation_data_hash": data_hash(VALIDATION_SEED, VALIDATION_N)},
             "metrics": json.loads(json.dumps(metrics))}
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -21,6 +21,7 @@ F xi + w onto the sets, and a dual step. Unrolled, backpropagation is matrix pro
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,7 +39,7 @@ class OptimizerConfig:
     order: int = 10
     horizon_s: float = 6.0
     n_samples: int = 100
-    iterations: int = 150
+    iterations: int = 50
     rho_obstacle: float = 20.0
     rho_velocity: float = 20.0
     rho_accel: float = 20.0
@@ -94,10 +95,95 @@ class Solution:
         return torch.stack([v for k, v in self.residuals.items()], dim=1).amax(dim=1)
 
 
+def _norm(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """sqrt(a^2 + b^2), kept differentiable at 0 (torch.linalg.vector_norm over a size-2 axis is slow)."""
+    return torch.sqrt(torch.addcmul(a * a, b, b) + 1e-12)
+
+
+def admm_step(state: tuple, ctx: tuple) -> tuple:
+    """One scaled-ADMM iteration: projections of F xi + w onto the sets, dual steps, the fixed
+    least-squares step. A pure function of tensors, so that it can be compiled and unrolled."""
+    xi, w_o, w_v, w_a, w_l = state
+    o, rho_o_sum, inv_ab, v_max, a_max, k_max, y_lo, y_hi, basis, kkt_g, xi_b, rho = ctx
+    N = o.shape[-1]
+    q = xi @ basis.T  # (B, 2, 3N): positions, velocities, accelerations
+    pos, vel, acc = q[..., :N], q[..., N:2 * N], q[..., 2 * N:]
+    # collision: radial projection in ellipse-normalised coordinates, the polar form's closed
+    # solution (alpha = atan2(a zy, b zx), d = max(1, r)) without trigonometry
+    z = pos[:, None] - o + w_o
+    zn = z * inv_ab
+    e_o = z / torch.clamp(_norm(zn[:, :, :1], zn[:, :, 1:]), max=1.0)
+    w_o = z - e_o
+    # speed (forward only) and its direction, which the acceleration split needs
+    zraw = vel + w_v
+    zv = torch.cat([torch.clamp(zraw[:, :1], min=0.0), zraw[:, 1:]], dim=1)
+    speed = _norm(zv[:, :1], zv[:, 1:])  # (B, 1, N)
+    u = zv / speed  # unit tangent (cos, sin)
+    d_v = torch.minimum(speed, v_max)
+    e_v = u * d_v
+    w_v = zraw - e_v
+    # acceleration: (lon, lat) in the tangent frame, a box on lat (curvature), then the magnitude
+    za = acc + w_a
+    a_lon = torch.addcmul(za[:, :1] * u[:, :1], za[:, 1:], u[:, 1:])
+    a_lat = za[:, 1:] * u[:, :1] - za[:, :1] * u[:, 1:]
+    lat_cap = torch.minimum(k_max * (d_v * d_v + V0_SQ), a_max)
+    a_lat = torch.maximum(torch.minimum(a_lat, lat_cap), -lat_cap)
+    shrink = torch.clamp(a_max / _norm(a_lon, a_lat), max=1.0)
+    a_lon, a_lat = a_lon * shrink, a_lat * shrink
+    e_a = torch.cat([a_lon * u[:, :1] - a_lat * u[:, 1:], a_lon * u[:, 1:] + a_lat * u[:, :1]], dim=1)
+    w_a = za - e_a
+    # lane bounds on y
+    zl = pos[:, 1] + w_l
+    e_l = torch.maximum(torch.minimum(zl, y_hi), y_lo)
+    w_l = zl - e_l
+    # the least-squares step on xi against the targets e - w of every block
+    t_pos = rho_o_sum + rho[0] * (e_o - w_o).sum(dim=1)
+    t_pos = torch.cat([t_pos[:, :1], t_pos[:, 1:] + rho[3] * (e_l - w_l)[:, None]], dim=1)
+    lin = torch.cat([t_pos, rho[1] * (e_v - w_v), rho[2] * (e_a - w_a)], dim=2) @ basis
+    xi = torch.einsum("aij,baj->bai", kkt_g, lin) + xi_b
+    return xi, w_o, w_v, w_a, w_l
+
+
+def admm_steps(state: tuple, ctx: tuple, count: int) -> tuple:
+    """`count` iterations in a row: what gets compiled, so that one call covers several."""
+    for _ in range(count):
+        state = admm_step(state, ctx)
+    return state
+
+
+class _CompiledSteps:
+    """admm_steps through torch.compile (one graph for every batch size), falling back to eager
+    once if compilation fails."""
+
+    def __init__(self, block: int):
+        self.block = block
+        self._fn = torch.compile(admm_steps, dynamic=True)
+
+    def __call__(self, state, ctx, count: int):
+        for _ in range(count // self.block):
+            state = self._run(state, ctx, self.block)
+        return admm_steps(state, ctx, count % self.block)
+
+    def _run(self, state, ctx, count):
+        try:
+            return self._fn(state, ctx, count)
+        except Exception as exc:  # noqa: BLE001 - any backend failure: the eager step is the same maths
+            if self._fn is admm_steps:
+                raise
+            warnings.warn(f"torch.compile failed ({type(exc).__name__}); the optimizer runs eagerly")
+            self._fn = admm_steps
+            return admm_steps(state, ctx, count)
+
+
 class TrajectoryOptimizer(torch.nn.Module):
-    def __init__(self, config: OptimizerConfig = OptimizerConfig(), dtype=torch.float64, device="cpu"):
+    def __init__(self, config: OptimizerConfig = OptimizerConfig(), dtype=torch.float64, device="cpu",
+                 compile: bool = False, compile_block: int = 10):
+        """`compile=True` fuses blocks of `compile_block` iterations with torch.compile (a one-off
+        compilation per dtype, tens of seconds; then several times faster); where no compiler
+        works it warns and runs eagerly."""
         super().__init__()
         self.cfg = config
+        self._steps = _CompiledSteps(compile_block) if compile else admm_steps
         t, P, Pd, Pdd, Pddd = bernstein(config.order, config.horizon_s, config.n_samples)
         n = config.order + 1
         c = config
@@ -135,6 +221,11 @@ class TrajectoryOptimizer(torch.nn.Module):
         self.n = n
 
     @property
+    def compiled(self) -> bool:
+        """Whether the iterations run through torch.compile (False also after a fallback to eager)."""
+        return isinstance(self._steps, _CompiledSteps) and self._steps._fn is not admm_steps
+
+    @property
     def max_obstacles(self) -> int:
         return self._K_obs
 
@@ -157,8 +248,7 @@ class TrajectoryOptimizer(torch.nn.Module):
         return sol[..., : self.n]
 
     def forward(self, prob: PlanningProblem, iterations: int | None = None, partial: torch.Tensor | None = None,
-                init_duals: torch.Tensor | None = None, init_xi: torch.Tensor | None = None,
-                return_history: bool = False) -> Solution:
+                init_duals: torch.Tensor | None = None, init_xi: torch.Tensor | None = None) -> Solution:
         """Solve a batch. `init_xi` (B, 2, n) replaces the minimum-jerk start (a learned warm start)."""
         c = self.cfg
         K = self._K_obs
@@ -170,15 +260,21 @@ class TrajectoryOptimizer(torch.nn.Module):
         b = self._boundary_rhs(prob, partial)
         t = self.t
         ob = prob.obstacles
-        mask = prob.obstacle_mask.to(t.dtype)  # (B, K)
-        ox = ob[:, :, 0:1] + ob[:, :, 2:3] * t  # (B, K, N)
-        oy = ob[:, :, 1:2] + ob[:, :, 3:4] * t
-        a_ax = (ob[:, :, 4:5] + c.ego_length_m) / 2 + c.obstacle_margin_m  # semi-axes (B, K, 1)
+        # obstacle centres o (B, K, 2, N) and 1 / semi-axes (B, K, 2, 1); absent obstacles get a huge
+        # 1 / axis, so every point lies outside them and projects onto itself
+        o = torch.stack([ob[:, :, 0:1] + ob[:, :, 2:3] * t, ob[:, :, 1:2] + ob[:, :, 3:4] * t], dim=2)
+        a_ax = (ob[:, :, 4:5] + c.ego_length_m) / 2 + c.obstacle_margin_m
         b_ax = (ob[:, :, 5:6] + c.ego_width_m) / 2 + c.obstacle_margin_m
-        v_max, a_max, k_max = prob.limits[:, 0:1], prob.limits[:, 1:2], prob.limits[:, 2:3]
+        inv_ab = torch.stack([1.0 / a_ax, 1.0 / b_ax], dim=2)
+        inv_ab = torch.where(prob.obstacle_mask[:, :, None, None] > 0, inv_ab, torch.full_like(inv_ab, 1e9))
+        lim = prob.limits[:, :, None]  # (B, 3, 1): v_max, a_max, kappa_max
         y_lo = prob.lane[:, 0:1] + c.ego_width_m / 2
         y_hi = prob.lane[:, 1:2] - c.ego_width_m / 2
-        rho_o, rho_v, rho_a, rho_l = c.rho_obstacle, c.rho_velocity, c.rho_accel, c.rho_lane
+        # xi = G lin + H b with the fixed KKT inverse; H b is the same at every iteration
+        xi_b = torch.einsum("aij,baj->bai", self.kkt_inv[:, : self.n, self.n:], b)
+        ctx = (o, c.rho_obstacle * o.sum(dim=1), inv_ab, lim[:, 0:1], lim[:, 1:2], lim[:, 2:3], y_lo, y_hi,
+               self.basis, self.kkt_inv[:, : self.n, : self.n], xi_b,
+               torch.tensor([c.rho_obstacle, c.rho_velocity, c.rho_accel, c.rho_lane], dtype=t.dtype, device=t.device))
 
         if init_xi is None:
             xi = self._solve_xi(torch.zeros(B, 2, self.n, dtype=t.dtype, device=t.device), b, self.kkt0_inv)
@@ -192,54 +288,8 @@ class TrajectoryOptimizer(torch.nn.Module):
             w_v = torch.zeros(B, 2, N, dtype=t.dtype, device=t.device)
             w_a = torch.zeros(B, 2, N, dtype=t.dtype, device=t.device)
             w_l = torch.zeros(B, N, dtype=t.dtype, device=t.device)
-        history = []
-        for _ in range(iters):
-            q = xi @ self.basis.T  # (B, 2, 3N): positions, velocities, accelerations
-            pos, vel, acc = q[..., :N], q[..., N:2 * N], q[..., 2 * N:]
-            # projections of F xi + w onto the constraint sets
-            zx = pos[:, None, 0] + w_o[:, :, 0] - ox
-            zy = pos[:, None, 1] + w_o[:, :, 1] - oy
-            # radial projection in ellipse-normalised coordinates: the polar form's closed solution
-            # (alpha = atan2(a zy, b zx), d = max(1, r)) without any trigonometry
-            r = torch.sqrt((zx / a_ax) ** 2 + (zy / b_ax) ** 2 + 1e-12)
-            grow = torch.where(mask[..., None] > 0, torch.clamp(1.0 / r, min=1.0), torch.ones_like(r))
-            ex, ey = ox + zx * grow, oy + zy * grow
-            zv = vel + w_v
-            zv = torch.stack([torch.clamp(zv[:, 0], min=0.0), zv[:, 1]], dim=1)  # forward only
-            speed = torch.sqrt(zv[:, 0] ** 2 + zv[:, 1] ** 2 + 1e-12)
-            cos_v, sin_v = zv[:, 0] / speed, zv[:, 1] / speed
-            d_v = torch.minimum(speed, v_max)
-            e_v = torch.stack([d_v * cos_v, d_v * sin_v], dim=1)
-            za = acc + w_a
-            a_lon = za[:, 0] * cos_v + za[:, 1] * sin_v
-            a_lat = -za[:, 0] * sin_v + za[:, 1] * cos_v
-            lat_cap = torch.minimum(k_max * (d_v**2 + V0_SQ), a_max)
-            a_lat = torch.maximum(torch.minimum(a_lat, lat_cap), -lat_cap)
-            a_lon = torch.maximum(torch.minimum(a_lon, a_max), -a_max)
-            mag = torch.sqrt(a_lon**2 + a_lat**2 + 1e-12)
-            shrink = torch.clamp(a_max / mag, max=1.0)
-            a_lon, a_lat = a_lon * shrink, a_lat * shrink
-            e_a = torch.stack([a_lon * cos_v - a_lat * sin_v, a_lon * sin_v + a_lat * cos_v], dim=1)
-            zl = pos[:, 1] + w_l
-            e_l = torch.maximum(torch.minimum(zl, y_hi), y_lo)
-            # dual steps
-            w_o = zx + ox - ex, zy + oy - ey
-            w_o = torch.stack(w_o, dim=2)
-            w_v = vel + w_v - e_v
-            w_a = za - e_a
-            w_l = zl - e_l
-            # the least-squares step on xi
-            t_o = torch.stack([ex, ey], dim=2) - w_o  # (B, K, 2, N)
-            lin_pos = rho_o * t_o.sum(dim=1)
-            lin_pos = lin_pos + torch.stack([torch.zeros_like(e_l), rho_l * (e_l - w_l)], dim=1)
-            lin = torch.cat([lin_pos, rho_v * (e_v - w_v), rho_a * (e_a - w_a)], dim=2) @ self.basis
-            xi = self._solve_xi(lin, b)
-            if return_history:
-                history.append(xi)
+        xi, w_o, w_v, w_a, w_l = self._steps((xi, w_o, w_v, w_a, w_l), ctx, iters)
         sol = self.evaluate(xi, prob)
-        if return_history:
-            sol.residuals["history"] = torch.stack(history, dim=1)
-        sol.residuals.pop("history", None) if not return_history else None
         self.last_duals = self.pack_duals(w_o, w_v, w_a, w_l)
         return sol
 
