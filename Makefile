@@ -25,6 +25,7 @@ bench: setup
 	$(BIN)/python bench/render.py
 	$(BIN)/python bench/zenoh_rtt.py
 	$(BIN)/python bench/loop.py
+	$(BIN)/python bench/planner.py
 
 gallery: setup
 	$(BIN)/lego-drive gallery --out docs/gallery.png

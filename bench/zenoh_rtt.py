@@ -24,12 +24,18 @@ def echo_plan(obs: Observation) -> Plan:
     return example_plan(obs.run_id, obs.step)
 
 
-def make_observation(encoding: str, step: int) -> Observation:
+def make_observation(encoding: str, step: int, run_id: str) -> Observation:
     rng = np.random.default_rng(step)
     img = cv2.GaussianBlur(rng.integers(0, 255, (480, 640, 3), dtype=np.uint8), (9, 9), 3)
     o = example_observation(encoding, 640, 480, img)
-    o.step = step
+    o.step, o.run_id = step, run_id  # the simulator side drops plans for another run or step
     return o
+
+
+def answered(plan: Plan | None) -> Plan:
+    if plan is None:
+        raise SystemExit("the echo agent did not answer within 5 s: the benchmark is void")
+    return plan
 
 
 def serve(run_id: str, endpoint: str) -> None:
@@ -53,14 +59,14 @@ def main() -> None:
         try:
             if not sim.wait_agent_ready(30):
                 raise SystemExit("echo agent did not start")
-            obs = [make_observation(enc, i) for i in range(n)]
+            obs = [make_observation(enc, i, run_id) for i in range(n)]
             ip = InProcTransport(echo_plan)
             it = iter(obs)
-            ref = timed(lambda: ip.request_plan(next(it)), n)
+            ref = timed(lambda: answered(ip.request_plan(next(it))), n)
             for o in obs[:20]:
-                sim.request_plan(o, 5.0)  # warm the link
+                answered(sim.request_plan(o, 5.0))  # warm the link
             it = iter(obs)
-            rtt = timed(lambda: sim.request_plan(next(it), 5.0), n)
+            rtt = timed(lambda: answered(sim.request_plan(next(it), 5.0)), n)
         finally:
             sim.close()
             proc.wait(timeout=10)

@@ -237,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("planner", help="train or evaluate the NeuralPlanner")
     pl.add_argument("action", choices=["train", "eval"])
     pl.add_argument("--out", help="checkpoint path (default: the shipped lego_drive/models/neural_planner.pt)")
-    pl.add_argument("--steps", type=int, default=400)
+    pl.add_argument("--steps", type=int, default=1500)
     pl.add_argument("--batch", type=int, default=32)
     pl.add_argument("--lr", type=float, default=1e-3)
     pl.add_argument("--seed", type=int, default=0)

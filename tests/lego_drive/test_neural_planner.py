@@ -41,3 +41,12 @@ def test_iteration_evaluation_reports_both_counts():
     out = evaluate_iterations(load(), n=24)
     assert out["plain_iterations_to_target"] in out["plain"]
     assert set(out["plain"]) == set(out["neural"])
+
+
+def test_shipped_model_beats_the_plain_start_at_its_iteration_count():
+    """What the learned p_term, warm start and duals buy: more feasible scenes after the few
+    iterations it was trained for (the validation set, not seen in training)."""
+    model = load()
+    out = evaluate_iterations(model, n=100, counts=(model.cfg.iterations,))
+    k = model.cfg.iterations
+    assert out["neural"][k] > out["plain"][k] + 0.02, out
