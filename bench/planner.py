@@ -116,8 +116,7 @@ def main() -> None:
                 ts = timed(lambda: model(p), 5)
             neural[f"ms_per_problem_batch{b}"] = round(statistics.median(ts) * 1e3 / b, 3)
         ev = evaluate_iterations(model)
-        neural.update({k: ev[k] for k in ("target_share", "plain_iterations_to_target",
-                                          "neural_iterations_to_target")})
+        neural.update({k: v for k, v in ev.items() if k not in ("plain", "neural", "tolerance", "scenes")})
         neural["share_within_0p05_by_iterations"] = {"plain": ev["plain"], "neural": ev["neural"]}
         out["neural_planner"] = neural
     emit("planner", **out)

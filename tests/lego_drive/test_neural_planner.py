@@ -1,6 +1,6 @@
 import torch
 
-from lego_drive.planner.neural import CHECKPOINT, NeuralPlanner, evaluate_iterations, load
+from lego_drive.planner.neural import CHECKPOINT, NeuralPlanner, evaluate_iterations, iterations_to_converge, load
 from lego_drive.planner.scenes import random_scenes
 
 
@@ -38,9 +38,20 @@ def test_obstacle_encoding_is_permutation_invariant():
 
 
 def test_iteration_evaluation_reports_both_counts():
-    out = evaluate_iterations(load(), n=24)
+    out = evaluate_iterations(load(), n=24, counts=(5, 20, 40))
     assert out["plain_iterations_to_target"] in out["plain"]
     assert set(out["plain"]) == set(out["neural"])
+    for name in ("plain", "neural"):
+        assert 0 < out[f"{name}_mean_iterations_to_converge"] <= 41
+    assert out["neural_faster_scenes"] + out["neural_slower_scenes"] <= out["scenes_needing_iterations"]
+
+
+def test_iterations_to_converge_reads_the_last_violation():
+    trace = torch.tensor([[0.0, 0.3, 0.3, 0.3],
+                          [0.0, 0.01, 0.2, 0.3],
+                          [0.0, 0.0, 0.04, 0.3],
+                          [0.0, 0.0, 0.0, 0.3]])  # iterations 0..3 (rows) of 4 scenes (columns)
+    assert iterations_to_converge(trace, 0.05).tolist() == [0, 1, 2, 4]
 
 
 def test_shipped_model_beats_the_plain_start_at_its_iteration_count():

@@ -23,6 +23,7 @@ from lego_drive.planner.optimizer import OptimizerConfig, PlanningProblem, Solut
 from lego_drive.planner.scenes import random_scenes
 
 CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "neural_planner.pt"
+GATE_VIOLATION = 1e-3  # a start that violates no constraint by more than this is left alone
 
 
 @dataclass(frozen=True)
@@ -77,35 +78,45 @@ class NeuralPlanner(nn.Module):
         return torch.cat([init / s6, term / s6, prob.lane / 5.0, prob.limits / torch.tensor([20.0, 5.0, 0.5]),
                           pooled], dim=1), per_obstacle
 
-    def behavioural_inputs(self, prob: PlanningProblem) -> tuple[PlanningProblem, torch.Tensor, torch.Tensor]:
-        """(problem with the corrected p_term, warm start xi~ (B, 2, n), initial duals (B, dual_size))."""
+    def behavioural_inputs(self, prob: PlanningProblem, gate: bool = True
+                           ) -> tuple[PlanningProblem, torch.Tensor, torch.Tensor]:
+        """(problem with the corrected p_term, warm start xi~ (B, 2, n), initial duals (B, dual_size)).
+
+        With `gate`, problems whose minimum-jerk start already meets every constraint pass through
+        unchanged: that start is then the optimum (the inequalities are inactive), and the network
+        only acts where there is something to correct. Training runs ungated, on every scene."""
         feats, per_obstacle = self._encode(prob)
         h = self.trunk(feats)
-        dt = torch.tanh(self.head_term(h))
+        act = torch.ones_like(prob.term[:, :1])
+        if gate:
+            with torch.no_grad():
+                act = (self.opt(prob, iterations=0).max_violation > GATE_VIOLATION)[:, None].to(act.dtype)
+        dt = torch.tanh(self.head_term(h)) * act
         term = prob.term.clone()
         term[:, 0] = term[:, 0] + self.cfg.term_scale_m * dt[:, 0]
         term[:, 1] = term[:, 1] + 0.5 * self.cfg.term_scale_m * dt[:, 1]
         term[:, 2] = torch.clamp(term[:, 2] + self.cfg.term_speed_scale_mps * dt[:, 2], min=0.0)
         improved = PlanningProblem(prob.init, term, prob.obstacles, prob.obstacle_mask, prob.lane, prob.limits)
         start = self.opt(improved, iterations=0).coeffs  # min-jerk under the improved p_term
-        xi0 = start + self.head_xi(h).view_as(start)
+        xi0 = start + self.head_xi(h).view_as(start) * act[:, :, None]
         B, K = prob.obstacle_mask.shape
         n, P = self.opt.n, self.opt.P
         c_o = self.head_dual_obstacle(torch.cat([per_obstacle, h[:, None].expand(B, K, h.shape[1])], dim=2))
         w_o = (c_o.view(B, K, 2, n) @ P.T) * prob.obstacle_mask[:, :, None, None]
         w_rest = self.head_dual_rest(h).view(B, 5, n) @ P.T
-        duals = self.opt.pack_duals(w_o, w_rest[:, 0:2], w_rest[:, 2:4], w_rest[:, 4])
+        duals = self.opt.pack_duals(w_o, w_rest[:, 0:2], w_rest[:, 2:4], w_rest[:, 4]) * act
         return improved, xi0, duals
 
-    def forward(self, prob: PlanningProblem, iterations: int | None = None) -> Solution:
+    def forward(self, prob: PlanningProblem, iterations: int | None = None, trace: bool = False,
+                gate: bool = True) -> Solution:
         prob = prob.to(torch.float32)
-        improved, xi0, duals = self.behavioural_inputs(prob)
+        improved, xi0, duals = self.behavioural_inputs(prob, gate)
         return self.opt(improved, iterations=self.cfg.iterations if iterations is None else iterations, init_xi=xi0,
-                        init_duals=duals)
+                        init_duals=duals, trace=trace)
 
     def loss(self, prob: PlanningProblem, goal_weight: float = 0.05) -> tuple[torch.Tensor, dict]:
         prob = prob.to(torch.float32)
-        sol = self(prob)
+        sol = self(prob, gate=False)
         l_planner = self.opt.violation_norm(sol.coeffs, prob).mean()
         end = torch.stack([sol.x[:, -1], sol.y[:, -1]], dim=1)
         l_goal = ((end - prob.term[:, :2]) ** 2).sum(dim=1).mean()
@@ -188,4 +199,28 @@ def evaluate_iterations(model: NeuralPlanner, n: int = VALIDATION_N, seed: int =
     out["plain_iterations_to_target"] = min(k for k in counts if out["plain"][k] >= best)
     reach = [k for k in counts if out["neural"][k] >= best]
     out["neural_iterations_to_target"] = min(reach) if reach else None
+    # per scene: the iteration from which it stays within tol, over the scenes whose minimum-jerk
+    # start violates a constraint (the others need no iteration from either)
+    limit = max(counts)
+    conv_plain = iterations_to_converge(plain(prob, iterations=limit, trace=True).violation_trace, tol)
+    conv_neural = iterations_to_converge(model(prob, iterations=limit, trace=True).violation_trace, tol)
+    hard = conv_plain > 0
+    out["scenes_needing_iterations"] = int(hard.sum())
+    for name, conv in (("plain", conv_plain), ("neural", conv_neural)):
+        c = conv[hard].double()
+        out[f"{name}_mean_iterations_to_converge"] = round(float(c.mean()), 2)
+        out[f"{name}_median_iterations_to_converge"] = float(c.median())
+        out[f"{name}_not_converged"] = int((conv[hard] > limit).sum())
+    out["neural_faster_scenes"] = int((conv_neural[hard] < conv_plain[hard]).sum())
+    out["neural_slower_scenes"] = int((conv_neural[hard] > conv_plain[hard]).sum())
     return out
+
+
+def iterations_to_converge(trace: torch.Tensor, tol: float) -> torch.Tensor:
+    """(B,) from a (K + 1, B) violation trace: the first iteration from which every later iterate is
+    within `tol`; K + 1 where the last one is not."""
+    bad = trace > tol  # (K + 1, B)
+    k_last = trace.shape[0]
+    # index of the last bad iterate + 1, or 0 if none was bad
+    idx = torch.arange(1, k_last + 1, device=trace.device)[:, None].expand_as(bad)
+    return torch.where(bad, idx, torch.zeros_like(idx)).amax(dim=0)

@@ -89,6 +89,7 @@ class Solution:
     curvature: torch.Tensor
     residuals: dict[str, torch.Tensor] = field(default_factory=dict)  # (B,) max violation per constraint
     cost: torch.Tensor | None = None  # (B,) sum of squared jerk
+    violation_trace: torch.Tensor | None = None  # (iterations + 1, B) max violation of each iterate
 
     @property
     def max_violation(self) -> torch.Tensor:
@@ -248,8 +249,10 @@ class TrajectoryOptimizer(torch.nn.Module):
         return sol[..., : self.n]
 
     def forward(self, prob: PlanningProblem, iterations: int | None = None, partial: torch.Tensor | None = None,
-                init_duals: torch.Tensor | None = None, init_xi: torch.Tensor | None = None) -> Solution:
-        """Solve a batch. `init_xi` (B, 2, n) replaces the minimum-jerk start (a learned warm start)."""
+                init_duals: torch.Tensor | None = None, init_xi: torch.Tensor | None = None,
+                trace: bool = False) -> Solution:
+        """Solve a batch. `init_xi` (B, 2, n) replaces the minimum-jerk start (a learned warm start);
+        `trace=True` also records the max violation of every iterate (`Solution.violation_trace`)."""
         c = self.cfg
         K = self._K_obs
         B = prob.batch
@@ -288,8 +291,18 @@ class TrajectoryOptimizer(torch.nn.Module):
             w_v = torch.zeros(B, 2, N, dtype=t.dtype, device=t.device)
             w_a = torch.zeros(B, 2, N, dtype=t.dtype, device=t.device)
             w_l = torch.zeros(B, N, dtype=t.dtype, device=t.device)
-        xi, w_o, w_v, w_a, w_l = self._steps((xi, w_o, w_v, w_a, w_l), ctx, iters)
+        state = (xi, w_o, w_v, w_a, w_l)
+        if trace:
+            history = [self.evaluate(xi, prob).max_violation]
+            for _ in range(iters):
+                state = self._steps(state, ctx, 1)
+                history.append(self.evaluate(state[0], prob).max_violation)
+        else:
+            state = self._steps(state, ctx, iters)
+        xi, w_o, w_v, w_a, w_l = state
         sol = self.evaluate(xi, prob)
+        if trace:
+            sol.violation_trace = torch.stack(history)
         self.last_duals = self.pack_duals(w_o, w_v, w_a, w_l)
         return sol
 
