@@ -27,18 +27,13 @@ from lego_drive.planner.reference import IpoptSolver  # noqa: E402
 from lego_drive.planner.scenes import random_scenes  # noqa: E402
 
 N_IPOPT = 16
-FIELDS = ("init", "term", "obstacles", "obstacle_mask", "lane", "limits")
-
-
-def take(prob: PlanningProblem, idx) -> PlanningProblem:
-    return PlanningProblem(*(getattr(prob, k)[idx] for k in FIELDS))
 
 
 def speed(opt: TrajectoryOptimizer, prob: PlanningProblem, dtype) -> dict:
     out = {}
     with torch.no_grad():
         for b in (1, 16, 64, 256):
-            p = take(prob, slice(0, b)).to(dtype)
+            p = prob.take(slice(0, b)).to(dtype)
             opt(p)  # warm-up (and compilation)
             ts = timed(lambda: opt(p), 7 if b < 256 else 3)
             out[f"ms_per_problem_batch{b}"] = round(statistics.median(ts) * 1e3 / b, 3)
@@ -50,7 +45,7 @@ def main() -> None:
     cfg = OptimizerConfig()
     prob, _ = random_scenes(256, seed=11)
     scenes200, _ = random_scenes(200, seed=0)
-    p64 = take(prob, slice(0, 64))
+    p64 = prob.take(slice(0, 64))
     configs = {"eager_f64": (TrajectoryOptimizer(cfg), torch.float64),
                "compiled_f32": (TrajectoryOptimizer(cfg, dtype=torch.float32, compile=True), torch.float32)}
     out = {"iterations": cfg.iterations}
@@ -58,7 +53,7 @@ def main() -> None:
     for name, (opt, dtype) in configs.items():
         t0 = time.perf_counter()
         with torch.no_grad():
-            opt(take(prob, slice(0, 2)).to(dtype))
+            opt(prob.take(slice(0, 2)).to(dtype))
         res = {"compile_s": round(time.perf_counter() - t0, 1)} if opt.compiled else {}
         res.update(speed(opt, prob, dtype))
         with torch.no_grad():
@@ -83,12 +78,12 @@ def main() -> None:
         ratios = {name: [] for name in sols}
         t_viol = {name: [] for name in sols}
         for i in range(N_IPOPT):
-            r = ip.solve(*(getattr(p64, k)[i].numpy() for k in FIELDS), guess[i])
+            r = ip.solve(*(x[i].numpy() for x in p64.tensors()), guess[i])
             times.append(r.seconds)
             if not r.ok:
                 continue
             ok.append(i)
-            ev = eager.evaluate(torch.as_tensor(r.xi)[None], take(p64, slice(i, i + 1)))
+            ev = eager.evaluate(torch.as_tensor(r.xi)[None], p64.take(i))
             ip_viol.append(float(ev.max_violation[0]))
             for name, s in sols.items():
                 ratios[name].append(float(s.cost[i]) / float(ev.cost[0]))
@@ -111,7 +106,7 @@ def main() -> None:
         model = load()
         neural = {"iterations": model.cfg.iterations}
         for b in (1, 64):
-            p = take(prob, slice(0, b)).to(torch.float32)
+            p = prob.take(slice(0, b)).to(torch.float32)
             with torch.no_grad():
                 ts = timed(lambda: model(p), 5)
             neural[f"ms_per_problem_batch{b}"] = round(statistics.median(ts) * 1e3 / b, 3)

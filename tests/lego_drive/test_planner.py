@@ -125,12 +125,10 @@ def test_cost_is_within_five_percent_of_ipopt_where_it_succeeds():
     ip = IpoptSolver(opt.cfg)
     ratios = []
     for i in active:
-        args = [getattr(prob, k)[i].numpy() for k in ("init", "term", "obstacles", "obstacle_mask", "lane", "limits")]
-        r = ip.solve(*args, start.coeffs[i].numpy())
+        r = ip.solve(*(x[i].numpy() for x in prob.tensors()), start.coeffs[i].numpy())
         if not r.ok:
             continue
-        ev = opt.evaluate(torch.as_tensor(r.xi)[None], PlanningProblem(
-            *(getattr(prob, k)[i:i + 1] for k in ("init", "term", "obstacles", "obstacle_mask", "lane", "limits"))))
+        ev = opt.evaluate(torch.as_tensor(r.xi)[None], prob.take(i))
         assert float(ev.max_violation[0]) < 0.05  # IPOPT's answer is feasible too
         ratios.append(float(sol.cost[i] / ev.cost[0]))
     assert len(ratios) >= 4

@@ -126,8 +126,8 @@ class NeuralPlanner(nn.Module):
 def data_hash(seed: int, n: int) -> str:
     prob, _ = random_scenes(n, seed=seed, dtype=torch.float32)
     h = hashlib.sha256()
-    for k in ("init", "term", "obstacles", "obstacle_mask", "lane", "limits"):
-        h.update(getattr(prob, k).numpy().tobytes())
+    for x in prob.tensors():
+        h.update(x.numpy().tobytes())
     return h.hexdigest()[:16]
 
 

@@ -22,7 +22,7 @@ F xi + w onto the sets, and a dual step. Unrolled, backpropagation is matrix pro
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import torch
@@ -71,10 +71,17 @@ class PlanningProblem:
     def batch(self) -> int:
         return self.init.shape[0]
 
+    def tensors(self) -> tuple[torch.Tensor, ...]:
+        """The fields in declaration order, as PlanningProblem(*...) and the reference solvers take them."""
+        return tuple(getattr(self, f.name) for f in fields(self))
+
     def to(self, dtype=None, device=None) -> "PlanningProblem":
-        f = lambda x: x.to(dtype=dtype, device=device)  # noqa: E731
-        return PlanningProblem(*(f(getattr(self, k)) for k in
-                                 ("init", "term", "obstacles", "obstacle_mask", "lane", "limits")))
+        return PlanningProblem(*(x.to(dtype=dtype, device=device) for x in self.tensors()))
+
+    def take(self, idx) -> "PlanningProblem":
+        """The problems at `idx` (an index, slice or mask over the batch), batch dimension kept."""
+        idx = slice(idx, idx + 1) if isinstance(idx, int) else idx
+        return PlanningProblem(*(x[idx] for x in self.tensors()))
 
 
 @dataclass
@@ -242,10 +249,10 @@ class TrajectoryOptimizer(torch.nn.Module):
             b = torch.cat([b, torch.stack([partial[:, :k], partial[:, k:]], dim=1)], dim=2)
         return b
 
-    def _solve_xi(self, lin: torch.Tensor, b: torch.Tensor, inv: torch.Tensor | None = None) -> torch.Tensor:
+    def _solve_xi(self, lin: torch.Tensor, b: torch.Tensor, inv: torch.Tensor) -> torch.Tensor:
         """xi from a fixed KKT inverse: lin (B, 2, n) linear term, b (B, 2, m) equality right side."""
         rhs = torch.cat([lin, b], dim=2)  # (B, 2, n+m)
-        sol = torch.einsum("aij,baj->bai", self.kkt_inv if inv is None else inv, rhs)
+        sol = torch.einsum("aij,baj->bai", inv, rhs)
         return sol[..., : self.n]
 
     def forward(self, prob: PlanningProblem, iterations: int | None = None, partial: torch.Tensor | None = None,
