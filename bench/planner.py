@@ -1,9 +1,11 @@
 """Planner speed and quality against IPOPT on the same seeded scenes, one thread.
 
-Two configurations of the torch layer, both at the default iteration count:
+Three configurations of the torch layer, all at the default iteration count:
 - `eager_f64`: plain eager torch in float64 (the reference, what the tests check);
 - `compiled_f32`: blocks of iterations fused with torch.compile, float32 (what you would deploy;
-  compilation happens once before timing and is reported as compile_s).
+  compilation happens once before timing and is reported as compile_s);
+- `eager_f64_polar`: the polar form's radial collision step instead of the nearest point, the
+  iteration of Shrestha et al. (see docs/planner.md for why it stops short of IPOPT's cost).
 For each: ms per problem at batch 1, 16, 64, 256, share of 200 seeded scenes within 0.05, and, on
 the scenes IPOPT solves, the cost ratio (torch / IPOPT) and torch's max violation. IPOPT (CasADi
 SX, warm-started from the same minimum-jerk guess, 1 thread) ms per scene, with and without
@@ -14,6 +16,7 @@ from __future__ import annotations
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -47,7 +50,8 @@ def main() -> None:
     scenes200, _ = random_scenes(200, seed=0)
     p64 = prob.take(slice(0, 64))
     configs = {"eager_f64": (TrajectoryOptimizer(cfg), torch.float64),
-               "compiled_f32": (TrajectoryOptimizer(cfg, dtype=torch.float32, compile=True), torch.float32)}
+               "compiled_f32": (TrajectoryOptimizer(cfg, dtype=torch.float32, compile=True), torch.float32),
+               "eager_f64_polar": (TrajectoryOptimizer(replace(cfg, collision_projection="polar")), torch.float64)}
     out = {"iterations": cfg.iterations}
     sols = {}
     for name, (opt, dtype) in configs.items():

@@ -44,6 +44,10 @@ def test_iteration_evaluation_reports_both_counts():
     for name in ("plain", "neural"):
         assert 0 < out[f"{name}_mean_iterations_to_converge"] <= 41
     assert out["neural_faster_scenes"] + out["neural_slower_scenes"] <= out["scenes_needing_iterations"]
+    # the shipped model runs the polar step; it is also measured against the default layer
+    ref = out["default_layer"]
+    assert ref["collision_projection"] == "nearest" and set(ref["plain"]) == set(out["plain"])
+    assert 0 < ref["plain_mean_iterations_to_converge"] <= 41
 
 
 def test_iterations_to_converge_reads_the_last_violation():

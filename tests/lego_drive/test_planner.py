@@ -59,8 +59,11 @@ def test_active_constraints_are_met_on_simple_scenes():
     assert float(unconstrained.residuals["collision_m"][0]) > 0.05  # the constraint really was active
 
 
-def test_gradients_agree_with_finite_differences():
-    cfg = OptimizerConfig(iterations=15)
+@pytest.mark.parametrize("projection", ["nearest", "polar"])
+def test_gradients_agree_with_finite_differences(projection):
+    # the nearest point's backward pass is the implicit function's at the root, so the forward
+    # pass converges the projection (the default 3 Newton steps differ from it by ~1e-4 here)
+    cfg = OptimizerConfig(iterations=15, collision_projection=projection, projection_newton_steps=12)
     opt = TrajectoryOptimizer(cfg)
     prob, _ = random_scenes(2, seed=5)
     term = prob.term.clone().requires_grad_(True)
@@ -120,7 +123,7 @@ def test_cost_is_within_five_percent_of_ipopt_where_it_succeeds():
     prob, _ = random_scenes(60, seed=11)
     opt = TrajectoryOptimizer()
     start = opt(prob, iterations=0)
-    active = (start.residuals["collision_m"] > 0.05).nonzero()[:, 0][:6].tolist()  # obstacles that matter
+    active = (start.residuals["collision_m"] > 0.05).nonzero()[:, 0].tolist()  # where obstacles matter
     sol = opt(prob)
     ip = IpoptSolver(opt.cfg)
     ratios = []
@@ -131,8 +134,8 @@ def test_cost_is_within_five_percent_of_ipopt_where_it_succeeds():
         ev = opt.evaluate(torch.as_tensor(r.xi)[None], prob.take(i))
         assert float(ev.max_violation[0]) < 0.05  # IPOPT's answer is feasible too
         ratios.append(float(sol.cost[i] / ev.cost[0]))
-    assert len(ratios) >= 4
-    assert float(np.median(ratios)) <= 1.05, ratios
+    assert len(ratios) >= 8
+    assert max(ratios) <= 1.05, ratios  # on every scene, not only in the median
 
 
 def test_compiled_iterations_match_eager():

@@ -33,13 +33,18 @@ class NeuralPlannerConfig:
     iterations: int = 5  # unrolled optimizer iterations after the learned warm start (trained at this count)
     term_scale_m: float = 3.0  # largest correction of the terminal position
     term_speed_scale_mps: float = 2.0
+    # the collision step of the layer it is trained through: the polar form's radial step learns
+    # faster at 5 iterations than the nearest point, whose side flips for samples deep inside an
+    # obstacle (measured in docs/planner.md)
+    collision_projection: str = "polar"
 
 
 class NeuralPlanner(nn.Module):
     def __init__(self, config: NeuralPlannerConfig = NeuralPlannerConfig(), opt_config: OptimizerConfig | None = None):
         super().__init__()
         self.cfg = config
-        self.opt = TrajectoryOptimizer(opt_config or OptimizerConfig(), dtype=torch.float32)
+        opt_config = opt_config or OptimizerConfig(collision_projection=config.collision_projection)
+        self.opt = TrajectoryOptimizer(opt_config, dtype=torch.float32)
         n = self.opt.n
         self.obstacle_net = nn.Sequential(nn.Linear(6, config.obstacle_features), nn.ReLU(),
                                           nn.Linear(config.obstacle_features, config.obstacle_features), nn.ReLU())
@@ -174,6 +179,7 @@ def load(path: Path = CHECKPOINT) -> NeuralPlanner:
     ckpt = torch.load(path, map_location="cpu", weights_only=True)
     opt_cfg = dict(ckpt["optimizer_config"])
     opt_cfg["partial_indices"] = tuple(opt_cfg.get("partial_indices", ()))
+    opt_cfg.setdefault("collision_projection", "polar")  # checkpoints from before the option were trained so
     model = NeuralPlanner(NeuralPlannerConfig(**ckpt["config"]), OptimizerConfig(**opt_cfg))
     model.load_state_dict(ckpt["state_dict"])
     model.eval()
@@ -187,7 +193,9 @@ COUNTS = (5, 10, 20, 30, 50, 80, 150)
 @torch.no_grad()
 def evaluate_iterations(model: NeuralPlanner, n: int = VALIDATION_N, seed: int = VALIDATION_SEED,
                         tol: float = 0.05, counts: tuple[int, ...] = COUNTS) -> dict:
-    """Share of validation scenes within `tol` after k iterations: plain optimizer vs NeuralPlanner."""
+    """Share of validation scenes within `tol` after k iterations, and per scene the iterations
+    to converge: the NeuralPlanner against the plain optimizer with the same layer (a cold start),
+    and against the default layer (`default_layer`) where the model's differs from it."""
     prob, _ = random_scenes(n, seed=seed, dtype=torch.float32)
     plain = TrajectoryOptimizer(model.opt.cfg, dtype=torch.float32)
     out = {"tolerance": tol, "scenes": n, "plain": {}, "neural": {}}
@@ -207,13 +215,28 @@ def evaluate_iterations(model: NeuralPlanner, n: int = VALIDATION_N, seed: int =
     hard = conv_plain > 0
     out["scenes_needing_iterations"] = int(hard.sum())
     for name, conv in (("plain", conv_plain), ("neural", conv_neural)):
-        c = conv[hard].double()
-        out[f"{name}_mean_iterations_to_converge"] = round(float(c.mean()), 2)
-        out[f"{name}_median_iterations_to_converge"] = float(c.median())
-        out[f"{name}_not_converged"] = int((conv[hard] > limit).sum())
+        out.update({f"{name}_{k}": v for k, v in _convergence_summary(conv[hard], limit).items()})
     out["neural_faster_scenes"] = int((conv_neural[hard] < conv_plain[hard]).sum())
     out["neural_slower_scenes"] = int((conv_neural[hard] > conv_plain[hard]).sum())
+    default_cfg = OptimizerConfig()
+    if model.opt.cfg != default_cfg:
+        ref = TrajectoryOptimizer(default_cfg, dtype=torch.float32)
+        conv_ref = iterations_to_converge(ref(prob, iterations=limit, trace=True).violation_trace, tol)
+        out["default_layer"] = {
+            "collision_projection": default_cfg.collision_projection,
+            "plain": {k: round(float((ref(prob, iterations=k).max_violation <= tol).float().mean()), 3)
+                      for k in counts},
+            **{f"plain_{k}": v for k, v in _convergence_summary(conv_ref[hard], limit).items()},
+            "neural_faster_scenes": int((conv_neural[hard] < conv_ref[hard]).sum()),
+            "neural_slower_scenes": int((conv_neural[hard] > conv_ref[hard]).sum()),
+        }
     return out
+
+
+def _convergence_summary(conv: torch.Tensor, limit: int) -> dict:
+    c = conv.double()
+    return {"mean_iterations_to_converge": round(float(c.mean()), 2),
+            "median_iterations_to_converge": float(c.median()), "not_converged": int((conv > limit).sum())}
 
 
 def iterations_to_converge(trace: torch.Tensor, tol: float) -> torch.Tensor:

@@ -7,7 +7,9 @@ fixed to a partial solution (A~ xi = xi~, rows of the identity). Inequalities, e
 as "F_b xi = e_b with e_b in a set" so that they can be met by projection:
 
 - collision with K obstacles, ellipses moving at constant velocity (polar form):
-  x - x_o(t) = a d cos(alpha), y - y_o(t) = b d sin(alpha), d >= 1;
+  x - x_o(t) = a d cos(alpha), y - y_o(t) = b d sin(alpha), d >= 1, projected onto by the
+  nearest point of the ellipse's exterior (the polar form's closed-form radial projection is
+  kept as an option: its fixed points are not stationary where a != b, see docs/planner.md);
 - speed:        (x', y') = d_v (cos a_v, sin a_v), 0 <= d_v <= v_max, x' >= 0 (no reversing);
 - acceleration and curvature: (x'', y'') = a_lon t^ + a_lat n^ (t^ along the velocity),
   |a| <= a_max, |a_lat| <= min(kappa_max (d_v^2 + V0^2), a_max), V0 = 1 m/s: a curvature bound
@@ -21,6 +23,7 @@ F xi + w onto the sets, and a dual step. Unrolled, backpropagation is matrix pro
 """
 from __future__ import annotations
 
+import functools
 import warnings
 from dataclasses import dataclass, field, fields
 
@@ -49,6 +52,13 @@ class OptimizerConfig:
     ego_length_m: float = 4.6
     ego_width_m: float = 1.9
     obstacle_margin_m: float = 0.3
+    collision_projection: str = "nearest"  # or "polar": Shrestha et al.'s radial projection
+    projection_newton_steps: int = 3  # for "nearest": Newton steps on the ellipse's boundary
+
+    def __post_init__(self):
+        if self.collision_projection not in PROJECTIONS:
+            raise ValueError(f"collision_projection must be one of {sorted(PROJECTIONS)}, "
+                             f"not {self.collision_projection!r}")
 
 
 @dataclass
@@ -108,19 +118,96 @@ def _norm(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return torch.sqrt(torch.addcmul(a * a, b, b) + 1e-12)
 
 
-def admm_step(state: tuple, ctx: tuple) -> tuple:
+def project_polar(z: torch.Tensor, ab: torch.Tensor, newton_steps: int = 0) -> torch.Tensor:
+    """Points z (..., 2, N), relative to ellipse centres with semi-axes ab (..., 2, 1), moved onto
+    the exterior along the ray from the centre: the polar form's closed solution
+    (alpha = atan2(a zy, b zx), d = max(1, r)), without trigonometry."""
+    zn = z * (1.0 / ab)
+    return z / torch.clamp(_norm(zn[..., :1, :], zn[..., 1:, :]), max=1.0)
+
+
+def project_nearest(z: torch.Tensor, ab: torch.Tensor, newton_steps: int = 3) -> torch.Tensor:
+    """Points z (..., 2, N), relative to ellipse centres with semi-axes ab (..., 2, 1), moved to the
+    nearest point of the ellipse's exterior (points outside stay).
+
+    The nearest boundary point is (a^2 zx / (t + a^2), b^2 zy / (t + b^2)) with t the root in
+    (-min(a^2, b^2), 0] of F(t) = (a zx / (t + a^2))^2 + (b zy / (t + b^2))^2 - 1, convex and
+    decreasing there; Newton from the lower bound max(a |zx| - a^2, b |zy| - b^2), where F >= 0,
+    rises to it monotonically. A final radial rescale puts the point on the boundary exactly.
+    Gradients are the implicit function's at the root (`_NearestPoint`), so backpropagation keeps
+    three tensors per call instead of every Newton step's."""
+    if torch.is_grad_enabled() and (z.requires_grad or ab.requires_grad):
+        return _NearestPoint.apply(z, ab, newton_steps)
+    return _nearest_point(z, ab, newton_steps)[0]
+
+
+def _nudge(z: torch.Tensor) -> torch.Tensor:
+    """A point on an axis (the centre included) gets a side, 1 um away: the root is then defined."""
+    return torch.where(z >= 0, torch.clamp(z, min=1e-6), torch.clamp(z, max=-1e-6))
+
+
+def _nearest_point(z: torch.Tensor, ab: torch.Tensor, newton_steps: int):
+    """(nearest exterior point, root t, inside mask) of project_nearest, without gradients."""
+    a, b = ab[..., :1, :], ab[..., 1:, :]
+    zx, zy = _nudge(z[..., :1, :]), _nudge(z[..., 1:, :])
+    a2, b2 = a * a, b * b
+    t = torch.maximum(a * zx.abs() - a2, b * zy.abs() - b2)
+    for _ in range(newton_steps):
+        ux, uy = a * zx / (t + a2), b * zy / (t + b2)
+        f = torch.addcmul(ux * ux, uy, uy) - 1.0
+        df = -2.0 * (ux * ux / (t + a2) + uy * uy / (t + b2))
+        t = t - f / df
+    p = torch.cat([a2 * zx / (t + a2), b2 * zy / (t + b2)], dim=-2)
+    p = p / _norm(p[..., :1, :] / a, p[..., 1:, :] / b)
+    zn = z / ab
+    inside = torch.addcmul(zn[..., :1, :] ** 2, zn[..., 1:, :], zn[..., 1:, :]) < 1.0
+    return torch.where(inside, p, z), t, inside
+
+
+class _NearestPoint(torch.autograd.Function):
+    """project_nearest with the implicit-function gradient: with alpha = t + a^2, beta = t + b^2,
+    dp/dz = diag(a^2 / alpha, b^2 / beta) + (dp/dt) (dt/dz)^T, dt/dz = -(dF/dz) / (dF/dt), and
+    likewise for the semi-axes; outside points pass the gradient through unchanged."""
+
+    @staticmethod
+    def forward(ctx, z, ab, newton_steps):
+        p, t, inside = _nearest_point(z, ab, newton_steps)
+        ctx.save_for_backward(z, ab, t, inside)
+        return p
+
+    @staticmethod
+    def backward(ctx, g):
+        z, ab, t, inside = ctx.saved_tensors
+        a, b = ab[..., :1, :], ab[..., 1:, :]
+        zx, zy = _nudge(z[..., :1, :]), _nudge(z[..., 1:, :])
+        gx, gy = g[..., :1, :], g[..., 1:, :]
+        a2, b2 = a * a, b * b
+        al, be = t + a2, t + b2
+        f_t = -2.0 * (a2 * zx * zx / al**3 + b2 * zy * zy / be**3)
+        s = (-a2 * zx / al**2 * gx - b2 * zy / be**2 * gy) / f_t  # (dp/dt . g) / (dF/dt)
+        gz_in = torch.cat([a2 / al * gx - 2.0 * a2 * zx / al**2 * s, b2 / be * gy - 2.0 * b2 * zy / be**2 * s], dim=-2)
+        gz = torch.where(inside, gz_in, g)
+        gab = None
+        if ctx.needs_input_grad[1]:
+            ga = 2.0 * a * zx * t / al**2 * gx - 2.0 * a * zx * zx * (t - a2) / al**3 * s
+            gb = 2.0 * b * zy * t / be**2 * gy - 2.0 * b * zy * zy * (t - b2) / be**3 * s
+            gab = torch.where(inside, torch.cat([ga, gb], dim=-2), torch.zeros_like(g)).sum_to_size(ab.shape)
+        return gz, gab, None
+
+
+PROJECTIONS = {"nearest": project_nearest, "polar": project_polar}
+
+
+def admm_step(state: tuple, ctx: tuple, project=project_nearest, newton_steps: int = 3) -> tuple:
     """One scaled-ADMM iteration: projections of F xi + w onto the sets, dual steps, the fixed
     least-squares step. A pure function of tensors, so that it can be compiled and unrolled."""
     xi, w_o, w_v, w_a, w_l = state
-    o, rho_o_sum, inv_ab, v_max, a_max, k_max, y_lo, y_hi, basis, kkt_g, xi_b, rho = ctx
+    o, rho_o_sum, ab, v_max, a_max, k_max, y_lo, y_hi, basis, kkt_g, xi_b, rho = ctx
     N = o.shape[-1]
     q = xi @ basis.T  # (B, 2, 3N): positions, velocities, accelerations
     pos, vel, acc = q[..., :N], q[..., N:2 * N], q[..., 2 * N:]
-    # collision: radial projection in ellipse-normalised coordinates, the polar form's closed
-    # solution (alpha = atan2(a zy, b zx), d = max(1, r)) without trigonometry
     z = pos[:, None] - o + w_o
-    zn = z * inv_ab
-    e_o = z / torch.clamp(_norm(zn[:, :, :1], zn[:, :, 1:]), max=1.0)
+    e_o = project(z, ab, newton_steps)
     w_o = z - e_o
     # speed (forward only) and its direction, which the acceleration split needs
     zraw = vel + w_v
@@ -152,35 +239,40 @@ def admm_step(state: tuple, ctx: tuple) -> tuple:
     return xi, w_o, w_v, w_a, w_l
 
 
-def admm_steps(state: tuple, ctx: tuple, count: int) -> tuple:
+def admm_steps(state: tuple, ctx: tuple, count: int, project=project_nearest, newton_steps: int = 3) -> tuple:
     """`count` iterations in a row: what gets compiled, so that one call covers several."""
     for _ in range(count):
-        state = admm_step(state, ctx)
+        state = admm_step(state, ctx, project, newton_steps)
     return state
 
 
 class _CompiledSteps:
-    """admm_steps through torch.compile (one graph for every batch size), falling back to eager
-    once if compilation fails."""
+    """`steps` (admm_steps with its projection bound) through torch.compile (one graph for every
+    batch size), falling back to eager once if compilation fails."""
 
-    def __init__(self, block: int):
+    def __init__(self, steps, block: int):
         self.block = block
-        self._fn = torch.compile(admm_steps, dynamic=True)
+        self.eager = steps
+        self._fn = torch.compile(steps, dynamic=True)
+
+    @property
+    def compiled(self) -> bool:
+        return self._fn is not self.eager
 
     def __call__(self, state, ctx, count: int):
         for _ in range(count // self.block):
             state = self._run(state, ctx, self.block)
-        return admm_steps(state, ctx, count % self.block)
+        return self.eager(state, ctx, count % self.block)
 
     def _run(self, state, ctx, count):
         try:
             return self._fn(state, ctx, count)
         except Exception as exc:  # noqa: BLE001 - any backend failure: the eager step is the same maths
-            if self._fn is admm_steps:
+            if not self.compiled:
                 raise
             warnings.warn(f"torch.compile failed ({type(exc).__name__}); the optimizer runs eagerly")
-            self._fn = admm_steps
-            return admm_steps(state, ctx, count)
+            self._fn = self.eager
+            return self.eager(state, ctx, count)
 
 
 class TrajectoryOptimizer(torch.nn.Module):
@@ -191,7 +283,9 @@ class TrajectoryOptimizer(torch.nn.Module):
         works it warns and runs eagerly."""
         super().__init__()
         self.cfg = config
-        self._steps = _CompiledSteps(compile_block) if compile else admm_steps
+        steps = functools.partial(admm_steps, project=PROJECTIONS[config.collision_projection],
+                                  newton_steps=config.projection_newton_steps)
+        self._steps = _CompiledSteps(steps, compile_block) if compile else steps
         t, P, Pd, Pdd, Pddd = bernstein(config.order, config.horizon_s, config.n_samples)
         n = config.order + 1
         c = config
@@ -231,7 +325,7 @@ class TrajectoryOptimizer(torch.nn.Module):
     @property
     def compiled(self) -> bool:
         """Whether the iterations run through torch.compile (False also after a fallback to eager)."""
-        return isinstance(self._steps, _CompiledSteps) and self._steps._fn is not admm_steps
+        return isinstance(self._steps, _CompiledSteps) and self._steps.compiled
 
     @property
     def max_obstacles(self) -> int:
@@ -270,19 +364,19 @@ class TrajectoryOptimizer(torch.nn.Module):
         b = self._boundary_rhs(prob, partial)
         t = self.t
         ob = prob.obstacles
-        # obstacle centres o (B, K, 2, N) and 1 / semi-axes (B, K, 2, 1); absent obstacles get a huge
-        # 1 / axis, so every point lies outside them and projects onto itself
+        # obstacle centres o (B, K, 2, N) and semi-axes (B, K, 2, 1); absent obstacles get tiny axes,
+        # so every point lies outside them and projects onto itself
         o = torch.stack([ob[:, :, 0:1] + ob[:, :, 2:3] * t, ob[:, :, 1:2] + ob[:, :, 3:4] * t], dim=2)
         a_ax = (ob[:, :, 4:5] + c.ego_length_m) / 2 + c.obstacle_margin_m
         b_ax = (ob[:, :, 5:6] + c.ego_width_m) / 2 + c.obstacle_margin_m
-        inv_ab = torch.stack([1.0 / a_ax, 1.0 / b_ax], dim=2)
-        inv_ab = torch.where(prob.obstacle_mask[:, :, None, None] > 0, inv_ab, torch.full_like(inv_ab, 1e9))
+        ab = torch.stack([a_ax, b_ax], dim=2)
+        ab = torch.where(prob.obstacle_mask[:, :, None, None] > 0, ab, torch.full_like(ab, 1e-9))
         lim = prob.limits[:, :, None]  # (B, 3, 1): v_max, a_max, kappa_max
         y_lo = prob.lane[:, 0:1] + c.ego_width_m / 2
         y_hi = prob.lane[:, 1:2] - c.ego_width_m / 2
         # xi = G lin + H b with the fixed KKT inverse; H b is the same at every iteration
         xi_b = torch.einsum("aij,baj->bai", self.kkt_inv[:, : self.n, self.n:], b)
-        ctx = (o, c.rho_obstacle * o.sum(dim=1), inv_ab, lim[:, 0:1], lim[:, 1:2], lim[:, 2:3], y_lo, y_hi,
+        ctx = (o, c.rho_obstacle * o.sum(dim=1), ab, lim[:, 0:1], lim[:, 1:2], lim[:, 2:3], y_lo, y_hi,
                self.basis, self.kkt_inv[:, : self.n, : self.n], xi_b,
                torch.tensor([c.rho_obstacle, c.rho_velocity, c.rho_accel, c.rho_lane], dtype=t.dtype, device=t.device))
 
