@@ -48,6 +48,23 @@ def test_iteration_evaluation_reports_both_counts():
     ref = out["default_layer"]
     assert ref["collision_projection"] == "nearest" and set(ref["plain"]) == set(out["plain"])
     assert 0 < ref["plain_mean_iterations_to_converge"] <= 41
+    shares = out["iterations_until_share_converged"]
+    for q, ks in shares.items():
+        for k in (ks["plain"], ks["neural"], ref["plain_iterations_until_share_converged"][q]):
+            assert k is None or 0 <= k <= 40
+    ks = [shares[q]["plain"] for q in sorted(shares, key=float)]
+    ks = [k if k is not None else float("inf") for k in ks]
+    assert ks == sorted(ks)  # a larger share never takes fewer iterations
+
+
+def test_iterations_for_a_share_of_scenes():
+    from lego_drive.planner.neural import _iterations_for_share
+
+    conv = torch.tensor([0, 0, 3, 5, 9, 12, 12, 40, 151, 151])  # 10 scenes, limit 150
+    assert _iterations_for_share(conv, 0.5, 150) == 9
+    assert _iterations_for_share(conv, 0.7, 150) == 12
+    assert _iterations_for_share(conv, 0.8, 150) == 40
+    assert _iterations_for_share(conv, 0.9, 150) is None
 
 
 def test_iterations_to_converge_reads_the_last_violation():

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -188,6 +189,7 @@ def load(path: Path = CHECKPOINT) -> NeuralPlanner:
 
 VALIDATION_SEED, VALIDATION_N = 12345, 200
 COUNTS = (5, 10, 20, 30, 50, 80, 150)
+SHARES = (0.9, 0.95, 0.98, 0.99, 0.995)
 
 
 @torch.no_grad()
@@ -218,6 +220,11 @@ def evaluate_iterations(model: NeuralPlanner, n: int = VALIDATION_N, seed: int =
         out.update({f"{name}_{k}": v for k, v in _convergence_summary(conv[hard], limit).items()})
     out["neural_faster_scenes"] = int((conv_neural[hard] < conv_plain[hard]).sum())
     out["neural_slower_scenes"] = int((conv_neural[hard] > conv_plain[hard]).sum())
+    # the same violation reached by the same share of scenes: iterations until that share of all
+    # the scenes has converged (stays within tol), for each planner
+    out["iterations_until_share_converged"] = {
+        str(q): {"plain": _iterations_for_share(conv_plain, q, limit),
+                 "neural": _iterations_for_share(conv_neural, q, limit)} for q in SHARES}
     default_cfg = OptimizerConfig()
     if model.opt.cfg != default_cfg:
         ref = TrajectoryOptimizer(default_cfg, dtype=torch.float32)
@@ -229,8 +236,16 @@ def evaluate_iterations(model: NeuralPlanner, n: int = VALIDATION_N, seed: int =
             **{f"plain_{k}": v for k, v in _convergence_summary(conv_ref[hard], limit).items()},
             "neural_faster_scenes": int((conv_neural[hard] < conv_ref[hard]).sum()),
             "neural_slower_scenes": int((conv_neural[hard] > conv_ref[hard]).sum()),
+            "plain_iterations_until_share_converged": {str(q): _iterations_for_share(conv_ref, q, limit)
+                                                       for q in SHARES},
         }
     return out
+
+
+def _iterations_for_share(conv: torch.Tensor, share: float, limit: int) -> int | None:
+    """The fewest iterations after which `share` of the scenes have converged; None beyond `limit`."""
+    k = int(torch.sort(conv).values[max(int(math.ceil(share * len(conv))) - 1, 0)])
+    return k if k <= limit else None
 
 
 def _convergence_summary(conv: torch.Tensor, limit: int) -> dict:
