@@ -199,11 +199,14 @@ def evaluate_iterations(model: NeuralPlanner, n: int = VALIDATION_N, seed: int =
     to converge: the NeuralPlanner against the plain optimizer with the same layer (a cold start),
     and against the default layer (`default_layer`) where the model's differs from it."""
     prob, _ = random_scenes(n, seed=seed, dtype=torch.float32)
-    plain = TrajectoryOptimizer(model.opt.cfg, dtype=torch.float32)
-    out = {"tolerance": tol, "scenes": n, "plain": {}, "neural": {}}
-    for k in counts:
-        out["plain"][k] = round(float((plain(prob, iterations=k).max_violation <= tol).float().mean()), 3)
-        out["neural"][k] = round(float((model(prob, iterations=k).max_violation <= tol).float().mean()), 3)
+    limit = max(counts)
+    # one traced run per planner: the violation of every iterate, from which both the share at
+    # each count and the per-scene convergence are read
+    trace_plain = TrajectoryOptimizer(model.opt.cfg, dtype=torch.float32)(prob, iterations=limit,
+                                                                           trace=True).violation_trace
+    trace_neural = model(prob, iterations=limit, trace=True).violation_trace
+    out = {"tolerance": tol, "scenes": n, "plain": _shares(trace_plain, counts, tol),
+           "neural": _shares(trace_neural, counts, tol)}
     best = max(out["plain"].values())
     out["target_share"] = best
     out["plain_iterations_to_target"] = min(k for k in counts if out["plain"][k] >= best)
@@ -211,9 +214,8 @@ def evaluate_iterations(model: NeuralPlanner, n: int = VALIDATION_N, seed: int =
     out["neural_iterations_to_target"] = min(reach) if reach else None
     # per scene: the iteration from which it stays within tol, over the scenes whose minimum-jerk
     # start violates a constraint (the others need no iteration from either)
-    limit = max(counts)
-    conv_plain = iterations_to_converge(plain(prob, iterations=limit, trace=True).violation_trace, tol)
-    conv_neural = iterations_to_converge(model(prob, iterations=limit, trace=True).violation_trace, tol)
+    conv_plain = iterations_to_converge(trace_plain, tol)
+    conv_neural = iterations_to_converge(trace_neural, tol)
     hard = conv_plain > 0
     out["scenes_needing_iterations"] = int(hard.sum())
     for name, conv in (("plain", conv_plain), ("neural", conv_neural)):
@@ -227,12 +229,12 @@ def evaluate_iterations(model: NeuralPlanner, n: int = VALIDATION_N, seed: int =
                  "neural": _iterations_for_share(conv_neural, q, limit)} for q in SHARES}
     default_cfg = OptimizerConfig()
     if model.opt.cfg != default_cfg:
-        ref = TrajectoryOptimizer(default_cfg, dtype=torch.float32)
-        conv_ref = iterations_to_converge(ref(prob, iterations=limit, trace=True).violation_trace, tol)
+        trace_ref = TrajectoryOptimizer(default_cfg, dtype=torch.float32)(prob, iterations=limit,
+                                                                          trace=True).violation_trace
+        conv_ref = iterations_to_converge(trace_ref, tol)
         out["default_layer"] = {
             "collision_projection": default_cfg.collision_projection,
-            "plain": {k: round(float((ref(prob, iterations=k).max_violation <= tol).float().mean()), 3)
-                      for k in counts},
+            "plain": _shares(trace_ref, counts, tol),
             **{f"plain_{k}": v for k, v in _convergence_summary(conv_ref[hard], limit).items()},
             "neural_faster_scenes": int((conv_neural[hard] < conv_ref[hard]).sum()),
             "neural_slower_scenes": int((conv_neural[hard] > conv_ref[hard]).sum()),
@@ -240,6 +242,11 @@ def evaluate_iterations(model: NeuralPlanner, n: int = VALIDATION_N, seed: int =
                                                        for q in SHARES},
         }
     return out
+
+
+def _shares(trace: torch.Tensor, counts: tuple[int, ...], tol: float) -> dict:
+    """{k: share of scenes within tol after k iterations} from a (K + 1, B) violation trace."""
+    return {k: round(float((trace[k] <= tol).float().mean()), 3) for k in counts}
 
 
 def _iterations_for_share(conv: torch.Tensor, share: float, limit: int) -> int | None:
