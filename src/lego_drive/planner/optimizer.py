@@ -122,7 +122,7 @@ def project_polar(z: torch.Tensor, ab: torch.Tensor, newton_steps: int = 0) -> t
     """Points z (..., 2, N), relative to ellipse centres with semi-axes ab (..., 2, 1), moved onto
     the exterior along the ray from the centre: the polar form's closed solution
     (alpha = atan2(a zy, b zx), d = max(1, r)), without trigonometry."""
-    zn = z * (1.0 / ab)
+    zn = z * (1.0 / ab)  # not z / ab: the shipped NeuralPlanner was trained with these roundings
     return z / torch.clamp(_norm(zn[..., :1, :], zn[..., 1:, :]), max=1.0)
 
 
