@@ -18,11 +18,17 @@ from sumo_scenarios import geometry as geo
 
 SEARCH_M = 150.0
 LANE_GOAL_AHEAD_M = 35.0
+# half the length of a lane goal's region: at 35 m a 10 m stretch of lane is a sliver a few
+# pixels tall, too thin to learn from, and anywhere on that stretch of the lane is right
+LANE_REGION_HALF_M = 10.0
 TURN_GOAL_INTO_M = 15.0
 SLOW_SPEED_MPS = 3.0  # the speed a "slow down" command asks for
 SLOW_SUCCESS_MPS = 4.0  # and the most that still counts as slowed down
 PARK_GAP_M = 1.2
 BAY_APPROACH_M = 9.0  # free length a forward swerve into a bay needs behind the goal
+FOLLOW_RANGE_M = 60.0  # "keep a safe distance to the car in front": how far ahead a lead counts
+FOLLOW_GAP_M = 8.0
+FOLLOW_HEADWAY_S = 2.0
 TURN_DIRS = {"turn_left": ("l", "L"), "turn_right": ("r", "R"), "straight": ("s",)}
 
 
@@ -99,14 +105,16 @@ def ground(cmd: AtomicCommand, scene: StaticScene, ego: EgoOnMap, vehicles=(), a
         return _ground_turn(cmd, scene, ego)
     path = _Path(scene, ego, ego.route)
     width = nm.lanes[ego.lane_id].width_m
+    if cmd.kind == "keep_lane" and cmd.target:
+        return _ground_follow(cmd, scene, ego, path, vehicles)
     if cmd.kind == "keep_lane":
         s = min(LANE_GOAL_AHEAD_M, path.length - 2.0)
         if s < 10.0:
             raise CommandError("the lane ends too soon ahead to keep it")
         piece, _ = path.lane_at(s)
         pt, h = path.point(s)
-        return Goal(cmd, path.band(s - 5, s + 5, width / 2), pt, h, piece.lane_id, list(ego.route),
-                    target_lanes=(piece.lane_id,))
+        return Goal(cmd, path.band(s - LANE_REGION_HALF_M, s + LANE_REGION_HALF_M, width / 2), pt, h,
+                    piece.lane_id, list(ego.route), target_lanes=(piece.lane_id,))
     if cmd.kind in ("lane_left", "lane_right"):
         return _ground_lane_change(cmd, scene, ego)
     if cmd.kind == "stop_bus_stop":
@@ -135,7 +143,8 @@ def _ground_lane_change(cmd, scene, ego) -> Goal:
     if pos > tl.length_m - 3.0:
         raise CommandError(f"lane {target} ends {tl.length_m - ego.pos_m:.0f} m ahead: too soon for a lane change")
     pt, h = nm.point_on_lane(target, pos)
-    return Goal(cmd, nm.lane_polygon(target, pos - 5, pos + 5), pt, h, target, list(ego.route),
+    return Goal(cmd, nm.lane_polygon(target, pos - LANE_REGION_HALF_M, min(pos + LANE_REGION_HALF_M, tl.length_m)),
+                pt, h, target, list(ego.route),
                 target_lanes=(target,))
 
 
@@ -246,6 +255,15 @@ def _ground_behind(cmd, scene, ego, path: _Path, vehicles, allow_blocked: bool =
     s, v = min(cands, key=lambda c: c[0])
     back = v.length_m / 2 + PARK_GAP_M + ego.length_m / 2
     c = np.array([v.x_m - back * math.cos(v.yaw_rad), v.y_m - back * math.sin(v.yaw_rad)])
+    if not _in_bay(scene, c):
+        # SUMO parks a vehicle that stops at the kerb (a bus at its stop) beside the lane: the
+        # space behind it is on the lane, not on the verge beside it
+        sc, dc = path.project(c)
+        piece, _ = path.lane_at(sc)
+        half = max(scene.netmap.lanes[piece.lane_id].width_m / 2 - ego.width_m / 2 - 0.1, 0.0)
+        on, _ = path.point(sc)
+        h = path.point(sc)[1]
+        c = on + float(np.clip(dc, -half, half)) * np.array([-math.sin(h), math.cos(h)])
     region = geo.box_corners(c[0], c[1], v.yaw_rad, ego.length_m + 1.0, max(ego.width_m + 0.4, v.width_m))
     back = c - (ego.length_m + 1.0 + BAY_APPROACH_M) / 2 * np.array([math.cos(v.yaw_rad), math.sin(v.yaw_rad)])
     approach = geo.box_corners(back[0], back[1], v.yaw_rad, BAY_APPROACH_M, max(ego.width_m + 0.4, v.width_m))
@@ -255,6 +273,34 @@ def _ground_behind(cmd, scene, ego, path: _Path, vehicles, allow_blocked: bool =
     piece, _ = path.lane_at(path.project(c)[0])
     return Goal(cmd, region, c, float(v.yaw_rad), piece.lane_id, list(ego.route), landmark_id=v.id,
                 target_lanes=(piece.lane_id,), blocking=tuple(blocking))
+
+
+def _ground_follow(cmd, scene, ego, path: _Path, vehicles) -> Goal:
+    """Keep the lane behind the nearest moving vehicle ahead on it, a time gap back."""
+    width = scene.netmap.lanes[ego.lane_id].width_m
+    cands = []
+    for v in vehicles:
+        if v.parked or v.cls not in (cmd.target, "van" if cmd.target == "car" else cmd.target):
+            continue
+        sv, dv = path.project((v.x_m, v.y_m))
+        if 0.0 < sv <= FOLLOW_RANGE_M and abs(dv) <= width / 2:
+            cands.append((sv, v))
+    if not cands:
+        raise CommandError(f"no moving {cmd.target} ahead in this lane within {FOLLOW_RANGE_M:.0f} m")
+    sv, v = min(cands, key=lambda c: c[0])
+    s = sv - v.length_m / 2 - max(FOLLOW_GAP_M, FOLLOW_HEADWAY_S * v.speed_mps) - ego.length_m / 2
+    if s < 10.0:
+        raise CommandError(f"the {cmd.target} ahead ({v.id}) is already closer than a safe gap")
+    piece, _ = path.lane_at(s)
+    pt, h = path.point(s)
+    return Goal(cmd, path.band(s - LANE_REGION_HALF_M, s + LANE_REGION_HALF_M, width / 2), pt, h, piece.lane_id,
+                list(ego.route), landmark_id=v.id,
+                target_lanes=(piece.lane_id,))
+
+
+def _in_bay(scene: StaticScene, xy) -> bool:
+    return any(lm.kind == "parking_area" and geo.points_in_polygon(lm.footprint, [xy])[0]
+               for lm in scene.landmarks_near(xy, 60.0))
 
 
 def _ground_poi(cmd, scene, ego, path: _Path) -> Goal:
