@@ -108,3 +108,15 @@ def test_planner_agent_succeeds_with_less_jerk_than_the_oracle(oracle_run, tmp_p
     assert s["success_rate"] >= 0.9, s
     for metric in ("mean_abs_jerk_mps3", "smoothness_mps2"):
         assert statistics.mean(r[metric] for r in planner) < statistics.mean(r[metric] for r in oracle), metric
+
+
+@pytest.mark.parametrize("town, command, traffic, seed", [
+    ("highway", "Switch to the right lane", "dense", 1),  # was hit from behind while braking for that car
+    ("downtown", "Park behind the bus in front", "medium", 2),  # was rear-ended while yielding to a bus behind
+    ("highway", "Park behind the bus in front", "medium", 2),  # parked on the verge beside the bus at its stop
+    ("highway", "Stop at the gas station", "dense", 1),  # timed out waiting for traffic from behind
+])
+def test_expert_failures_found_by_the_night_sweep_are_fixed(town_assets, town, command, traffic, seed):
+    cfg = EpisodeConfig(town=town, command=command, traffic=traffic, weather="night", seed=seed)
+    r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets(town))
+    assert r["success"] and r["collisions"] == 0 and not r["offroad"], r

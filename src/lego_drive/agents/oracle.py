@@ -136,8 +136,8 @@ class OracleAgent:
         best = None
         for ob in obs.snapshot.obstacles:
             speed = math.hypot(ob.vx_mps, ob.vy_mps)
-            if speed < 0.5 or (ob.x_m < 0.0 and ob.vx_mps > 0.0 and abs(ob.y_m) < 2.5):
-                continue  # parked, or following us in our lane
+            if speed < 0.5 or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
+                continue  # parked, or coming up from behind: braking for it only invites a rear-end
             ofw = np.array([math.cos(ob.heading_rad), math.sin(ob.heading_rad)])
             oc = np.array([ob.x_m, ob.y_m])[None, :] + t[:, None] * np.array([ob.vx_mps, ob.vy_mps])[None, :]
             oq = ob.length_m / 4
