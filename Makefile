@@ -26,6 +26,7 @@ bench: setup
 	$(BIN)/python bench/zenoh_rtt.py
 	$(BIN)/python bench/loop.py
 	$(BIN)/python bench/planner.py
+	$(BIN)/python bench/dataset.py
 
 gallery: setup
 	$(BIN)/lego-drive gallery --out docs/gallery.png

@@ -138,8 +138,12 @@ def _metrics(trace: EpisodeTrace, goal: Goal | None = None) -> dict:
 
 def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets | None = None,
                 out_dir: Path | None = None, on_observation=None, agent_name: str = "",
-                transport_name: str = "") -> dict:
-    """Run one episode and return its result (also written to `out_dir`/result.json)."""
+                transport_name: str = "", on_step=None) -> dict:
+    """Run one episode and return its result (also written to `out_dir`/result.json).
+
+    `on_step(world, renderer, goal)`, if given, is called after every simulation step: the
+    dataset recorder reads the world there (the agent never sees it).
+    """
     wall0 = time.perf_counter()
     result: dict = {"town": cfg.town if cfg.net is None else Path(cfg.net).name, "command": cfg.command,
                     "traffic": cfg.traffic, "weather": cfg.weather, "seed": cfg.seed, "agent": agent_name,
@@ -169,7 +173,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
         camera = CameraModel.front(cfg.width_px, cfg.height_px)
         renderer = Renderer(assets.scene, camera, cfg.weather, seed=int(rng["render"].integers(2**31 - 1)))
         loop0 = time.perf_counter()
-        _loop(cfg, world, goal, camera, renderer, transport, trace, result, on_observation)
+        _loop(cfg, world, goal, camera, renderer, transport, trace, result, on_observation, on_step)
         result["loop_wall_seconds"] = round(time.perf_counter() - loop0, 4)
     except CommandError as e:
         result["termination"], result["error"] = "error", f"command: {e}"
@@ -196,7 +200,8 @@ def _ground_with_room(cmd: AtomicCommand, scene: StaticScene, world: World) -> G
     return goal
 
 
-def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, trace, result, on_observation):
+def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, trace, result, on_observation,
+          on_step=None):
     p = world.ego_params
     ctrl = TrackingController(p.wheelbase_m, p.max_steer_rad, p.max_steer_rate_radps, p.max_accel_mps2,
                               p.max_decel_mps2)
@@ -239,7 +244,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             keep = k % strip_every == 0
             frame = None
             if transport.wants_frames or keep:
-                frame = renderer.render(pose, world.vehicles(), _tl_states(world), frame_index=world.step_index,
+                frame = renderer.render(pose, world.vehicles(), tl_states(world), frame_index=world.step_index,
                                         with_labels=False)
             hint = None
             if cfg.goal_hint:
@@ -275,6 +280,8 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
         trace.xy.append(c)
         trace.yaw.append(yaw)
         trace.speed.append(v)
+        if on_step is not None:
+            on_step(world, renderer, goal)
         hits = world.ego_collisions()
         if hits:
             result["collisions"] = len(hits)
@@ -325,7 +332,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "terminated", termination))
 
 
-def _tl_states(world: World) -> dict:
+def tl_states(world: World) -> dict:
     """(tl id, link index) -> r/y/g for every traffic light, as the renderer wants them."""
     out = {}
     for tl_id in world.nm.tl_junctions:

@@ -8,7 +8,7 @@ import numpy as np
 from cosim.annotate import Goal
 from cosim.camera import CameraModel
 from cosim.commands import parse_atomic
-from cosim.episode import TownAssets, _ground_with_room, _tl_states, seed_streams
+from cosim.episode import TownAssets, _ground_with_room, tl_states, seed_streams
 from cosim.render import Frame, Renderer
 from cosim.scenario import plan_scenario
 from cosim.world import World
@@ -50,7 +50,7 @@ def preview(assets: TownAssets, command: str = "Keep the lane", traffic: str = "
         renderer = Renderer(assets.scene, CameraModel.front(width_px, height_px), weather,
                             seed=int(rng["render"].integers(2**31 - 1)))
         vehicles = list(world.vehicles())
-        frame = renderer.render(pose, vehicles, _tl_states(world), frame_index=world.step_index)
+        frame = renderer.render(pose, vehicles, tl_states(world), frame_index=world.step_index)
         return Preview(frame, renderer.goal_mask(pose, goal.region), goal, pose, vehicles)
     finally:
         world.close()

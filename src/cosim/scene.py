@@ -82,3 +82,35 @@ def build_scene(nm: NetMap) -> StaticScene:
                                 height, lane or ""))
     centres = np.array([lm.centre for lm in lms]) if lms else np.zeros((0, 2))
     return StaticScene(nm, lms, centres)
+
+
+class DrivableArea:
+    """Is a world point on a car lane, a junction, a bus stop or a parking bay? Map-only (no libsumo).
+
+    Built once per town; lanes and junctions are prefiltered by their bounding boxes.
+    """
+
+    def __init__(self, scene: StaticScene, margin_m: float = 0.2):
+        nm = scene.netmap
+        self.lanes = [ln for ln in nm.lanes.values() if ln.allows_car and ln.function in ("normal", "internal")
+                      and len(ln.shape) >= 2]
+        self.lane_boxes = np.array([np.r_[ln.shape.min(0) - ln.width_m, ln.shape.max(0) + ln.width_m]
+                                    for ln in self.lanes]).reshape(-1, 4)
+        self.polys = [j.shape for j in nm.junctions.values() if len(j.shape) >= 3]
+        self.polys += [lm.footprint for lm in scene.landmarks if lm.kind in ("parking_area", "bus_stop")]
+        self.poly_boxes = np.array([np.r_[p.min(0), p.max(0)] for p in self.polys]).reshape(-1, 4)
+        self.margin_m = margin_m
+
+    @staticmethod
+    def _inside(boxes: np.ndarray, xy) -> np.ndarray:
+        return np.flatnonzero((boxes[:, 0] <= xy[0]) & (xy[0] <= boxes[:, 2]) & (boxes[:, 1] <= xy[1])
+                              & (xy[1] <= boxes[:, 3]))
+
+    def contains(self, xy) -> bool:
+        xy = np.asarray(xy, float)
+        for i in self._inside(self.lane_boxes, xy):
+            ln = self.lanes[i]
+            s, d = geo.project(ln.shape, [xy])
+            if -0.5 <= s[0] <= ln.length_m + 0.5 and abs(d[0]) <= ln.width_m / 2 + self.margin_m:
+                return True
+        return any(geo.points_in_polygon(self.polys[i], [xy])[0] for i in self._inside(self.poly_boxes, xy))

@@ -177,6 +177,54 @@ def cmd_planner(args) -> int:
     return 0
 
 
+def _names(text: str | None, default: tuple) -> tuple:
+    return tuple(x.strip() for x in text.split(",") if x.strip()) if text else default
+
+
+def cmd_dataset(args) -> int:
+    if args.action == "make":
+        from scenario_suite.dataset.make import DatasetRequest, make_dataset
+
+        base = DatasetRequest()
+        req = DatasetRequest(train=args.train, val=args.val, seed=args.seed, width_px=args.width,
+                             height_px=args.height, towns=_names(args.towns, base.towns),
+                             traffic=_names(args.traffic, base.traffic), looks=_names(args.looks, base.looks))
+        m = make_dataset(args.dir, req, workers=args.workers, force=args.force, progress=not args.quiet)
+        c = m["counts"]
+        print(json.dumps({"train": c["train"]["frames"], "val": c["val"]["frames"],
+                          "type_share": {s: c[s]["type_share"] for s in c}, "content_hash": m["content_hash"],
+                          "generation_s": m["generation_s"]}))
+        print(f"wrote {args.dir}/ (manifest.json, train/index.jsonl, val/index.jsonl); check it with "
+              f"`lego-drive dataset check {args.dir}`")
+        return 0
+    if args.action == "check":
+        from scenario_suite.dataset.check import check_dataset
+
+        rep = check_dataset(args.dir, progress=not args.quiet)
+        for split, st in rep.stats.items():
+            print(f"{split}: {st['frames']} frames, {st['commands']} commands from {st['drives']} drives; "
+                  f"types {st['by_type']} (shares {st['type_share']}); {len(st['by_town'])} towns, "
+                  f"{len(st['by_traffic'])} densities, {len(st['by_look'])} looks; {len(st['by_kind'])} kinds; "
+                  f"{st['forms']} forms, {st['val_only_wording']} commands in val-only wording")
+        if args.json:
+            print(json.dumps({"stats": rep.stats, "bad": rep.bad, "hash_ok": rep.hash_ok}))
+        if not rep.hash_ok:
+            print("content hash does not match the manifest: files changed after generation", file=sys.stderr)
+        for rid, reason in rep.bad[:200]:
+            print(f"bad record {rid}: {reason}", file=sys.stderr)
+        if len(rep.bad) > 200:
+            print(f"... and {len(rep.bad) - 200} more", file=sys.stderr)
+        print(f"{len(rep.bad)} bad records")
+        return 0 if rep.ok else 1
+    if args.action == "show":
+        from scenario_suite.dataset.show import show_dataset
+
+        out = show_dataset(args.dir, args.out or "dataset.png", split=args.split, n=args.n, seed=args.seed)
+        print(f"wrote {out}")
+        return 0
+    raise SystemExit(f"unknown dataset action {args.action!r}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from cosim.looks import LOOK_NAMES
     from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
@@ -243,6 +291,26 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--seed", type=int, default=0)
     pl.set_defaults(fn=cmd_planner)
 
+    ds = sub.add_parser("dataset", help="make, check or show the language-driving dataset")
+    ds.add_argument("action", choices=["make", "check", "show"])
+    ds.add_argument("dir", nargs="?", help="dataset folder (for make also --out)")
+    ds.add_argument("--out", help="make: the dataset folder; show: the PNG to write")
+    ds.add_argument("--train", type=int, default=4500, help="frames in the train split")
+    ds.add_argument("--val", type=int, default=1000, help="frames in the val split")
+    ds.add_argument("--seed", type=int, default=0)
+    ds.add_argument("--workers", type=int, default=2, help="parallel drive processes (one libsumo each)")
+    ds.add_argument("--width", type=int, default=640)
+    ds.add_argument("--height", type=int, default=480)
+    ds.add_argument("--towns", help="comma-separated towns (default: all six)")
+    ds.add_argument("--traffic", help="comma-separated densities (default: empty,light,medium,dense)")
+    ds.add_argument("--looks", help="comma-separated looks (default: day,dusk,night,fog,rain)")
+    ds.add_argument("--force", action="store_true", help="replace a folder that holds another dataset")
+    ds.add_argument("--split", default="val", choices=["train", "val"], help="show: which split")
+    ds.add_argument("-n", type=int, default=12, help="show: how many samples")
+    ds.add_argument("--json", action="store_true", help="check: also print the statistics as JSON")
+    ds.add_argument("--quiet", action="store_true", help="no progress bar")
+    ds.set_defaults(fn=cmd_dataset)
+
     g = sub.add_parser("gallery", help="one frame of each town in each look")
     g.add_argument("--out", default="docs/gallery.png")
     g.add_argument("--seed", type=int, default=0)
@@ -256,9 +324,15 @@ def main(argv: list[str] | None = None) -> int:
     from sumo_scenarios.towns import TownError
 
     args = build_parser().parse_args(argv)
+    if args.cmd == "dataset":
+        if args.action == "make":
+            args.dir = args.out or args.dir or "data/legodrive"
+        elif not args.dir:
+            print("lego-drive: error: dataset check/show need the dataset folder", file=sys.stderr)
+            return 2
     try:
         return args.fn(args)
-    except (TownError, CommandError, SuiteError, ValueError) as e:
+    except (TownError, CommandError, SuiteError, ValueError, FileNotFoundError) as e:
         print(f"lego-drive: error: {e}", file=sys.stderr)
         return 2
 

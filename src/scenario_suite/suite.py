@@ -15,6 +15,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 from cosim.episode import EpisodeConfig
+from scenario_suite.names import check_names
 
 
 class SuiteError(ValueError):
@@ -70,16 +71,9 @@ def load_suite(path: str | Path) -> Suite:
         if k not in raw:
             raise SuiteError(f"{path}: missing required key {k!r}")
     suite = Suite(**raw)
-    known = set(list_town_names())
-    for t in suite.towns:
-        if t not in known:
-            raise SuiteError(f"{path}: unknown town {t!r}; known: {', '.join(sorted(known))}")
-    for t in suite.traffic:
-        if t not in DENSITIES_VEH_PER_LANE_KM:
-            raise SuiteError(f"{path}: unknown traffic {t!r}")
-    for w in suite.weather:
-        if w not in LOOK_NAMES:
-            raise SuiteError(f"{path}: unknown weather {w!r}")
+    check_names(suite.towns, list_town_names(), "town", SuiteError, f"{path}: ")
+    check_names(suite.traffic, DENSITIES_VEH_PER_LANE_KM, "traffic", SuiteError, f"{path}: ")
+    check_names(suite.weather, LOOK_NAMES, "weather", SuiteError, f"{path}: ")
     if not all(isinstance(s, int) for s in suite.seeds):
         raise SuiteError(f"{path}: seeds must be integers")
     from cosim.commands import parse_atomic

@@ -1,0 +1,1 @@
+"""Making the language-driving dataset with the simulator: drives, labels, checks, pictures."""
