@@ -27,6 +27,7 @@ bench: setup
 	$(BIN)/python bench/loop.py
 	$(BIN)/python bench/planner.py
 	$(BIN)/python bench/dataset.py
+	$(BIN)/python bench/goalnet.py
 
 gallery: setup
 	$(BIN)/lego-drive gallery --out docs/gallery.png

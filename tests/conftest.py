@@ -14,3 +14,21 @@ def town_assets():
         return cache[name]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def small_dataset(tmp_path_factory):
+    """The issue's small dataset (64 train / 16 val frames), made once per test session with 2 workers."""
+    from scenario_suite.cli import main
+
+    root = tmp_path_factory.mktemp("ds") / "small"
+    assert main(["dataset", "make", "--out", str(root), "--train", "64", "--val", "16", "--seed", "3",
+                 "--workers", "2", "--quiet"]) == 0
+    return root
+
+
+@pytest.fixture(scope="session")
+def minilm():
+    from lego_drive.text import MiniLMEncoder
+
+    return MiniLMEncoder()

@@ -225,6 +225,43 @@ def cmd_dataset(args) -> int:
     raise SystemExit(f"unknown dataset action {args.action!r}")
 
 
+def cmd_train(args) -> int:
+    from lego_drive.train import preset, train, train_all
+
+    overrides = {"seed": args.seed} if args.seed is not None else {}
+    if args.threads:
+        overrides["threads"] = args.threads
+    cfg = preset(args.preset, **overrides)
+    if args.device != "cpu":
+        raise ValueError("training runs on the CPU here (--device cpu); CUDA is not wired in yet")
+    out = Path(args.out or f"runs/train/{args.preset}")
+    if args.mode == "all":
+        res = train_all(args.data, out, cfg, progress=not args.quiet)
+    else:
+        res = train(args.mode, args.data, out, cfg, init=args.init, resume=not args.restart, progress=not args.quiet)
+    print(json.dumps(res))
+    print(f"wrote {out}/")
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from lego_drive.evaluate import evaluate
+
+    models = {}
+    for item in (x.strip() for x in args.models.split(",") if x.strip()):
+        if item.endswith(".pt"):  # a checkpoint path: named by its folder (runs/train/x/e2e/checkpoint.pt -> e2e)
+            path = Path(item)
+            name = path.parent.name if path.stem == "checkpoint" else path.stem
+        else:
+            path, name = Path(args.runs) / item / "checkpoint.pt", item
+        models[name] = path
+    m = evaluate(args.data, models, args.out, split=args.split, limit=args.limit)
+    print(json.dumps({k: {"sr_3m": v["all"]["sr_3m"], "min_fde_m": v["all"]["min_fde_m"],
+                          "min_fde_gt_m": v["all"]["min_fde_gt_m"]} for k, v in m.items()}))
+    print(f"wrote {args.out}/report.md, metrics.json, qualitative.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from cosim.looks import LOOK_NAMES
     from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
@@ -310,6 +347,29 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--json", action="store_true", help="check: also print the statistics as JSON")
     ds.add_argument("--quiet", action="store_true", help="no progress bar")
     ds.set_defaults(fn=cmd_dataset)
+
+    tr = sub.add_parser("train", help="train the goal network and planner (Decoupled, E2E, cascade)")
+    tr.add_argument("--mode", required=True, choices=["goal", "decoupled", "e2e", "cascade", "all"])
+    tr.add_argument("--data", default="data/legodrive")
+    tr.add_argument("--out", help="output folder (default runs/train/<preset>; for --mode all one folder per model)")
+    tr.add_argument("--preset", default="cpu-small", choices=["cpu-small", "paper", "tiny"])
+    tr.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    tr.add_argument("--init", help="start the goal network from this checkpoint (a shared goal module)")
+    tr.add_argument("--seed", type=int)
+    tr.add_argument("--threads", type=int, help="torch threads (default 2; keep 1 beside a simulator)")
+    tr.add_argument("--restart", action="store_true", help="ignore last.pt and start over")
+    tr.add_argument("--quiet", action="store_true")
+    tr.set_defaults(fn=cmd_train)
+
+    ev = sub.add_parser("eval", help="the paper's tables for trained models on a dataset split")
+    ev.add_argument("--data", default="data/legodrive")
+    ev.add_argument("--split", default="val", choices=["train", "val"])
+    ev.add_argument("--models", default="cascade,decoupled,e2e",
+                    help="comma-separated model names (folders under --runs) or checkpoint paths")
+    ev.add_argument("--runs", default="runs/train/cpu-small", help="where named models live")
+    ev.add_argument("--out", default="runs/eval/latest")
+    ev.add_argument("--limit", type=int, help="evaluate only the first N samples")
+    ev.set_defaults(fn=cmd_eval)
 
     g = sub.add_parser("gallery", help="one frame of each town in each look")
     g.add_argument("--out", default="docs/gallery.png")

@@ -19,11 +19,9 @@ from scenario_suite.dataset.make import DatasetRequest, drive_spec, make_dataset
 SMALL = ["--train", "64", "--val", "16", "--seed", "3"]
 
 
-@pytest.fixture(scope="session")
-def small(tmp_path_factory):
-    root = tmp_path_factory.mktemp("ds") / "small"
-    assert main(["dataset", "make", "--out", str(root), *SMALL, "--workers", "2", "--quiet"]) == 0
-    return root
+@pytest.fixture
+def small(small_dataset):
+    return small_dataset
 
 
 def test_small_dataset_has_its_sizes_and_checks_clean(small, capsys):
@@ -71,7 +69,7 @@ def test_dataset_loads_at_two_resolutions(small):
             assert 0 <= u < w and 0 <= v < h
             win = it["mask"][0, max(int(round(v)) - 2, 0):int(round(v)) + 3, max(int(round(u)) - 2, 0):int(round(u)) + 3]
             assert win.sum() > 0, it["id"]
-            assert it["lanes"].shape == (3, 31, 2) and bool(it["lanes_valid"][0])
+            assert it["lanes"].shape == (3, 41, 2) and bool(it["lanes_valid"][0])
             assert it["obstacles"].shape == (5, 8) and isinstance(it["text"], str)
     from torch.utils.data import DataLoader
 

@@ -16,23 +16,32 @@ from torch.utils.data import Dataset
 from lego_drive.data.projection import camera_from_dict, goal_mask, goal_pixel, scaled_camera
 from lego_drive.data.records import PAPER_TYPES, read_index
 
-LANE_S_M = np.linspace(-10.0, 50.0, 31)  # where each lane line is sampled, metres along it
+LANE_S_M = np.linspace(-10.0, 70.0, 41)  # where each lane line is sampled, metres along it (goals reach 60 m)
 MAX_OBSTACLES = 5
 OBSTACLE_KEYS = ("x_m", "y_m", "heading_rad", "vx_mps", "vy_mps", "length_m", "width_m", "parked")
 
 
 def lane_points(lane: dict | None) -> tuple[np.ndarray, bool]:
-    """A lane centre line resampled at `LANE_S_M` (clamped at its ends), and whether it exists."""
+    """A lane centre line resampled at `LANE_S_M`, straight on beyond its stored ends, and whether it exists."""
     if not lane or len(lane["centre"]) < 2:
         return np.zeros((len(LANE_S_M), 2), np.float32), False
     c = np.asarray(lane["centre"], float)
     s = np.asarray(lane["s_m"], float)
-    return np.column_stack([np.interp(LANE_S_M, s, c[:, 0]), np.interp(LANE_S_M, s, c[:, 1])]).astype(np.float32), True
+    keep = np.r_[True, np.diff(s) > 1e-6]
+    c, s = c[keep], s[keep]
+    if len(s) < 2:
+        return np.zeros((len(LANE_S_M), 2), np.float32), False
+    out = np.column_stack([np.interp(LANE_S_M, s, c[:, 0]), np.interp(LANE_S_M, s, c[:, 1])])
+    for end, nxt, sign in ((-1, -2, 1.0), (0, 1, -1.0)):
+        u = (c[end] - c[nxt]) / max(abs(s[end] - s[nxt]), 1e-6)
+        out_of = LANE_S_M > s[-1] if sign > 0 else LANE_S_M < s[0]
+        out[out_of] = c[end] + (LANE_S_M[out_of] - s[end])[:, None] * u
+    return out.astype(np.float32), True
 
 
 class LegoDriveDataset(Dataset):
     """Items: image (3,H,W) RGB in [0,1], text, mask (1,H,W) in {0,1}, goal pixel (u,v) at (W,H), goal point
-    (x,y) in the ego frame (m), lanes (3,31,2) ego/left/right with `lanes_valid`, obstacles (5,8) with
+    (x,y) in the ego frame (m), lanes (3,41,2) ego/left/right with `lanes_valid`, obstacles (5,8) with
     `obstacles_valid`, the paper type's index, the scaled camera K and T_cam_from_ego, and ids."""
 
     def __init__(self, root: str | Path, split: str = "train", width_px: int = 640, height_px: int = 480):
@@ -80,6 +89,8 @@ class LegoDriveDataset(Dataset):
             "obstacles": torch.from_numpy(obs),
             "obstacles_valid": torch.arange(MAX_OBSTACLES) < n_obs,
             "ego_speed_mps": torch.tensor(float(rec["ego"]["speed_mps"])),
+            "road_m": torch.tensor([rec["lanes"]["road_right_m"], rec["lanes"]["road_left_m"]], dtype=torch.float32),
+            "stops": cmd["goal"]["mode"] == "stop",
             "type": PAPER_TYPES.index(cmd["type"]),
             "mode": cmd["goal"]["mode"],
             "val_only_wording": bool(cmd["val_only_wording"]),

@@ -121,7 +121,8 @@ def run_drive(root: Path, spec: DriveSpec, rules: LabelRules) -> dict:
     return summary
 
 
-_GENERATOR_SOURCES = ("cosim", "sumo_scenarios", "lego_drive/data", "lego_drive/agents", "lego_drive/frenet.py",
+_GENERATOR_SOURCES = ("cosim", "sumo_scenarios", "lego_drive/data/grammar.py", "lego_drive/data/records.py",
+                      "lego_drive/data/projection.py", "lego_drive/agents", "lego_drive/frenet.py",
                       "scenario_suite/dataset")
 
 

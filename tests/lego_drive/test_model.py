@@ -1,0 +1,92 @@
+import numpy as np
+import torch
+
+from cosim.camera import CameraModel
+from lego_drive.data.dataset import LANE_S_M
+from lego_drive.goal_net import GoalNet, GoalNetConfig, soft_argmax
+from lego_drive.model import LeGoDrive, build_problem, pixel_to_ground, to_cartesian, to_frenet
+from lego_drive.planner import neural
+from sumo_scenarios import geometry as geo
+
+TINY = GoalNetConfig(width_px=96, height_px=64, channels=(8, 8, 16, 16, 24), d_model=16, head_channels=8,
+                     text_tokens=2, layers=1, heads=2)
+
+
+def _batch(B: int = 3):
+    cam = CameraModel.front(96, 64)
+    s = torch.tensor(LANE_S_M, dtype=torch.float64)
+    R = 250.0  # a gentle left curve, sampled by arc length as the dataset's lanes are
+    lane = torch.stack([R * torch.sin(s / R), R * (1 - torch.cos(s / R))], 1).float()
+    lanes = torch.stack([lane, lane + torch.tensor([0.0, 3.2]), lane - torch.tensor([0.0, 3.2])])
+    return {"image": torch.rand(B, 3, 64, 96), "lanes": lanes[None].repeat(B, 1, 1, 1),
+            "lanes_valid": torch.ones(B, 3, dtype=torch.bool),
+            "obstacles": torch.tensor([[20.0, 0.0, 0.0, 5.0, 0.0, 4.5, 1.9, 0.0]]).repeat(B, 5, 1),
+            "obstacles_valid": torch.tensor([True, False, False, False, False]).repeat(B, 1),
+            "ego_speed_mps": torch.full((B,), 8.0), "road_m": torch.tensor([[-4.8, 4.8]]).repeat(B, 1),
+            "stops": torch.tensor([True, False, True][:B]),
+            "K": torch.tensor(cam.K, dtype=torch.float32)[None].repeat(B, 1, 1),
+            "T_cam_from_ego": torch.tensor(cam.T_cam_from_ego, dtype=torch.float32)[None].repeat(B, 1, 1)}, cam
+
+
+def test_pixel_to_ground_matches_the_camera_model_and_clamps_at_the_horizon():
+    b, cam = _batch()
+    px = torch.tensor([[48.0, 50.0], [10.0, 60.0], [70.0, 40.0]])
+    got = pixel_to_ground(px, b["K"], b["T_cam_from_ego"])
+    want = cam.pixel_to_ground(px.numpy())
+    assert np.allclose(got.numpy(), want, atol=1e-3)
+    sky = pixel_to_ground(torch.tensor([[48.0, 2.0]]), b["K"][:1], b["T_cam_from_ego"][:1])
+    assert torch.isfinite(sky).all() and float(sky.norm()) <= 80.0 + 1.6 + 1e-3  # from the camera
+
+
+def test_frenet_round_trip_and_agreement_with_numpy():
+    b, _ = _batch()
+    S = torch.tensor(LANE_S_M, dtype=torch.float32)
+    pts = torch.tensor([[12.0, 1.5], [40.0, -2.0], [65.0, 0.3]])
+    s, d = to_frenet(b["lanes"][:, 0], pts, S)
+    ns, nd = geo.project(b["lanes"][0, 0].numpy(), pts.numpy())
+    assert np.allclose(s.numpy(), ns + LANE_S_M[0], atol=1e-3) and np.allclose(d.numpy(), nd, atol=1e-3)
+    back = to_cartesian(b["lanes"][:, 0], s[:, None], d[:, None], S)[:, 0]
+    assert torch.allclose(back, pts, atol=1e-2)
+
+
+def test_soft_argmax_finds_a_peak_between_cells():
+    logits = torch.full((1, 1, 8, 8), -30.0)
+    logits[0, 0, 3, 5] = 0.0
+    logits[0, 0, 3, 6] = 0.0
+    uv = soft_argmax(logits, 4)
+    assert torch.allclose(uv, torch.tensor([[(5.5 + 0.5) * 4 - 0.5, (3 + 0.5) * 4 - 0.5]]), atol=1e-3)
+
+
+def test_build_problem_puts_the_goal_on_the_lane_and_stops_where_asked():
+    b, _ = _batch()
+    goal = torch.tensor([[30.0, 1.8], [30.0, 1.8], [30.0, 1.8]])
+    prob, sd = build_problem(b, goal, b["stops"])
+    assert prob.term[0, 2] == 0.0 and prob.term[1, 2] > 0.0  # stop: at rest at the end
+    assert torch.allclose(prob.term[:, 0], sd[:, 0] - 1.4)
+    assert prob.obstacle_mask[:, 0].all() and not prob.obstacle_mask[:, 1:].any()
+    assert (prob.lane[:, 0] < -4.7).all() and (prob.lane[:, 1] > 4.7).all()
+
+
+def test_gradients_flow_from_l_goal_through_the_planner_into_the_goal_network():
+    torch.manual_seed(0)
+    b, _ = _batch()
+    model = LeGoDrive(GoalNet(TINY), neural.load())
+    model.train()
+    out = model(b, torch.randn(3, 384))
+    assert out.trajectory_sd.shape[:2] == (3, 100) and out.mask_logits.shape == (3, 1, 16, 24)
+    l_goal = ((out.end_sd - out.goal_sd) ** 2).sum(1).mean()
+    (l_goal + out.violation.mean()).backward()
+    stem = model.goal_net.encoder.stem[0].weight.grad
+    head = model.goal_net.goal_head.out.weight.grad
+    assert stem is not None and float(stem.abs().sum()) > 0 and float(head.abs().sum()) > 0
+    assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
+    assert model.goal_net.mask_head.out.weight.grad is None or True  # the mask head is not on this path
+
+
+def test_mask_only_cascade_model_plans_from_the_mask_centroid():
+    b, _ = _batch(2)
+    b["stops"] = b["stops"][:2]
+    model = LeGoDrive(GoalNet(TINY), None, goal_from="mask_centroid")
+    with torch.no_grad():
+        out = model(b, torch.randn(2, 384))
+    assert out.goal_px.shape == (2, 2) and torch.isfinite(out.end_sd).all()

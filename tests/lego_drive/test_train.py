@@ -1,0 +1,93 @@
+"""Training on the small dataset with the tiny preset: losses fall, checkpoints round-trip, resume works."""
+import json
+
+import pytest
+import torch
+
+from lego_drive.train import (SplitTensors, TrainError, _epochs_plan, goal_module_loss, load_checkpoint, preset,
+                              train)
+
+
+@pytest.fixture(scope="module")
+def tiny_e2e(small_dataset, minilm, tmp_path_factory):
+    out = tmp_path_factory.mktemp("train") / "e2e"
+    cfg = preset("tiny", mask_only_epochs=0, goal_epochs=1, planner_epochs=3, threads=1)
+    summary = train("e2e", small_dataset, out, cfg, progress=False, text_encoder=minilm, val_limit=16)
+    return out, cfg, summary
+
+
+def test_tiny_e2e_training_lowers_both_planner_losses_and_the_goal_module_loss(tiny_e2e):
+    out, _, summary = tiny_e2e
+    rows = [r for r in json.loads(json.dumps(torch.load(out / "checkpoint.pt", weights_only=True)["metrics"]))
+            if r["phase"] == "joint"]
+    assert len(rows) == 3
+    assert rows[-1]["l_planner"] < rows[0]["l_planner"]
+    assert rows[-1]["l_goal"] <= rows[0]["l_goal"] + 1e-4
+    assert rows[-1]["bce"] < rows[0]["bce"] and rows[-1]["goal_l1"] < rows[0]["goal_l1"]
+    assert summary["train_seconds"] > 0 and (out / "metrics.csv").read_text().count("\n") == 5
+
+
+def test_checkpoint_round_trip_gives_the_same_outputs(tiny_e2e, small_dataset, minilm):
+    out, cfg, _ = tiny_e2e
+    model, ck = load_checkpoint(out / "checkpoint.pt")
+    again, _ = load_checkpoint(out / "checkpoint.pt")
+    assert ck["dataset_hash"] and ck["train_seconds"] > 0 and ck["mode"] == "e2e"
+    val = SplitTensors(small_dataset, "val", cfg, minilm, limit=4)
+    b, e = val.batch(range(4))
+    with torch.no_grad():
+        a, c = model(b, e), again(b, e)
+    assert torch.equal(a.goal_px, c.goal_px) and torch.equal(a.end_sd, c.end_sd)
+
+
+def test_a_checkpoint_of_another_schema_or_kind_is_refused(tiny_e2e, tmp_path):
+    out, _, _ = tiny_e2e
+    ck = torch.load(out / "checkpoint.pt", weights_only=True)
+    ck["schema"] = 99
+    torch.save(ck, tmp_path / "future.pt")
+    with pytest.raises(TrainError, match="schema 99"):
+        load_checkpoint(tmp_path / "future.pt")
+    torch.save({"state_dict": {}}, tmp_path / "other.pt")
+    with pytest.raises(TrainError, match="not a LeGo-Drive checkpoint"):
+        load_checkpoint(tmp_path / "other.pt")
+
+
+def test_resume_after_an_interruption_matches_an_uninterrupted_run(small_dataset, minilm, tmp_path):
+    cfg = preset("tiny", mask_only_epochs=1, goal_epochs=2, planner_epochs=0, threads=1)
+    kw = dict(progress=False, text_encoder=minilm, limit=32, val_limit=8)
+    full = train("goal", small_dataset, tmp_path / "full", cfg, **kw)
+    part = train("goal", small_dataset, tmp_path / "part", cfg, max_epochs=1, **kw)
+    assert part["epochs_done"] == 1 and not (tmp_path / "part" / "checkpoint.pt").exists()
+    resumed = train("goal", small_dataset, tmp_path / "part", cfg, **kw)
+    assert resumed["final"]["bce"] == pytest.approx(full["final"]["bce"], rel=1e-5)
+    assert resumed["final"]["goal_l1"] == pytest.approx(full["final"]["goal_l1"], rel=1e-5)
+
+
+def test_epoch_plans_give_every_goal_module_the_same_supervised_epochs():
+    cfg = preset("cpu-small")
+    dec, e2e = _epochs_plan("decoupled", cfg, False), _epochs_plan("e2e", cfg, False)
+    sup = lambda p: sum(x in ("mask", "goal", "joint") for x in p)  # noqa: E731
+    assert sup(dec) == sup(e2e) == cfg.goal_epochs + cfg.planner_epochs
+    assert dec.count("planner") == e2e.count("joint") == cfg.planner_epochs
+    assert len(_epochs_plan("cascade", cfg, False)) == cfg.goal_epochs + cfg.planner_epochs
+    with pytest.raises(TrainError):
+        _epochs_plan("magic", cfg, False)
+    with pytest.raises(TrainError, match="unknown preset"):
+        preset("huge")
+
+
+def test_eval_cli_writes_the_report_and_stable_metrics(tiny_e2e, small_dataset, tmp_path):
+    from scenario_suite.cli import main
+
+    out, _, _ = tiny_e2e
+    dest = tmp_path / "eval"
+    assert main(["eval", "--data", str(small_dataset), "--models", str(out / "checkpoint.pt"), "--out", str(dest)]) == 0
+    m = json.loads((dest / "metrics.json").read_text())
+    assert list(m) == ["e2e"]
+    for t in ("I", "II", "III", "all"):
+        for k in ("min_fde_m", "min_fde_gt_m", "smoothness", "mean_sq_jerk", "sr_3m", "sr_2m", "mask_iou",
+                  "goal_px_err", "n"):
+            assert k in m["e2e"][t], (t, k)
+    assert m["e2e"]["all"]["n"] == sum(m["e2e"][t]["n"] for t in ("I", "II", "III")) > 0
+    assert "Model comparison" in (dest / "report.md").read_text() and (dest / "qualitative.png").stat().st_size > 0
+    assert main(["eval", "--data", str(small_dataset), "--models", str(tmp_path / "none.pt"), "--out",
+                 str(dest)]) == 2
