@@ -37,6 +37,7 @@ from lego_drive.planner import OptimizerConfig
 from lego_drive.planner import neural
 
 CHECKPOINT_SCHEMA = 1
+SHIPPED_DIR = Path(__file__).resolve().parent / "models"  # lego_drive_<mode>.pt ship here
 MODES = ("goal", "decoupled", "e2e", "cascade")
 
 

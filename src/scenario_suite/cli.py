@@ -229,8 +229,9 @@ def cmd_train(args) -> int:
     from lego_drive.train import preset, train, train_all
 
     overrides = {"seed": args.seed} if args.seed is not None else {}
-    if args.threads:
-        overrides["threads"] = args.threads
+    for key in ("threads", "goal_epochs", "planner_epochs"):
+        if getattr(args, key):
+            overrides[key] = getattr(args, key)
     cfg = preset(args.preset, **overrides)
     if args.device != "cpu":
         raise ValueError("training runs on the CPU here (--device cpu); CUDA is not wired in yet")
@@ -254,6 +255,11 @@ def cmd_eval(args) -> int:
             name = path.parent.name if path.stem == "checkpoint" else path.stem
         else:
             path, name = Path(args.runs) / item / "checkpoint.pt", item
+            if not path.is_file():  # a model shipped with the package
+                from lego_drive.train import SHIPPED_DIR
+
+                shipped = SHIPPED_DIR / f"lego_drive_{item}.pt"
+                path = shipped if shipped.is_file() else path
         models[name] = path
     m = evaluate(args.data, models, args.out, split=args.split, limit=args.limit)
     print(json.dumps({k: {"sr_3m": v["all"]["sr_3m"], "min_fde_m": v["all"]["min_fde_m"],
@@ -357,6 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--init", help="start the goal network from this checkpoint (a shared goal module)")
     tr.add_argument("--seed", type=int)
     tr.add_argument("--threads", type=int, help="torch threads (default 2; keep 1 beside a simulator)")
+    tr.add_argument("--goal-epochs", type=int, help="override the preset's goal-module epochs")
+    tr.add_argument("--planner-epochs", type=int, help="override the preset's planner-phase epochs")
     tr.add_argument("--restart", action="store_true", help="ignore last.pt and start over")
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(fn=cmd_train)

@@ -91,3 +91,17 @@ def test_eval_cli_writes_the_report_and_stable_metrics(tiny_e2e, small_dataset, 
     assert "Model comparison" in (dest / "report.md").read_text() and (dest / "qualitative.png").stat().st_size > 0
     assert main(["eval", "--data", str(small_dataset), "--models", str(tmp_path / "none.pt"), "--out",
                  str(dest)]) == 2
+
+
+def test_the_shipped_e2e_checkpoint_loads_and_plans(small_dataset, minilm):
+    from lego_drive.train import SHIPPED_DIR
+
+    model, ck = load_checkpoint(SHIPPED_DIR / "lego_drive_e2e.pt")
+    assert ck["mode"] == "e2e" and ck["train_seconds"] > 0 and ck["dataset_hash"]
+    assert (SHIPPED_DIR / "lego_drive_e2e.pt").stat().st_size < 20e6
+    cfg = preset(ck["config"]["preset"])
+    val = SplitTensors(small_dataset, "val", cfg, minilm, limit=8)
+    b, e = val.batch(range(8))
+    with torch.no_grad():
+        out = model(b, e)
+    assert torch.isfinite(out.end_sd).all() and out.trajectory_sd.shape == (8, 100, 2)
