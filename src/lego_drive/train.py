@@ -25,14 +25,13 @@ import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 
 from lego_drive.data.dataset import LegoDriveDataset
 from lego_drive.data.records import read_manifest
 from lego_drive.goal_net import GoalNet, GoalNetConfig
-from lego_drive.model import LeGoDrive
+from lego_drive.model import LeGoDrive, build_problem
 from lego_drive.planner import OptimizerConfig
 from lego_drive.planner import neural
 
@@ -325,8 +324,6 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
             elif phase == "planner":
                 with torch.no_grad():
                     g = model(b, e, plan=False)
-                from lego_drive.model import build_problem
-
                 prob, _ = build_problem(b, g.goal_ego, torch.as_tensor(b["stops"]))
                 sol = model.planner(prob, gate=False)
                 loss = model.planner.opt.violation_norm(sol.coeffs, prob).mean()

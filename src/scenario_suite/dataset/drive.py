@@ -99,6 +99,10 @@ def _r(x, nd: int = 4):
     return np.round(np.asarray(x, float), nd).tolist()
 
 
+def _rounded(d: dict) -> dict:
+    return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in d.items()}
+
+
 def _lane(line) -> dict:
     return {"lane_id": line.lane_id, "centre": _r(line.centre, 3), "s_m": _r(line.s_m, 3),
             "width_m": round(float(line.width_m), 3)}
@@ -285,8 +289,7 @@ class Recorder:
                          "mode": g.mode, "landmark": g.landmark_id, "speed_limit_mps": float(g.speed_limit_mps),
                          "distance_m": round(c.distance_m, 3)},
                 "mask": f"{stem}_c{ci}.png", "mask_area_px": int(np.count_nonzero(c.mask))})
-        ego = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in asdict(snap.ego).items()
-               if k not in ("x_m", "y_m", "yaw_rad")}
+        ego = {k: v for k, v in _rounded(asdict(snap.ego)).items() if k not in ("x_m", "y_m", "yaw_rad")}
         rec = {"schema": SCHEMA_VERSION, "id": f"{self.spec.split}-{self.spec.name}-f{n:03d}",
                "split": self.spec.split, "drive": self.spec.index, "frame": n, "town": self.spec.town,
                "traffic": self.spec.traffic, "look": self.spec.look, "drive_seed": self.spec.seed,
@@ -296,8 +299,7 @@ class Recorder:
                "lanes": {"ego": _lane(snap.ego_lane), "left": [_lane(l) for l in snap.left_lanes],
                          "right": [_lane(l) for l in snap.right_lanes],
                          "road_left_m": round(snap.road_left_m, 3), "road_right_m": round(snap.road_right_m, 3)},
-               "obstacles": [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in asdict(o).items()}
-                             for o in snap.obstacles],
+               "obstacles": [_rounded(asdict(o)) for o in snap.obstacles],
                "landmarks": [{"id": lm.id, "kind": lm.kind, "x_m": round(lm.x_m, 3), "y_m": round(lm.y_m, 3),
                               "footprint": _r(lm.footprint, 3)} for lm in snap.landmarks if _visible(cam, lm)],
                "commands": commands}
