@@ -136,6 +136,9 @@ class LeGoDrive(nn.Module):
         if goal_from not in ("heatmap", "mask_centroid"):
             raise ValueError(f"goal_from must be 'heatmap' or 'mask_centroid', not {goal_from!r}")
         self.goal_net, self.planner, self.goal_from = goal_net, planner, goal_from
+        # E2E: the most one sample's planner gradient may weigh on its goal pixel (per pixel, before the
+        # batch mean); None leaves it unclipped. See train.TrainConfig.e2e_px_grad_clip.
+        self.planner_px_grad_max: float | None = None
         self.plain = TrajectoryOptimizer(OptimizerConfig(iterations=plain_iterations), dtype=torch.float32)
 
     def goal_pixel(self, out: dict) -> torch.Tensor:
@@ -147,7 +150,10 @@ class LeGoDrive(nn.Module):
     def forward(self, batch: dict, text_emb: torch.Tensor, plan: bool = True) -> ModelOutput:
         out = self.goal_net(batch["image"], text_emb)
         px = self.goal_pixel(out)
-        goal = pixel_to_ground(px, batch["K"].float(), batch["T_cam_from_ego"].float())
+        px_plan = px
+        if self.training and self.planner_px_grad_max and px.requires_grad:
+            px_plan = clip_row_grad(px, self.planner_px_grad_max / len(px))
+        goal = pixel_to_ground(px_plan, batch["K"].float(), batch["T_cam_from_ego"].float())
         res = ModelOutput(px, goal, out["mask_logits"], out["heat_logits"])
         if not plan:
             return res
@@ -163,6 +169,24 @@ class LeGoDrive(nn.Module):
         res.end_sd = torch.stack([sol.x[:, -1] + CENTRE_OFFSET_M, sol.y[:, -1]], dim=1)
         res.violation = opt.violation_norm(sol.coeffs, prob)
         return res
+
+
+class _RowGradClip(torch.autograd.Function):
+    """Identity forward; backward clips the gradient of each row (sample) to a norm of at most `max_norm`."""
+
+    @staticmethod
+    def forward(ctx, x, max_norm: float):
+        ctx.max_norm = max_norm
+        return x.view_as(x)
+
+    @staticmethod
+    def backward(ctx, g):
+        n = g.norm(dim=1, keepdim=True)
+        return g * torch.clamp(ctx.max_norm / n.clamp(min=1e-12), max=1.0), None
+
+
+def clip_row_grad(x: torch.Tensor, max_norm: float) -> torch.Tensor:
+    return _RowGradClip.apply(x, max_norm)
 
 
 def mask_centroid(mask_logits: torch.Tensor, threshold: float, stride: int) -> torch.Tensor:

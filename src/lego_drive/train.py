@@ -38,6 +38,8 @@ from lego_drive.planner import neural
 CHECKPOINT_SCHEMA = 1
 SHIPPED_DIR = Path(__file__).resolve().parent / "models"  # lego_drive_<mode>.pt ship here
 MODES = ("goal", "decoupled", "e2e", "cascade")
+HEAD_STRIDE = 4  # the mask and heatmap heads work at 1/4 of the frame
+SMOOTH_L1_PULL_PER_CELL = math.sqrt(2) / 2  # |d smooth_l1 / d (u, v)| of one sample, saturated, in cells
 
 
 class TrainError(ValueError):
@@ -55,8 +57,11 @@ class TrainConfig:
     poly_power: float = 0.2
     mask_only_epochs: int = 2
     goal_epochs: int = 12  # the shared goal module
-    planner_epochs: int = 4  # Decoupled: more goal module, then the planner; E2E: joint
+    planner_epochs: int = 2  # Decoupled: more goal module, then the planner; E2E: joint
     planner_lr: float = 3e-4
+    # E2E: the planner's gradient on each sample's goal pixel is clipped to this multiple of the
+    # largest pull the smooth L1 has on it (1 heatmap cell off or more); 0 leaves it unclipped.
+    e2e_px_grad_clip: float = 1.0
     heat_weight: float = 0.5
     dice_weight: float = 1.0
     grad_clip: float = 2.0
@@ -269,6 +274,8 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
     if init:
         src, _ = load_checkpoint(init)
         model.goal_net.load_state_dict(src.goal_net.state_dict())
+    if mode == "e2e" and cfg.e2e_px_grad_clip > 0:
+        model.planner_px_grad_max = cfg.e2e_px_grad_clip * SMOOTH_L1_PULL_PER_CELL / HEAD_STRIDE
     phases = _epochs_plan(mode, cfg, init is not None)
     steps_per_epoch = math.ceil(len(tr) / cfg.batch)
     goal_opt = torch.optim.Adam(model.goal_net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)

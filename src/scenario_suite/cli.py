@@ -229,8 +229,8 @@ def cmd_train(args) -> int:
     from lego_drive.train import preset, train, train_all
 
     overrides = {"seed": args.seed} if args.seed is not None else {}
-    for key in ("threads", "goal_epochs", "planner_epochs"):
-        if getattr(args, key):
+    for key in ("threads", "goal_epochs", "planner_epochs", "planner_lr", "e2e_px_grad_clip"):
+        if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     cfg = preset(args.preset, **overrides)
     if args.device != "cpu":
@@ -266,6 +266,35 @@ def cmd_eval(args) -> int:
                           "min_fde_gt_m": v["all"]["min_fde_gt_m"]} for k, v in m.items()}))
     print(f"wrote {args.out}/report.md, metrics.json, qualitative.png")
     return 0
+
+
+def cmd_command(args) -> int:
+    from lego_drive.language import CommandUnderstanding
+    from lego_drive.language.heldout import HELDOUT, load_cases, score
+
+    if args.heldout is None and args.text is None:
+        raise ValueError("give a command text, or --heldout [FILE] to score the held-out phrasings")
+    understand = CommandUnderstanding()
+    if args.heldout is not None:
+        res = score(understand, load_cases(args.heldout or HELDOUT))
+        if args.json:
+            print(json.dumps(res, indent=2))
+        else:
+            print(f"{res['n']} phrasings: exact steps {res['exact_steps']:.1%} of {res['n_commands']} commands "
+                  f"(composite {res['composite_exact']:.1%} of {res['n_composite']}), refused "
+                  f"{res['refused']:.1%} of {res['n_refusals']} refusals, {res['false_refusals']} false refusals")
+            for m in res["misses"]:
+                print(f"  miss: {m['text']!r}: want {m['want']}, got {m['got']}")
+        return 0
+    u = understand(args.text)
+    if args.json:
+        print(json.dumps(u.to_json()))
+    elif u.refused:
+        print(f"refused: {u.reason}")
+    else:
+        for i, s in enumerate(u.steps, 1):
+            print(f"{i}. {s.kind}" + (f" target={s.target}" if s.target else "") + (f" side={s.side}" if s.side else ""))
+    return 2 if u.refused else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -365,6 +394,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--threads", type=int, help="torch threads (default 2; keep 1 beside a simulator)")
     tr.add_argument("--goal-epochs", type=int, help="override the preset's goal-module epochs")
     tr.add_argument("--planner-epochs", type=int, help="override the preset's planner-phase epochs")
+    tr.add_argument("--planner-lr", type=float, help="override the preset's planner learning rate")
+    tr.add_argument("--e2e-px-grad-clip", type=float,
+                    help="E2E: clip the planner's gradient on each goal pixel to this multiple of the goal "
+                         "loss's largest pull (default 1; 0 = unclipped, the paper's plain sum)")
     tr.add_argument("--restart", action="store_true", help="ignore last.pt and start over")
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(fn=cmd_train)
@@ -378,6 +411,13 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", default="runs/eval/latest")
     ev.add_argument("--limit", type=int, help="evaluate only the first N samples")
     ev.set_defaults(fn=cmd_eval)
+
+    c = sub.add_parser("command", help="what the learned agent understands of a command (no simulator)")
+    c.add_argument("text", nargs="?", help="the command, in quotes")
+    c.add_argument("--json", action="store_true", help='print {"steps": [...], "refused", "reason"}')
+    c.add_argument("--heldout", nargs="?", const="", metavar="FILE",
+                   help="score the held-out phrasings (the shipped set, or FILE) instead")
+    c.set_defaults(fn=cmd_command)
 
     g = sub.add_parser("gallery", help="one frame of each town in each look")
     g.add_argument("--out", default="docs/gallery.png")

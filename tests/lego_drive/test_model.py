@@ -4,7 +4,7 @@ import torch
 from cosim.camera import CameraModel
 from lego_drive.data.dataset import LANE_S_M
 from lego_drive.goal_net import GoalNet, GoalNetConfig, soft_argmax
-from lego_drive.model import LeGoDrive, build_problem, pixel_to_ground, to_cartesian, to_frenet
+from lego_drive.model import LeGoDrive, build_problem, clip_row_grad, pixel_to_ground, to_cartesian, to_frenet
 from lego_drive.planner import neural
 from sumo_scenarios import geometry as geo
 
@@ -80,7 +80,40 @@ def test_gradients_flow_from_l_goal_through_the_planner_into_the_goal_network():
     head = model.goal_net.goal_head.out.weight.grad
     assert stem is not None and float(stem.abs().sum()) > 0 and float(head.abs().sum()) > 0
     assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
-    assert model.goal_net.mask_head.out.weight.grad is None or True  # the mask head is not on this path
+    mask_grad = model.goal_net.mask_head.out.weight.grad  # the mask head is not on this path
+    assert mask_grad is None or float(mask_grad.abs().sum()) == 0.0
+
+
+def test_row_grad_clip_bounds_each_sample_and_leaves_the_forward_and_small_rows_alone():
+    x = torch.tensor([[1.0, 2.0], [3.0, 4.0]], requires_grad=True)
+    y = clip_row_grad(x, 0.5)
+    assert torch.equal(y, x)
+    (y * torch.tensor([[30.0, 40.0], [0.1, 0.2]])).sum().backward()
+    assert torch.allclose(x.grad[0], torch.tensor([0.3, 0.4]))  # norm 50 -> 0.5, direction kept
+    assert torch.allclose(x.grad[1], torch.tensor([0.1, 0.2]))  # under the bound: untouched
+
+
+def test_e2e_pixel_clip_bounds_the_planner_pull_but_not_the_supervised_one():
+    torch.manual_seed(0)
+    b, _ = _batch()
+    model = LeGoDrive(GoalNet(TINY), neural.load())
+    model.train()
+    emb = torch.randn(3, 384)
+    grads = {}
+    for bound in (None, 1e-4):
+        model.planner_px_grad_max = bound
+        out = model(b, emb)
+        out.goal_px.retain_grad()
+        l_goal = ((out.end_sd - out.goal_sd) ** 2).sum(1) + 1e3 * (out.goal_ego[:, 0] - 30.0) ** 2
+        l_goal.mean().backward()
+        grads[bound] = out.goal_px.grad.clone()
+        model.zero_grad()
+    assert float(grads[None].norm(dim=1).max()) > 1e-3
+    assert float(grads[1e-4].norm(dim=1).max()) <= 1e-4 / 3 * (1 + 1e-5)
+    out = model(b, emb)  # a loss on the goal pixel itself is not clipped
+    out.goal_px.retain_grad()
+    (100.0 * out.goal_px.sum()).backward()
+    assert torch.allclose(out.goal_px.grad, torch.full((3, 2), 100.0))
 
 
 def test_mask_only_cascade_model_plans_from_the_mask_centroid():

@@ -11,7 +11,8 @@ from lego_drive.train import (SplitTensors, TrainError, _epochs_plan, goal_modul
 @pytest.fixture(scope="module")
 def tiny_e2e(small_dataset, minilm, tmp_path_factory):
     out = tmp_path_factory.mktemp("train") / "e2e"
-    cfg = preset("tiny", mask_only_epochs=0, goal_epochs=1, planner_epochs=3, threads=1)
+    # the paper's plain sum (no clip on the planner's pull): both planner losses must fall
+    cfg = preset("tiny", mask_only_epochs=0, goal_epochs=1, planner_epochs=3, threads=1, e2e_px_grad_clip=0.0)
     summary = train("e2e", small_dataset, out, cfg, progress=False, text_encoder=minilm, val_limit=16)
     return out, cfg, summary
 
