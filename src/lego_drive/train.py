@@ -271,9 +271,11 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
     va = SplitTensors(data, "val", cfg, text_encoder, val_limit)
     load_s = time.perf_counter() - t_load
     model = build_model(mode, cfg)
+    init_seconds = 0.0
     if init:
-        src, _ = load_checkpoint(init)
+        src, src_ck = load_checkpoint(init)
         model.goal_net.load_state_dict(src.goal_net.state_dict())
+        init_seconds = float(src_ck.get("total_train_seconds", src_ck.get("train_seconds", 0.0)))
     if mode == "e2e" and cfg.e2e_px_grad_clip > 0:
         model.planner_px_grad_max = cfg.e2e_px_grad_clip * SMOOTH_L1_PULL_PER_CELL / HEAD_STRIDE
     phases = _epochs_plan(mode, cfg, init is not None)
@@ -374,11 +376,13 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
     if stop < len(phases):
         return {"mode": mode, "epochs_done": stop, "epochs": len(phases), "resumable": str(last)}
     summary = {"mode": mode, "epochs": len(phases), "train_seconds": round(spent, 1),
+               "total_train_seconds": round(spent + init_seconds, 1),
                "data_load_seconds": round(load_s, 1), "train_samples": len(tr), "init": init,
                "final": history[-1] if history else {}}
     save_checkpoint(out / "checkpoint.pt", model, mode, cfg, {
         "dataset_hash": manifest["content_hash"], "metrics": json.loads(json.dumps(history)),
-        "train_seconds": round(spent, 1), "summary": json.loads(json.dumps(summary))})
+        "train_seconds": round(spent, 1), "total_train_seconds": round(spent + init_seconds, 1),
+        "summary": json.loads(json.dumps(summary))})
     return summary
 
 
