@@ -17,6 +17,9 @@ setup: $(STAMP)
 demo: setup
 	$(BIN)/lego-drive run --town grid --command "Stop at the bus stop" --traffic light --weather day \
 		--seed 0 --agent oracle --transport zenoh --out runs/demo
+	$(BIN)/lego-drive command "Please get into the left lane, thanks"
+	$(BIN)/lego-drive run --town grid --command "Please get into the left lane, thanks" --traffic light \
+		--weather day --seed 0 --agent lego-drive --transport zenoh --out runs/demo-learned
 
 test: setup
 	$(BIN)/python -m pytest

@@ -92,3 +92,49 @@ def parse_atomic(text: str) -> AtomicCommand:
             return AtomicCommand(kind, target=_POI_CANON[g["poi"]], side=g.get("side") or "", text=text)
         return AtomicCommand(kind, text=text)
     raise CommandError(f"cannot understand command {text!r}; try e.g. " + "; ".join(f'"{e}"' for e in EXAMPLES))
+
+
+# -- composite commands as the simulator reads them -------------------------------------------
+# The learned agent understands free text with `lego_drive.language`; the simulator, which must
+# not depend on it, reads either the steps it is given (`kind[:target[:side]]` specs, what a
+# suite or the CLI passes) or a command whose steps are each one of the phrasings above.
+_THEN = re.compile(r"\s*(?:[,;.]\s*|\s)(?:and\s+)?(?:then|after that|afterwards)\b,?\s*|\s*[;.]\s+", re.I)
+
+
+def step_spec(cmd: AtomicCommand) -> str:
+    """`kind[:target[:side]]`, the form steps take in configs and results."""
+    return ":".join([cmd.kind, cmd.target, cmd.side]).rstrip(":")
+
+
+def parse_step_spec(spec: str) -> AtomicCommand:
+    parts = str(spec).strip().split(":")
+    if not parts[0] or len(parts) > 3:
+        raise CommandError(f"a step is kind[:target[:side]], not {spec!r}; kinds: {', '.join(KINDS)}")
+    kind, target, side = (parts + ["", ""])[:3]
+    if side not in ("", "left", "right"):
+        raise CommandError(f"step {spec!r}: side must be left or right")
+    targets = {"park_behind": VEHICLE_TARGETS, "stop_at": POI_TARGETS, "slow_at": POI_TARGETS,
+               "keep_lane": VEHICLE_TARGETS}
+    if target and target not in targets.get(kind, ()):
+        raise CommandError(f"step {spec!r}: {kind} takes no target {target!r}")
+    if kind in ("park_behind", "stop_at", "slow_at") and not target:
+        raise CommandError(f"step {spec!r}: {kind} needs a target")
+    return AtomicCommand(kind, target, side, text=spec)
+
+
+def parse_steps(text: str) -> list[AtomicCommand]:
+    """The steps of a command made of phrasings `parse_atomic` knows, joined by "then", "and then", ";"."""
+    parts = [p for p in _THEN.split(text.strip()) if p and p.strip(" ,.;")]
+    if not parts:
+        raise CommandError("empty command")
+    steps = []
+    for p in parts:
+        halves = re.split(r"\s*,?\s+and\s+", p, maxsplit=1, flags=re.I)
+        if len(halves) == 2:  # "X and Y" is two steps where both are steps ("turn right at ..." takes any tail)
+            try:
+                steps += [parse_atomic(h) for h in halves]
+                continue
+            except CommandError:
+                pass
+        steps.append(parse_atomic(p))
+    return steps

@@ -18,11 +18,11 @@ import numpy as np
 
 from cosim.annotate import SLOW_SUCCESS_MPS, EgoOnMap, Goal, ground
 from cosim.camera import CameraModel
-from cosim.commands import PAPER_TYPE, AtomicCommand, CommandError, parse_atomic
+from cosim.commands import PAPER_TYPE, AtomicCommand, CommandError, parse_step_spec, parse_steps, step_spec
 from cosim.controller import TrackingController, WorldPlan, bicycle_step
 from cosim.messages import EpisodeEvent, GoalHint, Observation, Plan
 from cosim.render import Renderer
-from cosim.scenario import plan_scenario
+from cosim.scenario import plan_steps
 from cosim.scene import StaticScene, build_scene
 from cosim.transport import SimTransport
 from cosim.world import STEP_S, EgoPose, World
@@ -34,7 +34,7 @@ from sumo_scenarios.towns import Town, resolve_town
 SEED_STREAMS = ("scenario", "demand", "sumo", "render")
 # result fields that measure the machine, not the episode: excluded when results are compared
 TIMING_KEYS = ("wall_seconds", "loop_wall_seconds", "mean_plan_ms")
-TERMINATIONS = ("goal_reached", "timeout", "collision", "agent_timeout", "error")
+TERMINATIONS = ("goal_reached", "timeout", "collision", "agent_timeout", "refused", "step_ungroundable", "error")
 SUCCESS_RADIUS_M = 3.0
 STOPPED_MPS = 0.1
 STOPPED_FOR_S = 1.0
@@ -46,6 +46,9 @@ class EpisodeConfig:
     net: str | None = None
     additional: tuple[str, ...] = ()
     command: str = "Stop at the bus stop"
+    # the steps the command means, `kind[:target[:side]]` each: what success is judged against.
+    # Empty: the command's own steps, if each is a phrasing `cosim.commands` knows.
+    steps: tuple[str, ...] = ()
     traffic: str = "light"
     weather: str = "day"
     seed: int = 0
@@ -60,7 +63,7 @@ class EpisodeConfig:
     agent_timeout_s: float = 5.0
     image_encoding: str = "jpeg"
     jpeg_quality: int = 90
-    goal_hint: bool = True
+    goal_hint: bool = True  # False: the agent gets no goal hint and is not told which step is under way
     run_id: str = "episode"
     strip_frames: int = 6
     strip_every_s: float = 2.0  # how often a frame is kept for the strip when the agent reads none
@@ -97,6 +100,7 @@ class EpisodeTrace:
     accel: list = field(default_factory=list)
     frames: list = field(default_factory=list)  # (step, image, ego pose): masks are drawn when needed
     plans: list = field(default_factory=list)  # world xy of each plan
+    predicted: dict = field(default_factory=dict)  # observation step -> (goal mask PNG, goal x, y in its ego frame)
 
 
 def _encode_image(img: np.ndarray, encoding: str, quality: int) -> bytes:
@@ -155,11 +159,14 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     goal = None
     renderer = None
     try:
-        cmd = parse_atomic(cfg.command)
-        result.update(command_kind=cmd.kind, paper_type=PAPER_TYPE[cmd.kind], mode=cmd.mode)
+        steps = episode_steps(cfg)
+        cmd = steps[0]
+        composite = len(steps) > 1 or (cmd.kind == "keep_lane" and bool(cmd.target))
+        result.update(command_kind=cmd.kind, paper_type="III" if composite else PAPER_TYPE[cmd.kind], mode=cmd.mode,
+                      steps=[step_spec(c) for c in steps], steps_completed=0)
         assets = assets or TownAssets.load(cfg.town if cfg.net is None else None, cfg.net, cfg.additional)
         rng = seed_streams(cfg.seed)
-        scen = plan_scenario(assets.scene, cmd, rng["scenario"])
+        scen = plan_steps(assets.scene, steps, rng["scenario"])
         trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], cfg.warmup_s + cfg.max_sim_s + 10.0)
         world = World(assets.town, assets.scene, workdir=out_dir)
         world.start(routes_xml(assets.netmap, trips, scen.parked), int(rng["sumo"].integers(2**31 - 1)))
@@ -173,7 +180,8 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
         camera = CameraModel.front(cfg.width_px, cfg.height_px)
         renderer = Renderer(assets.scene, camera, cfg.weather, seed=int(rng["render"].integers(2**31 - 1)))
         loop0 = time.perf_counter()
-        _loop(cfg, world, goal, camera, renderer, transport, trace, result, on_observation, on_step)
+        _loop(cfg, world, goal, camera, renderer, transport, trace, result, on_observation, on_step, steps,
+              assets.scene)
         result["loop_wall_seconds"] = round(time.perf_counter() - loop0, 4)
     except CommandError as e:
         result["termination"], result["error"] = "error", f"command: {e}"
@@ -191,6 +199,13 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     return result
 
 
+def episode_steps(cfg: EpisodeConfig) -> list[AtomicCommand]:
+    """The steps success is judged against: `cfg.steps`, or those of the command's own phrasings."""
+    if cfg.steps:
+        return [parse_step_spec(s) for s in cfg.steps]
+    return parse_steps(cfg.command)
+
+
 def _ground_with_room(cmd: AtomicCommand, scene: StaticScene, world: World) -> Goal:
     ego = EgoOnMap(world.ego_lane, world.ego_lane_pos_m, world.route,
                    world.ego_params.length_m, world.ego_params.width_m)
@@ -201,7 +216,7 @@ def _ground_with_room(cmd: AtomicCommand, scene: StaticScene, world: World) -> G
 
 
 def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, trace, result, on_observation,
-          on_step=None):
+          on_step=None, steps: list[AtomicCommand] | None = None, scene: StaticScene | None = None):
     p = world.ego_params
     ctrl = TrackingController(p.wheelbase_m, p.max_steer_rad, p.max_steer_rate_radps, p.max_accel_mps2,
                               p.max_decel_mps2)
@@ -213,6 +228,8 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     latency = int(round(cfg.plan_latency_s / STEP_S))
     pending = None  # (observation step, ego pose then, sim time then, loop index the plan is due)
     stopped_steps, passed, zone_vmax = 0, False, 0.0
+    steps = steps or [goal.command]
+    step_i = 0
     n_plans, plan_ms = 0, []
     min_obstacle = math.inf
     t_start = world.sim_time_s
@@ -226,6 +243,8 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             return False
         n_plans += 1
         plan_ms.append(plan.compute_ms)
+        if plan.mask:  # an agent that predicts the goal shows what it saw
+            trace.predicted[obs_step] = (plan.mask, plan.goal_x_m, plan.goal_y_m)
         plan_w = _plan_to_world(plan, pose_then, t_then, plan.stops)
         trace.plans.append(plan_w.xy)
         return True
@@ -256,7 +275,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             else:
                 encoding, image = "none", b""
             obs = Observation(cfg.run_id, world.step_index, round(world.sim_time_s, 6), cfg.command,
-                              goal.command.kind, camera, encoding, image, snap, hint)
+                              step_spec(goal.command) if cfg.goal_hint else "", camera, encoding, image, snap, hint)
             if on_observation is not None:
                 on_observation(obs)
             transport.send_observation(obs)
@@ -295,14 +314,16 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "offroad", ""))
         dist = float(np.hypot(*(c - goal.point)))
         along = float((c - goal.point) @ gh)
+        done = False
         if goal.mode == "stop":
             stopped_steps = stopped_steps + 1 if (v < STOPPED_MPS and dist <= SUCCESS_RADIUS_M) else 0
             result["final_goal_distance_m"] = dist
             if stopped_steps * STEP_S >= STOPPED_FOR_S:
-                termination = "goal_reached"
-                result["success"] = not result["offroad"]
-                result["success_2m"] = result["success"] and dist <= 2.0
-                break
+                done = True
+                ok = not result["offroad"]
+                if not ok:
+                    termination = "goal_reached"  # reached, but not without leaving the road
+                    break
         else:
             if dist <= SUCCESS_RADIUS_M:
                 zone_vmax = max(zone_vmax, v)
@@ -316,11 +337,31 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
                     ok = ok and zone_vmax <= SLOW_SUCCESS_MPS
                     result["speed_near_goal_mps"] = round(zone_vmax, 3)
                 result["passed_on_target_lane"] = on_lane
-                if ok:
-                    termination = "goal_reached"
-                    result["success"] = True
-                    result["success_2m"] = dist <= 2.0
-                    break
+                done = ok
+        if done:
+            result["steps_completed"] += 1
+            step_i += 1
+            last_dist = dist
+            if step_i >= len(steps):
+                termination = "goal_reached"
+                result["success"] = True
+                result["success_2m"] = last_dist <= 2.0
+                break
+            transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "step_done",
+                                                 step_spec(goal.command)))
+            try:
+                goal = _ground_with_room(steps[step_i], scene, world)
+            except CommandError as err:
+                termination = "step_ungroundable"
+                result["error"] = f"step {step_i + 1} ({step_spec(steps[step_i])}): {err}"
+                break
+            world.route = goal.route
+            result.setdefault("goals", [dict(result["goal"])]).append(
+                {"x_m": round(float(goal.point[0]), 3), "y_m": round(float(goal.point[1]), 3),
+                 "lane": goal.lane_id, "landmark": goal.landmark_id})
+            gh = np.array([math.cos(goal.heading_rad), math.sin(goal.heading_rad)])
+            stopped_steps, passed, zone_vmax = 0, False, 0.0
+            result["final_goal_distance_m"] = float(np.hypot(*(c - goal.point)))
     result["termination"] = termination
     result["sim_seconds"] = round(world.sim_time_s - t_start, 3)
     result["n_plans"] = n_plans
@@ -354,7 +395,8 @@ def write_artefacts(out: Path, cfg: EpisodeConfig, result: dict, trace: EpisodeT
 
 
 def camera_strip(trace: EpisodeTrace, n: int, renderer: Renderer, goal: Goal, width: int = 320) -> np.ndarray:
-    """`n` frames spread over the episode, the true goal region shaded green."""
+    """`n` frames spread over the episode, the true goal region shaded green; where the agent sent its
+    prediction, the predicted goal region shaded blue and the goal it drove to as a red dot."""
     idx = np.unique(np.linspace(0, len(trace.frames) - 1, min(n, len(trace.frames))).round().astype(int))
     tiles = []
     for i in idx:
@@ -362,6 +404,15 @@ def camera_strip(trace: EpisodeTrace, n: int, renderer: Renderer, goal: Goal, wi
         mask = renderer.goal_mask(pose, goal.region)
         over = img.copy()
         over[mask > 0] = (0.5 * over[mask > 0] + np.array([0, 110, 0])).astype(np.uint8)
+        if step in trace.predicted:
+            png, gx, gy = trace.predicted[step]
+            pm = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE)
+            if pm is not None:
+                pm = cv2.resize(pm, (img.shape[1], img.shape[0]), interpolation=cv2.INTER_NEAREST)
+                over[pm > 0] = (0.55 * over[pm > 0] + np.array([110, 40, 0])).astype(np.uint8)
+            uv, ok = renderer.cam.project(np.array([[gx, gy, 0.0]]))
+            if ok[0]:
+                cv2.circle(over, (int(uv[0, 0]), int(uv[0, 1])), 7, (0, 0, 230), -1)
         h = int(round(img.shape[0] * width / img.shape[1]))
         tile = cv2.resize(over, (width, h), interpolation=cv2.INTER_AREA)
         cv2.putText(tile, f"t={step * STEP_S:.1f}s", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,

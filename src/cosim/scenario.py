@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cosim.annotate import EgoOnMap, ground
 from cosim.commands import AtomicCommand, CommandError
 from cosim.route import straight_route
 from cosim.scene import StaticScene
@@ -150,6 +151,34 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
         raise CommandError(f"no scenario for command kind {kind!r}")
     speed = float(min(nm.lanes[lane].speed_mps, 12.0) * rng.uniform(0.5, 0.8))
     return ScenarioPlan(cmd, lane, float(pos), speed, route, parked, target_id)
+
+
+def plan_steps(scene: StaticScene, steps: list[AtomicCommand], rng: np.random.Generator, tries: int = 24,
+               fill_parking: bool = True) -> ScenarioPlan:
+    """A scenario for the first step from which every later step can be grounded in turn.
+
+    Each candidate start (drawn by `plan_scenario` for step 1) is checked on the map alone:
+    step k+1 is grounded from where step k's goal leaves the ego. Traffic is not known yet,
+    so the episode grounds each later step again when it starts it.
+    """
+    if len(steps) == 1:
+        return plan_scenario(scene, steps[0], rng, fill_parking)
+    nm = scene.netmap
+    why = ""
+    for _ in range(tries):
+        plan = plan_scenario(scene, steps[0], rng, fill_parking)
+        ego = EgoOnMap(plan.spawn_lane, plan.spawn_pos_m, list(plan.route))
+        try:
+            goal = ground(steps[0], scene, ego, (), allow_blocked=True)
+            for nxt in steps[1:]:
+                lane = nm.lanes[goal.lane_id]
+                s, _ = geo.project(lane.shape, [goal.point])
+                ego = EgoOnMap(goal.lane_id, float(np.clip(s[0], 0.0, lane.length_m)), list(goal.route))
+                goal = ground(nxt, scene, ego, (), allow_blocked=True)
+            return plan
+        except CommandError as e:
+            why = str(e)
+    raise CommandError(f"no start in {tries} tries from which every step can be done in turn (last: {why})")
 
 
 def _background_parking(nm: NetMap, rng: np.random.Generator) -> list[ParkedVehicle]:

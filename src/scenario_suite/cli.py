@@ -92,7 +92,9 @@ def cmd_render(args) -> int:
 def _episode_config(args):
     from cosim.episode import EpisodeConfig
 
+    steps = tuple(x.strip() for x in (getattr(args, "steps", None) or "").split(";") if x.strip())
     return EpisodeConfig(town=args.town, net=args.net, additional=tuple(args.additional), command=args.command,
+                         steps=steps,
                          traffic=args.traffic, weather=args.weather, seed=args.seed, width_px=args.width,
                          height_px=args.height, max_sim_s=args.max_sim_s, agent_timeout_s=args.agent_timeout_s,
                          run_id=args.run_id or "run")
@@ -105,15 +107,36 @@ def cmd_run(args) -> int:
         args.run_id = new_run_id()
     cfg = _episode_config(args)
     out = Path(args.out) if args.out else None
-    result = run_single(cfg, args.agent, args.transport, out)
+    options = _agent_options(args)
+    if args.agent == "lego-drive":
+        _check_agent(args.agent, options)  # a bad checkpoint ends here, before any simulation
+    result = run_single(cfg, args.agent, args.transport, out, agent_options=options)
+    if result["termination"] == "refused":
+        print(f"refused: {result['refusal']}", file=sys.stderr)
+        return 2
+    if result.get("steps") and (len(result["steps"]) > 1 or args.agent == "lego-drive"):
+        print(f"steps: {'; '.join(result['steps'])}")
     keys = ["success", "success_2m", "final_goal_distance_m", "collisions", "offroad", "termination",
-            "sim_seconds", "wall_seconds"]
+            "steps_completed", "sim_seconds", "wall_seconds"]
     print(json.dumps({k: result.get(k) for k in keys}))
     if result.get("error"):
         print(f"error: {result['error']}", file=sys.stderr)
     if out:
         print(f"artefacts in {out}/ (result.json, config.json, camera_strip.png, topdown.png)")
     return 0 if result["termination"] != "error" else 2
+
+
+def _agent_options(args) -> dict:
+    return {"checkpoint": args.checkpoint} if getattr(args, "checkpoint", None) else {}
+
+
+def _check_agent(name: str, options: dict) -> None:
+    from lego_drive.agents.learned import AgentError, check_files
+
+    try:
+        check_files(options.get("checkpoint"))
+    except AgentError as e:
+        raise ValueError(str(e)) from None
 
 
 def cmd_agent(args) -> int:
@@ -330,7 +353,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("run", help="run one closed-loop episode")
     scene_opts(e)
-    e.add_argument("--agent", default="oracle")
+    e.add_argument("--agent", default="oracle", help="oracle, planner (both read the goal hint) or lego-drive "
+                   "(the learned agent: camera and command only)")
+    e.add_argument("--checkpoint", help="lego-drive: the model checkpoint (default: the shipped E2E model)")
+    e.add_argument("--steps", help="the steps success is judged against, e.g. 'turn_right;stop_at:cafe' "
+                   "(default: the command's own)")
     e.add_argument("--transport", default="zenoh", choices=["zenoh", "inproc"])
     e.add_argument("--out", help="output folder (result.json and pictures)")
     e.add_argument("--run-id")

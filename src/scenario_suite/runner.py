@@ -8,9 +8,12 @@ import time
 import uuid
 from pathlib import Path
 
+from dataclasses import replace
+
+from cosim.commands import CommandError, parse_steps, step_spec
 from cosim.episode import EpisodeConfig, TownAssets, run_episode
 from cosim.transport import InProcTransport, ZenohSimTransport
-from lego_drive.agents import make_agent
+from lego_drive.agents import LEARNED_AGENTS, make_agent
 
 TRANSPORTS = ("inproc", "zenoh")
 AGENT_START_TIMEOUT_S = 30.0
@@ -44,15 +47,60 @@ def stop_process(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
             proc.wait(timeout=5)
 
 
+def prepare(cfg: EpisodeConfig, agent: str, understand=None) -> tuple[EpisodeConfig, str]:
+    """The episode as `agent` gets it, and the reason if its command is refused ("" if not).
+
+    A learned agent gets no goal hint. Its command is understood here first, by the same code
+    the agent runs, so a refused command ends before any simulation starts. The steps success
+    is judged against are the config's own; without them, those of the command if each is a
+    phrasing `cosim.commands` knows, and otherwise what the language understanding made of it.
+    """
+    learned = agent in LEARNED_AGENTS
+    if learned:
+        cfg = replace(cfg, goal_hint=False)
+    steps: list[str] = list(cfg.steps)
+    if not steps and not learned:
+        try:
+            steps = [step_spec(c) for c in parse_steps(cfg.command)]
+        except CommandError:
+            steps = []
+    if learned or not steps:
+        if understand is None:
+            from lego_drive.language import CommandUnderstanding
+
+            understand = CommandUnderstanding()
+        u = understand(cfg.command)
+        if u.refused:
+            return cfg, u.reason
+        steps = steps or [step_spec(c) for c in u.steps]
+    return replace(cfg, steps=tuple(steps)), ""
+
+
+def refused_result(cfg: EpisodeConfig, agent: str, transport: str, reason: str) -> dict:
+    return {"town": cfg.town if cfg.net is None else Path(cfg.net).name, "command": cfg.command,
+            "traffic": cfg.traffic, "weather": cfg.weather, "seed": cfg.seed, "agent": agent, "transport": transport,
+            "success": False, "success_2m": False, "final_goal_distance_m": None, "collisions": 0, "offroad": False,
+            "termination": "refused", "refusal": reason, "sim_seconds": 0.0, "wall_seconds": 0.0, "error": "",
+            "steps": list(cfg.steps), "steps_completed": 0}
+
+
 def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zenoh", out_dir: Path | None = None,
                assets: TownAssets | None = None, on_observation=None, on_agent_started=None,
-               agent_options: dict | None = None) -> dict:
+               agent_options: dict | None = None, understand=None) -> dict:
     """One episode; with zenoh the agent runs as a child process that this function starts and stops.
 
-    `agent_options` are keyword arguments for the agent's constructor (JSON-serialisable).
+    `agent_options` are keyword arguments for the agent's constructor (JSON-serialisable). A
+    refused command gives a result with termination "refused" (and result.json in `out_dir`).
     """
     if transport not in TRANSPORTS:
         raise RunError(f"unknown transport {transport!r}; use one of {', '.join(TRANSPORTS)}")
+    cfg, refusal = prepare(cfg, agent, understand)
+    if refusal:
+        result = refused_result(cfg, agent, transport, refusal)
+        if out_dir is not None:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            (Path(out_dir) / "result.json").write_text(json.dumps(result, indent=2, sort_keys=True))
+        return result
     if transport == "inproc":
         return run_episode(cfg, InProcTransport(make_agent(agent, **(agent_options or {}))), assets, out_dir,
                            on_observation, agent_name=agent, transport_name="inproc")

@@ -66,3 +66,16 @@ def test_turn_goal_lies_on_the_exit_lane(town_assets):
     g = ground(parse_atomic("Turn right at the next intersection"), a.scene, ego)
     assert a.netmap.lanes[g.lane_id].edge_id == "T1_TS1"
     assert g.route[:2] == ["V0_T1", "T1_TS1"]
+
+
+def test_composite_phrasings_split_into_steps_and_specs_round_trip():
+    from cosim.commands import parse_step_spec, parse_steps, step_spec
+
+    steps = parse_steps("Switch to the left lane, then stop at the cafe on the right")
+    assert [step_spec(s) for s in steps] == ["lane_left", "stop_at:cafe:right"]
+    assert [s.kind for s in parse_steps("Turn right at the next intersection and stop at the bus stop")] == [
+        "turn_right", "stop_bus_stop"]
+    assert step_spec(parse_step_spec("park_behind:bike")) == "park_behind:bike"
+    for bad in ("stop_at", "fly", "turn_left:cafe", "stop_at:cafe:up", "a:b:c:d"):
+        with pytest.raises(CommandError):
+            parse_step_spec(bad)

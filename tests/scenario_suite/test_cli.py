@@ -43,7 +43,7 @@ def test_run_inproc_writes_result(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv,msg", [
     (["run", "--town", "atlantis", "--transport", "inproc"], "unknown town"),
-    (["run", "--command", "Fly", "--transport", "inproc"], "cannot understand"),
+    (["run", "--command", "Fly", "--transport", "inproc"], "refused: not a driving command"),
     (["suite", "run", "nope.toml"], "suite file not found"),
 ])
 def test_bad_input_is_a_clear_error(argv, msg, capsys):

@@ -120,3 +120,14 @@ def test_expert_failures_found_by_the_night_sweep_are_fixed(town_assets, town, c
     cfg = EpisodeConfig(town=town, command=command, traffic=traffic, weather="night", seed=seed)
     r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets(town))
     assert r["success"] and r["collisions"] == 0 and not r["offroad"], r
+
+
+def test_a_composite_command_is_done_step_by_step():
+    from cosim.episode import EpisodeConfig
+    from scenario_suite.runner import run_single
+
+    cfg = EpisodeConfig(town="grid", command="Turn right at the next intersection and then stop at the cafe", seed=0)
+    res = run_single(cfg, "oracle", "inproc")
+    assert res["steps"] == ["turn_right", "stop_at:cafe"]
+    assert res["success"] and res["steps_completed"] == 2 and len(res["goals"]) == 2
+    assert res["goals"][0] != res["goals"][1]

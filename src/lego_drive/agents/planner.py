@@ -24,9 +24,13 @@ V_MAX_MPS, A_MAX_MPS2, KAPPA_MAX = 16.0, 4.0, 0.25
 class PlannerAgent:
     name = "planner"
 
-    def __init__(self, iterations: int = 100, wants_frames: bool = False, oracle: OracleConfig | None = None):
+    def __init__(self, iterations: int = 100, wants_frames: bool = False, oracle: OracleConfig | None = None,
+                 planner=None):
+        """`planner(problem) -> Solution` replaces the plain optimizer (the learned agent passes its
+        NeuralPlanner); it must plan for at most `max_obstacles` obstacles like the optimizer."""
         self.oracle = OracleAgent(oracle)
         self.opt = TrajectoryOptimizer(OptimizerConfig(iterations=iterations))
+        self.planner = planner
         self.wants_frames = wants_frames
         self.last_violation = 0.0
 
@@ -61,11 +65,11 @@ class PlannerAgent:
         prob = PlanningProblem(T(init), T(term), T(obst), T(mask), T(lane),
                                T([max(V_MAX_MPS, v0 + 1.0), A_MAX_MPS2, KAPPA_MAX]))
         with torch.no_grad():
-            sol = self.opt(prob)
+            sol = (self.planner or self.opt)(prob)
         self.last_violation = float(sol.max_violation[0])
-        s, d = sol.x[0].numpy(), sol.y[0].numpy()
+        s, d = sol.x[0].double().numpy(), sol.y[0].double().numpy()
         xy, _ = fr.to_cartesian(s, d)
-        t = self.opt.t.numpy()
-        speed = np.maximum(sol.speed[0].numpy(), 0.0)
+        t = sol.t.double().numpy()
+        speed = np.maximum(sol.speed[0].double().numpy(), 0.0)
         return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(obs.goal_hint.x_m),
                     float(obs.goal_hint.y_m), bool(ref.stops), agent=self.name)

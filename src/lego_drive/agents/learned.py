@@ -1,0 +1,342 @@
+"""The learned LeGo-Drive agent: a camera frame and a person's words in, a Plan out; no goal hint.
+
+Each replan:
+1. The command is understood once (`lego_drive.language`): atomic steps, or a refusal. A
+   refused command is never driven: the agent holds the car where it is and says why
+   (`self.refusal`); the runner refuses before the episode starts, with the same code.
+2. The goal network sees the frame with the current step's text — the step in the
+   grammar's own first wording, the language the network was trained on — and predicts the
+   goal mask and pixel; the pixel meets the ground through the frame's camera.
+3. The goal is kept in the world frame (the snapshot carries the ego's pose) and refined
+   while the target is in view: a running mean over successive predictions, each weighted
+   by the mask's confidence and by the inverse variance of its depth (range^-4: a far goal's
+   depth is a few pixels of height), old ones fading. A goal near the car, or a lane goal once settled, is frozen, so a target
+   that leaves the frame as the car comes close (a bus stop beside it) is still driven to.
+4. The plan is the planner agent's with that goal: the oracle's longitudinal rules (stop at
+   the goal, the gap to the vehicle ahead, red lights, yielding) set the terminal state and
+   the checkpoint's NeuralPlanner plans the trajectory with the differentiable optimizer.
+5. A step is done when the car has passed its goal (lanes, turns, slow-downs) or stood
+   still beside it (stops); then the next step's goal is predicted from the next frame.
+
+The success mode (stop, pass, slow) comes from the understood intent, never from the runner.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from cosim.commands import MODE_OF_KIND, AtomicCommand
+from cosim.messages import GoalHint, Observation, Plan
+from lego_drive.agents.planner import PlannerAgent
+from lego_drive.data.dataset import MAX_OBSTACLES, OBSTACLE_KEYS, lane_points
+from lego_drive.data.grammar import POI_WORDS, TEMPLATES, VEHICLE_WORDS, intent_key
+from lego_drive.data.projection import scaled_camera
+from lego_drive.frenet import FrenetFrame
+from lego_drive.model import pixel_to_ground
+
+SLOW_SPEED_MPS = 3.0  # what "slow down at" asks for (the annotator's figure)
+
+
+class AgentError(RuntimeError):
+    """The learned agent cannot start: a missing, corrupt or foreign checkpoint, a bad text encoder."""
+
+
+@dataclass(frozen=True)
+class LearnedAgentConfig:
+    min_confidence: float = 0.4  # mask peak probability under which a frame says nothing about the goal
+    fade: float = 0.7  # weight kept by the earlier predictions at each update
+    # a prediction's weight falls as range^-4: its depth error grows as range^2 (a pixel of height
+    # spans r^2 / (f h) metres of ground), so a goal seen at 10 m outweighs 16 seen at 20 m
+    range_floor_m: float = 5.0
+    freeze_within_m: float = 12.0  # closer than this the goal is no longer updated
+    lane_goal_updates: int = 4  # a pass-mode goal (lanes, turns) is frozen after this many updates
+    stop_hold_s: float = 1.5  # standing still this long beside a stop goal finishes the step
+    stop_radius_m: float = 3.0
+    stopped_mps: float = 0.2
+
+
+def step_text(step: AtomicCommand) -> str:
+    """The grammar's first wording of a step: what the goal network reads for it."""
+    key = intent_key(step.kind, step.target)
+    text = TEMPLATES[key][0]
+    d = "left" if step.kind.endswith("left") else "right"
+    text = text.replace("{dir}", d).replace("{Dir}", d.capitalize())
+    if "{poi}" in text:
+        text = text.replace("{poi}", POI_WORDS[step.target][0])
+    if "{veh}" in text:
+        text = text.replace("{veh}", VEHICLE_WORDS[step.target][0])
+    side = f" on the {step.side}" if step.side else ""
+    return text.replace("{side}", side)
+
+
+@dataclass
+class GoalTrack:
+    """A goal in the world frame, refined by weighted predictions."""
+
+    point: np.ndarray | None = None
+    weight: float = 0.0
+    updates: int = 0
+    frozen: bool = False
+
+    def update(self, p: np.ndarray, w: float, fade: float) -> None:
+        if self.frozen or w <= 0:
+            return
+        if self.point is None:
+            self.point, self.weight = np.asarray(p, float), w
+        else:
+            keep = self.weight * fade
+            self.point = (keep * self.point + w * np.asarray(p, float)) / (keep + w)
+            self.weight = keep + w
+        self.updates += 1
+
+
+@dataclass
+class _Episode:
+    run_id: str
+    command: str
+    steps: tuple[AtomicCommand, ...] = ()
+    refusal: str = ""
+    step_i: int = 0
+    track: GoalTrack = field(default_factory=GoalTrack)
+    stopped_since_s: float | None = None
+
+
+def _to_world(p_ego, ego) -> np.ndarray:
+    c, s = math.cos(ego.yaw_rad), math.sin(ego.yaw_rad)
+    return np.array([ego.x_m + c * p_ego[0] - s * p_ego[1], ego.y_m + s * p_ego[0] + c * p_ego[1]])
+
+
+def _to_ego(p_world, ego) -> np.ndarray:
+    c, s = math.cos(ego.yaw_rad), math.sin(ego.yaw_rad)
+    dx, dy = p_world[0] - ego.x_m, p_world[1] - ego.y_m
+    return np.array([c * dx + s * dy, -s * dx + c * dy])
+
+
+def decode_frame(obs: Observation) -> np.ndarray:
+    """The observation's frame as H x W x 3 BGR uint8."""
+    if obs.image_encoding == "jpeg":
+        img = cv2.imdecode(np.frombuffer(obs.image, np.uint8), cv2.IMREAD_COLOR)
+        if img is None:
+            raise ValueError("the observation's JPEG frame does not decode")
+        return img
+    if obs.image_encoding == "raw":
+        return np.frombuffer(obs.image, np.uint8).reshape(obs.camera.height_px, obs.camera.width_px, 3)
+    raise ValueError("the learned agent reads the camera: the observation carries no frame")
+
+
+def model_inputs(obs: Observation, img_bgr: np.ndarray, width_px: int, height_px: int) -> dict:
+    """The tensors the model reads, built from an observation exactly as the dataset builds them."""
+    snap = obs.snapshot
+    if img_bgr.shape[1] != width_px or img_bgr.shape[0] != height_px:
+        img_bgr = cv2.resize(img_bgr, (width_px, height_px), interpolation=cv2.INTER_AREA)
+    cam = scaled_camera(obs.camera, width_px, height_px)
+
+    def lane(line):
+        return None if line is None else {"centre": line.centre, "s_m": line.s_m}
+
+    lanes, valid = zip(lane_points(lane(snap.ego_lane)),
+                       lane_points(lane(snap.left_lanes[0]) if snap.left_lanes else None),
+                       lane_points(lane(snap.right_lanes[0]) if snap.right_lanes else None))
+    ob = np.zeros((MAX_OBSTACLES, len(OBSTACLE_KEYS)), np.float32)
+    for k, o in enumerate(snap.obstacles[:MAX_OBSTACLES]):
+        ob[k] = [float(getattr(o, key)) for key in OBSTACLE_KEYS]
+    n_obs = min(len(snap.obstacles), MAX_OBSTACLES)
+    img = torch.from_numpy(np.ascontiguousarray(img_bgr[:, :, ::-1].transpose(2, 0, 1))).float() / 255.0
+    return {"image": img[None], "lanes": torch.from_numpy(np.stack(lanes))[None],
+            "lanes_valid": torch.tensor(valid)[None], "obstacles": torch.from_numpy(ob)[None],
+            "obstacles_valid": (torch.arange(MAX_OBSTACLES) < n_obs)[None],
+            "ego_speed_mps": torch.tensor([float(snap.ego.speed_mps)]),
+            "road_m": torch.tensor([[snap.road_right_m, snap.road_left_m]], dtype=torch.float32),
+            "K": torch.from_numpy(cam.K).float()[None], "T_cam_from_ego": torch.from_numpy(cam.T_cam_from_ego).float()[None]}
+
+
+def check_files(checkpoint: str | None = None, minilm: bool = True) -> str:
+    """Check what the agent will load — the checkpoint and the MiniLM files — without building it;
+    return the checkpoint's path or raise `AgentError` with the reason."""
+    from lego_drive.text import TextEncoderError, minilm_dir, verify_minilm
+    from lego_drive.train import SHIPPED_DIR, TrainError, load_checkpoint
+
+    path = Path(checkpoint) if checkpoint else SHIPPED_DIR / "lego_drive_e2e.pt"
+    try:
+        model, _ = load_checkpoint(path)
+    except (TrainError, FileNotFoundError) as e:
+        raise AgentError(str(e)) from None
+    except Exception as e:  # a truncated or foreign file: torch's own error says little
+        raise AgentError(f"{path} is not a readable LeGo-Drive checkpoint ({type(e).__name__}: {e})") from None
+    if model.planner is None:
+        raise AgentError(f"{path} has no NeuralPlanner (a cascade checkpoint); use a Decoupled or E2E one")
+    if minilm:
+        try:
+            verify_minilm(minilm_dir())
+        except TextEncoderError as e:
+            raise AgentError(str(e)) from None
+    return str(path)
+
+
+class LeGoDriveAgent:
+    name = "lego-drive"
+    wants_frames = True
+
+    def __init__(self, checkpoint: str | None = None, config: LearnedAgentConfig | None = None,
+                 keep_predictions: bool = False, text_encoder=None, understand=None, threads: int | None = 1):
+        from lego_drive.language import CommandUnderstanding
+        from lego_drive.text import MiniLMEncoder, TextEncoderError
+        from lego_drive.train import load_checkpoint
+
+        if threads:  # beside a simulator torch gets one core
+            torch.set_num_threads(threads)
+        self.checkpoint_path = check_files(checkpoint, minilm=False)  # MiniLMEncoder checks its own files
+        self.model, self.checkpoint = load_checkpoint(self.checkpoint_path)
+        try:
+            self.encoder = text_encoder or MiniLMEncoder()
+        except TextEncoderError as e:
+            raise AgentError(str(e)) from None
+        self.understand = understand or CommandUnderstanding(self.encoder)
+        self.cfg = config or LearnedAgentConfig()
+        self.net_cfg = self.model.goal_net.cfg
+        self.planner = PlannerAgent(planner=self.model.planner)
+        self.keep_predictions = keep_predictions
+        self.predictions: list[dict] = []  # per replan: step, pixel, confidence, goal (ego), mask
+        self.last_prediction: dict | None = None
+        self.episode: _Episode | None = None
+
+    # -- episode state ------------------------------------------------------------------------
+    def _sync(self, obs: Observation) -> _Episode:
+        ep = self.episode
+        if ep is None or ep.run_id != obs.run_id or ep.command != obs.command:
+            u = self.understand(obs.command)
+            ep = _Episode(obs.run_id, obs.command, u.steps, u.reason if u.refused else "")
+            self.episode = ep
+            self.predictions = []
+        return ep
+
+    @property
+    def refusal(self) -> str:
+        return self.episode.refusal if self.episode else ""
+
+    # -- one replan -----------------------------------------------------------------------------
+    def __call__(self, obs: Observation) -> Plan:
+        t0 = time.perf_counter()
+        ep = self._sync(obs)
+        ego = obs.snapshot.ego
+        finished = ep.step_i >= len(ep.steps)
+        if ep.refusal or (finished and ep.steps[-1].mode == "stop"):
+            plan = self._hold(obs)
+        elif finished:  # the last step was passed: drive on along the lane
+            plan = self._plan(obs, self._lane_ahead(obs, 30.0), "pass")
+        else:
+            step = ep.steps[min(ep.step_i, len(ep.steps) - 1)]
+            mode = MODE_OF_KIND[step.kind]
+            self._predict(obs, ep, step, mode)
+            self._advance(obs, ep, mode)
+            if ep.step_i < len(ep.steps) and ep.steps[ep.step_i] is not step:
+                step = ep.steps[ep.step_i]
+                mode = MODE_OF_KIND[step.kind]
+                self._predict(obs, ep, step, mode)  # the next step's goal, from this very frame
+            if ep.step_i >= len(ep.steps):
+                goal_ego, mode = self._lane_ahead(obs, 30.0), "pass"
+            elif ep.track.point is None:  # nothing seen yet: keep to the lane and look
+                goal_ego, mode = self._lane_ahead(obs, 25.0), "pass"
+            else:
+                goal_ego = _to_ego(ep.track.point, ego)
+            plan = self._plan(obs, goal_ego, mode)
+            last = self.last_prediction
+            if last is not None and last["step"] == obs.step:  # what it saw in this very frame, for the pictures
+                ok, png = cv2.imencode(".png", last["mask"] * 255)
+                plan.mask = png.tobytes() if ok else b""
+        plan.agent = self.name
+        plan.compute_ms = (time.perf_counter() - t0) * 1000.0
+        return plan
+
+    @torch.no_grad()
+    def _predict(self, obs: Observation, ep: _Episode, step: AtomicCommand, mode: str) -> None:
+        ego = obs.snapshot.ego
+        track = ep.track
+        if track.point is not None:
+            dist = float(np.hypot(*_to_ego(track.point, ego)))
+            if dist < self.cfg.freeze_within_m or (mode == "pass" and track.updates >= self.cfg.lane_goal_updates):
+                track.frozen = True
+        if track.frozen:
+            return
+        w, h = self.net_cfg.width_px, self.net_cfg.height_px
+        batch = model_inputs(obs, decode_frame(obs), w, h)
+        emb = self.encoder.encode([step_text(step)])
+        self.model.eval()
+        out = self.model.goal_net(batch["image"], emb)
+        px = self.model.goal_pixel(out)
+        goal = pixel_to_ground(px, batch["K"], batch["T_cam_from_ego"])[0].double().numpy()
+        prob = torch.sigmoid(out["mask_logits"][0, 0])
+        conf = float(prob.max())
+        rng = float(np.hypot(*goal))
+        weight = conf * (10.0 / max(rng, self.cfg.range_floor_m)) ** 4 if conf >= self.cfg.min_confidence else 0.0
+        if weight > 0 and goal[0] > 0.5:
+            track.update(_to_world(goal, ego), weight, self.cfg.fade)
+        scale = obs.camera.width_px / w
+        self.last_prediction = {"step": obs.step, "step_index": ep.step_i, "text": step_text(step),
+                                "pixel": (px[0].double().numpy() * scale).round(2).tolist(),
+                                "confidence": round(conf, 3), "goal_ego": goal.round(3).tolist(),
+                                "mask": (prob > self.net_cfg.mask_threshold).numpy().astype(np.uint8)}
+        if self.keep_predictions:
+            self.predictions.append(self.last_prediction)
+
+    def _advance(self, obs: Observation, ep: _Episode, mode: str) -> None:
+        """The agent's own judgement of whether the current step is done."""
+        if ep.track.point is None or ep.step_i >= len(ep.steps):
+            return
+        ego = obs.snapshot.ego
+        g = _to_ego(ep.track.point, ego)
+        c_off = ego.centre_offset_m
+        done = False
+        if mode == "stop":
+            near = math.hypot(g[0] - c_off, g[1]) <= self.cfg.stop_radius_m
+            if near and ego.speed_mps < self.cfg.stopped_mps:
+                ep.stopped_since_s = ep.stopped_since_s if ep.stopped_since_s is not None else obs.sim_time_s
+                done = obs.sim_time_s - ep.stopped_since_s >= self.cfg.stop_hold_s
+            else:
+                ep.stopped_since_s = None
+        else:
+            done = g[0] < c_off  # the body centre has passed the goal
+        if done and ep.step_i < len(ep.steps) - 1:
+            ep.step_i += 1
+            ep.track = GoalTrack()
+            ep.stopped_since_s = None
+        elif done:
+            ep.step_i = len(ep.steps)
+
+    def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str) -> Plan:
+        line = obs.snapshot.ego_lane
+        fr = FrenetFrame(line.centre, float(line.s_m[0]))
+        (sg,), _ = fr.to_frenet([tuple(goal_ego)])
+        heading = float(fr.heading([sg])[0])
+        hint = GoalHint(float(goal_ego[0]), float(goal_ego[1]), heading, mode,
+                        SLOW_SPEED_MPS if mode == "slow" else 0.0, np.zeros((0, 2)))
+        return self.planner(replace(obs, goal_hint=hint))
+
+    @staticmethod
+    def _lane_ahead(obs: Observation, ahead_m: float) -> np.ndarray:
+        line = obs.snapshot.ego_lane
+        fr = FrenetFrame(line.centre, float(line.s_m[0]))
+        (s0,), _ = fr.to_frenet([(0.0, 0.0)])
+        xy, _ = fr.to_cartesian(np.array([s0 + ahead_m]), np.array([0.0]))
+        return xy[0]
+
+    def _hold(self, obs: Observation) -> Plan:
+        """Stand still (brake to a stop on the lane): for a refused command, or after the last stop."""
+        v0 = obs.snapshot.ego.speed_mps
+        t = np.linspace(0.0, 6.0, 61)
+        v = np.maximum(v0 - 3.0 * t, 0.0)
+        s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+        line = obs.snapshot.ego_lane
+        fr = FrenetFrame(line.centre, float(line.s_m[0]))
+        (s0,), (d0,) = fr.to_frenet([(0.0, 0.0)])
+        xy, _ = fr.to_cartesian(s0 + s, np.full_like(s, d0))
+        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), v, 0.0, 0.0, True)
+
+    def prediction_json(self) -> list[dict]:
+        return [{k: v for k, v in p.items() if k != "mask"} for p in self.predictions]

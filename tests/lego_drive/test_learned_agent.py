@@ -1,0 +1,93 @@
+"""The learned agent in the loop: no goal hint reaches it, refusals end before SUMO, bad checkpoints are clear."""
+import json
+
+import numpy as np
+import pytest
+
+from cosim.commands import AtomicCommand
+from cosim.episode import EpisodeConfig
+from lego_drive.agents.learned import AgentError, GoalTrack, LeGoDriveAgent, step_text
+from scenario_suite.cli import main
+from scenario_suite.runner import prepare, run_single
+
+
+@pytest.fixture(scope="module")
+def agent(minilm):
+    return LeGoDriveAgent(text_encoder=minilm)
+
+
+def test_the_learned_agent_gets_no_goal_hint_and_no_step_and_still_plans(agent, tmp_path):
+    seen = []
+    cfg = EpisodeConfig(town="grid", command="Please pull over at the bus stop", seed=0, max_sim_s=4.0)
+    res = run_single(cfg, "lego-drive", "inproc", tmp_path, on_observation=seen.append,
+                     agent_options={"text_encoder": agent.encoder, "understand": agent.understand},
+                     understand=agent.understand)
+    assert seen and all(o.goal_hint is None and o.atomic_command == "" for o in seen)
+    assert res["steps"] == ["stop_bus_stop"] and res["n_plans"] >= len(seen) - 1
+    assert res["termination"] in ("timeout", "goal_reached") and res["error"] == ""
+    assert res["agent_reads_frames"] is True
+
+
+def test_the_oracle_still_gets_its_hint(agent):
+    seen = []
+    cfg = EpisodeConfig(town="grid", command="Stop at the bus stop", seed=0, max_sim_s=1.0)
+    run_single(cfg, "oracle", "inproc", on_observation=seen.append, understand=agent.understand)
+    assert seen and all(o.goal_hint is not None and o.atomic_command == "stop_bus_stop" for o in seen)
+
+
+def test_a_refused_command_ends_before_any_simulation(agent, tmp_path):
+    cfg = EpisodeConfig(town="grid", command="Park on the roof of the building", max_sim_s=5.0)
+    res = run_single(cfg, "lego-drive", "zenoh", tmp_path, understand=agent.understand)
+    assert res["termination"] == "refused" and "roof" in res["refusal"] and res["sim_seconds"] == 0.0
+    assert json.loads((tmp_path / "result.json").read_text())["termination"] == "refused"
+
+
+def test_free_text_for_the_oracle_is_judged_against_what_was_understood(agent):
+    cfg, why = prepare(EpisodeConfig(command="Hang a right, then we need fuel, stop at the gas station"), "oracle",
+                       agent.understand)
+    assert why == "" and cfg.steps == ("turn_right", "stop_at:gas_station") and cfg.goal_hint
+    cfg, _ = prepare(EpisodeConfig(command="Stop at the bus stop", steps=("park_area",)), "lego-drive",
+                     agent.understand)
+    assert cfg.steps == ("park_area",) and not cfg.goal_hint  # given steps are the truth
+
+
+def test_run_cli_refuses_with_exit_2_and_a_bad_checkpoint_is_a_clear_error(tmp_path, capsys):
+    assert main(["run", "--town", "grid", "--agent", "lego-drive", "--command", "Fly over the traffic",
+                 "--transport", "inproc"]) == 2
+    assert "refused" in capsys.readouterr().err
+    bad = tmp_path / "broken.pt"
+    bad.write_bytes(b"not a checkpoint")
+    assert main(["run", "--town", "grid", "--agent", "lego-drive", "--checkpoint", str(bad),
+                 "--command", "Keep the lane"]) == 2
+    assert "not a readable LeGo-Drive checkpoint" in capsys.readouterr().err
+    with pytest.raises(AgentError, match="no checkpoint"):
+        LeGoDriveAgent(checkpoint=str(tmp_path / "missing.pt"))
+
+
+def test_goal_track_weights_near_predictions_and_freezes():
+    t = GoalTrack()
+    t.update(np.array([10.0, 0.0]), 1.0, 0.7)
+    t.update(np.array([20.0, 0.0]), 1.0, 0.7)
+    assert 15.0 < t.point[0] < 20.0 and t.updates == 2  # the older one fades
+    t.frozen = True
+    t.update(np.array([99.0, 0.0]), 5.0, 0.7)
+    assert t.point[0] < 20.0
+
+
+def test_each_step_reads_as_the_grammar_first_wording():
+    assert step_text(AtomicCommand("stop_at", "cafe", "left")) == "Stop at the cafe on the left"
+    assert step_text(AtomicCommand("turn_right")) == "Turn right at the next intersection"
+    assert step_text(AtomicCommand("keep_lane", "bus")) == "Keep a safe distance to the car in front"
+
+
+def test_over_zenoh_and_in_process_the_learned_agent_drives_the_same(agent):
+    from cosim.episode import TIMING_KEYS
+
+    cfg = EpisodeConfig(town="grid", command="Please get into the left lane, thanks", seed=0, max_sim_s=6.0,
+                        run_id="learned-eq")
+    a = run_single(cfg, "lego-drive", "zenoh", understand=agent.understand)
+    b = run_single(cfg, "lego-drive", "inproc", understand=agent.understand,
+                   agent_options={"text_encoder": agent.encoder, "understand": agent.understand})
+    assert a["n_plans"] > 5 and a["error"] == ""
+    drop = set(TIMING_KEYS) | {"transport"}
+    assert {k: v for k, v in a.items() if k not in drop} == {k: v for k, v in b.items() if k not in drop}
