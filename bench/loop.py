@@ -8,7 +8,10 @@
                 reads no camera frames, so (by design) none are drawn for it but a few for the
                 episode's camera strip;
 - zenoh_frames: the same, with the oracle asking for a JPEG frame at every replan, as a
-                camera-based agent does.
+                camera-based agent does;
+- zenoh_learned: the learned LeGo-Drive agent (goal network, NeuralPlanner; camera frame at
+                every replan, no goal hint) in its own process over zenoh, on 1 torch thread;
+                with its step time (median and 99th percentile of the episodes' plans).
 Loop times exclude SUMO start-up, warm-up and the agent process start.
 """
 from __future__ import annotations
@@ -69,7 +72,8 @@ def raw_rate(assets: TownAssets, traffic: str, steps: int = 3000) -> tuple[float
         w.close()
 
 
-def loop_rate(assets, mode: str, traffic: str, options: dict | None = None) -> tuple[float, float]:
+def loop_rate(assets, mode: str, traffic: str, options: dict | None = None, agent: str = "oracle",
+              plan_ms: list | None = None) -> tuple[float, float]:
     sim = wall = wall_total = 0.0
     for i, (cmd, seed) in enumerate(EPISODES):
         cfg = EpisodeConfig(town=TOWN, command=cmd, traffic=traffic, seed=seed, max_sim_s=30.0, run_id=f"bench-{i}")
@@ -77,12 +81,14 @@ def loop_rate(assets, mode: str, traffic: str, options: dict | None = None) -> t
             r = run_episode(cfg, InProcTransport(Cruise()), assets)
         else:
             t0 = time.perf_counter()
-            r = run_single(cfg, "oracle", mode, assets=assets, agent_options=options)
+            r = run_single(cfg, agent, mode, assets=assets, agent_options=options)
             wall_total += time.perf_counter() - t0
         if r["termination"] == "error":
             raise SystemExit(f"episode failed: {r['error']}")
         sim += r["sim_seconds"]
         wall += r["loop_wall_seconds"]
+        if plan_ms is not None:
+            plan_ms.append((r["plan_ms_p50"], r["plan_ms_p99"]))
     return sim / wall, sim / wall_total if wall_total else 0.0
 
 
@@ -97,12 +103,18 @@ def main() -> None:
         zn, zn_total = loop_rate(assets, "zenoh", traffic)
         ipf, _ = loop_rate(assets, "inproc", traffic, {"wants_frames": True})
         znf, _ = loop_rate(assets, "zenoh", traffic, {"wants_frames": True})
+        steps: list = []
+        zl, _ = loop_rate(assets, "zenoh", traffic, agent="lego-drive", plan_ms=steps)
         out[traffic] = {"vehicles": n_veh, "raw_sumo_x_realtime": round(raw, 1),
                         "world_render_x_realtime": round(wr, 1), "inproc_oracle_x_realtime": round(ip, 1),
                         "zenoh_oracle_x_realtime": round(zn, 1),
                         "zenoh_oracle_incl_process_start_x_realtime": round(zn_total, 1),
                         "inproc_oracle_frames_every_replan_x_realtime": round(ipf, 1),
                         "zenoh_oracle_frames_every_replan_x_realtime": round(znf, 1),
+                        "zenoh_learned_x_realtime": round(zl, 1),
+                        "learned_step_ms_p50": round(float(np.median([a for a, _ in steps])), 1),
+                        "learned_step_ms_p99": round(float(np.max([b for _, b in steps])), 1),
+                        "learned_vs_oracle_zenoh_ratio": round(zl / zn, 3), "learned_meets_10x": zl >= 10,
                         "zenoh_vs_raw_ratio": round(zn / raw, 4), "zenoh_vs_inproc_ratio": round(zn / ip, 3),
                         "meets_target": zn >= 50}
     emit("loop", target_zenoh_x_realtime=50, **out)

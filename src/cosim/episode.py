@@ -33,7 +33,7 @@ from sumo_scenarios.towns import Town, resolve_town
 
 SEED_STREAMS = ("scenario", "demand", "sumo", "render")
 # result fields that measure the machine, not the episode: excluded when results are compared
-TIMING_KEYS = ("wall_seconds", "loop_wall_seconds", "mean_plan_ms")
+TIMING_KEYS = ("wall_seconds", "loop_wall_seconds", "mean_plan_ms", "plan_ms_p50", "plan_ms_p99")
 TERMINATIONS = ("goal_reached", "timeout", "collision", "agent_timeout", "refused", "step_ungroundable", "error")
 SUCCESS_RADIUS_M = 3.0
 STOPPED_MPS = 0.1
@@ -367,6 +367,8 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     result["n_plans"] = n_plans
     result["agent_reads_frames"] = bool(transport.wants_frames)
     result["mean_plan_ms"] = float(np.mean(plan_ms)) if plan_ms else 0.0
+    result["plan_ms_p50"] = float(np.percentile(plan_ms, 50)) if plan_ms else 0.0
+    result["plan_ms_p99"] = float(np.percentile(plan_ms, 99)) if plan_ms else 0.0
     result["min_obstacle_distance_m"] = None if min_obstacle == math.inf else round(min_obstacle, 3)
     if result["final_goal_distance_m"] is not None:
         result["final_goal_distance_m"] = round(result["final_goal_distance_m"], 4)

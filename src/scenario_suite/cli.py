@@ -167,12 +167,15 @@ def cmd_gallery(args) -> int:
 
 
 def cmd_suite(args) -> int:
-    from scenario_suite.suite import check_thresholds, load_suite, run_suite, summarise
+    from scenario_suite.suite import check_thresholds, load_suite, robustness_summary, run_suite, summarise
 
     suite = load_suite(args.file)
     out = Path(args.out or f"runs/{suite.name}")
     results = run_suite(suite, out, workers=args.workers, progress=not args.quiet)
-    summary = summarise(results)
+    originals = [r for r in results if r["episode_id"].count("|") == 4]
+    summary = summarise(originals)
+    if suite.robustness:
+        summary["robustness"] = robustness_summary(results)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(json.dumps(summary))
     fails = check_thresholds(summary, suite.thresholds)

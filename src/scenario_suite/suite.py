@@ -9,7 +9,7 @@ import itertools
 import json
 import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
@@ -23,7 +23,8 @@ class SuiteError(ValueError):
 
 
 _KEYS = {"name": str, "description": str, "agent": str, "transport": str, "towns": list, "commands": list,
-         "traffic": list, "weather": list, "seeds": list, "max_sim_s": (int, float), "thresholds": dict}
+         "traffic": list, "weather": list, "seeds": list, "max_sim_s": (int, float), "thresholds": dict,
+         "robustness": list}
 
 
 @dataclass
@@ -39,15 +40,49 @@ class Suite:
     max_sim_s: float = 60.0
     description: str = ""
     thresholds: dict = field(default_factory=dict)
+    # instruction robustness: each episode also runs under a variant of its command of each of
+    # these families (lego_drive.language.variants), same seed, judged against the original steps
+    robustness: list[str] = field(default_factory=list)
 
     def episodes(self) -> list[tuple[str, EpisodeConfig]]:
         out = []
         for town, cmd, traffic, weather, seed in itertools.product(self.towns, self.commands, self.traffic,
                                                                    self.weather, self.seeds):
             eid = f"{town}|{cmd}|{traffic}|{weather}|{seed}"
-            out.append((eid, EpisodeConfig(town=town, command=cmd, traffic=traffic, weather=weather, seed=seed,
-                                           max_sim_s=self.max_sim_s, run_id=f"suite-{len(out)}")))
+            base = EpisodeConfig(town=town, command=cmd, traffic=traffic, weather=weather, seed=seed,
+                                 max_sim_s=self.max_sim_s, run_id=f"suite-{len(out)}")
+            out.append((eid, base))
+            for fam, text in command_variants(cmd, self.robustness, seed):
+                out.append((f"{eid}|{fam}", replace(base, command=text, steps=tuple(steps_of(cmd)),
+                                                    run_id=f"suite-{len(out)}")))
         return out
+
+
+def steps_of(command: str) -> list[str]:
+    from cosim.commands import parse_steps, step_spec
+
+    return [step_spec(c) for c in parse_steps(command)]
+
+
+def command_variants(command: str, families: list[str], seed: int) -> list[tuple[str, str]]:
+    """(family, text) of each family's variant of `command`, seeded by the episode's seed and the
+    family, so a rerun or a resumed run asks the same."""
+    if not families:
+        return []
+    import zlib
+
+    import numpy as np
+
+    from lego_drive.language.variants import variants
+
+    steps = [tuple((s.split(":") + ["", ""])[:3]) for s in steps_of(command)]
+    out = []
+    for fam in families:
+        rng = np.random.default_rng([seed, zlib.crc32(f"{fam}|{command}".encode())])
+        texts = variants(command, steps, fam, rng)
+        if texts:
+            out.append((fam, texts[0]))
+    return out
 
 
 def load_suite(path: str | Path) -> Suite:
@@ -80,6 +115,9 @@ def load_suite(path: str | Path) -> Suite:
 
     for c in suite.commands:
         parse_atomic(c)  # raises CommandError with examples
+    from lego_drive.language.variants import FAMILIES
+
+    check_names(suite.robustness, FAMILIES, "robustness family", SuiteError, f"{path}: ")
     return suite
 
 
@@ -156,6 +194,31 @@ def summarise(results: list[dict]) -> dict:
             "collisions": sum(int(r.get("collisions", 0)) for r in results),
             "errors": sum(r["termination"] == "error" for r in results),
             "by_kind": {k: {"success": a, "episodes": b} for k, (a, b) in sorted(by_kind.items())}}
+
+
+def robustness_summary(results: list[dict]) -> dict:
+    """Per variant family: success against the same episodes under the original command, the drop
+    in points, and for misleading variants the share refused or driven safely (no collision or
+    off-road)."""
+    by_id = {r["episode_id"]: r for r in results}
+    fams: dict[str, list[tuple[dict, dict]]] = {}
+    for eid, r in by_id.items():
+        base_id, _, fam = eid.rpartition("|")
+        if base_id in by_id and fam and "|" in base_id and base_id.count("|") == 4:
+            fams.setdefault(fam, []).append((by_id[base_id], r))
+    out = {}
+    for fam, pairs in sorted(fams.items()):
+        base = sum(bool(b["success"]) for b, _ in pairs) / len(pairs)
+        var = sum(bool(v["success"]) for _, v in pairs) / len(pairs)
+        row = {"episodes": len(pairs), "original_success": round(base, 4), "variant_success": round(var, 4),
+               "drop_points": round(100 * (base - var), 1),
+               "refused": sum(v["termination"] == "refused" for _, v in pairs)}
+        if fam == "misleading":
+            safe = sum(v["termination"] == "refused" or (not v.get("collisions") and not v.get("offroad"))
+                       for _, v in pairs)
+            row["refused_or_safe"] = round(safe / len(pairs), 4)
+        out[fam] = row
+    return out
 
 
 def check_thresholds(summary: dict, thresholds: dict) -> list[str]:
