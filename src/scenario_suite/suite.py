@@ -111,10 +111,10 @@ def load_suite(path: str | Path) -> Suite:
     check_names(suite.weather, LOOK_NAMES, "weather", SuiteError, f"{path}: ")
     if not all(isinstance(s, int) for s in suite.seeds):
         raise SuiteError(f"{path}: seeds must be integers")
-    from cosim.commands import parse_atomic
+    from cosim.commands import parse_steps
 
     for c in suite.commands:
-        parse_atomic(c)  # raises CommandError with examples
+        parse_steps(c)  # composites of known phrasings too; raises CommandError with examples
     from lego_drive.language.variants import FAMILIES
 
     check_names(suite.robustness, FAMILIES, "robustness family", SuiteError, f"{path}: ")
