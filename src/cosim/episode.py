@@ -230,6 +230,8 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     stopped_steps, passed, zone_vmax = 0, False, 0.0
     steps = steps or [goal.command]
     step_i = 0
+    prev_lane = world.ego_lane
+    result["red_light_runs"] = 0
     n_plans, plan_ms = 0, []
     min_obstacle = math.inf
     t_start = world.sim_time_s
@@ -301,6 +303,13 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
         trace.speed.append(v)
         if on_step is not None:
             on_step(world, renderer, goal)
+        if world.ego_lane != prev_lane:
+            ran = world.red_light_crossed(prev_lane, world.ego_lane)
+            if ran:
+                result["red_light_runs"] += 1
+                transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "red_light",
+                                                     ran))
+            prev_lane = world.ego_lane
         hits = world.ego_collisions()
         if hits:
             result["collisions"] = len(hits)

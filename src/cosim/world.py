@@ -339,6 +339,13 @@ class World:
                     return False
         return True
 
+    def red_light_crossed(self, from_lane: str, to_lane: str) -> str:
+        """The traffic light whose red the ego ran by moving from `from_lane` into `to_lane` ("" if none)."""
+        for lk in self.nm.links.get(from_lane, ()):
+            if lk.tl_id and to_lane in (lk.via_lane, lk.to_lane) and self.tl_state(lk.tl_id, lk.tl_index) == "r":
+                return lk.tl_id
+        return ""
+
     def tl_state(self, tl_id: str, index: int) -> str:
         state = self.sumo.trafficlight.getRedYellowGreenState(tl_id)
         ch = state[index] if 0 <= index < len(state) else "G"

@@ -131,3 +131,27 @@ def test_a_composite_command_is_done_step_by_step():
     assert res["steps"] == ["turn_right", "stop_at:cafe"]
     assert res["success"] and res["steps_completed"] == 2 and len(res["goals"]) == 2
     assert res["goals"][0] != res["goals"][1]
+
+
+def test_a_red_light_run_is_counted_and_the_oracle_runs_none():
+    import numpy as np
+
+    from cosim.episode import EpisodeConfig, run_episode
+    from cosim.messages import Plan
+    from cosim.transport import InProcTransport
+    from lego_drive.frenet import FrenetFrame
+    from scenario_suite.runner import run_single
+
+    def cruise(obs):  # 10 m/s along the lane whatever the lights say
+        t = np.arange(61) * 0.1
+        line = obs.snapshot.ego_lane
+        fr = FrenetFrame(line.centre, float(line.s_m[0]))
+        (s0,), _ = fr.to_frenet([(0.0, 0.0)])
+        xy, _ = fr.to_cartesian(s0 + 10.0 * t, np.zeros_like(t))
+        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), np.full_like(t, 10.0), agent="cruise")
+
+    cruise.wants_frames = False
+    cfg = EpisodeConfig(town="arterial", command="Go straight at the intersection", seed=3, max_sim_s=40,
+                        traffic="empty")
+    assert run_episode(cfg, InProcTransport(cruise))["red_light_runs"] == 1
+    assert run_single(cfg, "oracle", "inproc")["red_light_runs"] == 0
