@@ -160,6 +160,8 @@ def _validate(msg) -> None:
             raise DecodeError(f"Plan arrays must share one length >= 2 (t_s has {n})")
         if np.any(np.diff(msg.t_s) <= 0):
             raise DecodeError("Plan.t_s must be strictly increasing")
+        if msg.turn not in m.TURNS:
+            raise DecodeError(f"Plan.turn {msg.turn!r} is not one of {m.TURNS}")
 
 
 def decode(payload: bytes, expect: type | None = None):

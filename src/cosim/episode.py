@@ -20,8 +20,9 @@ from cosim.annotate import SLOW_SUCCESS_MPS, EgoOnMap, Goal, ground
 from cosim.camera import CameraModel
 from cosim.commands import PAPER_TYPE, AtomicCommand, CommandError, parse_step_spec, parse_steps, step_spec
 from cosim.controller import TrackingController, WorldPlan, bicycle_step
-from cosim.messages import EpisodeEvent, GoalHint, Observation, Plan
+from cosim.messages import TURNS, EpisodeEvent, GoalHint, Observation, Plan
 from cosim.render import Renderer
+from cosim.route import route_with_turn
 from cosim.scenario import plan_steps
 from cosim.scene import StaticScene, build_scene
 from cosim.transport import SimTransport
@@ -173,7 +174,8 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
         world.warmup(cfg.warmup_s)
         world.spawn_ego(scen.spawn_lane, scen.spawn_pos_m, scen.spawn_speed_mps, scen.route)
         goal = _ground_with_room(cmd, assets.scene, world)
-        world.route = goal.route
+        if cfg.goal_hint:  # an agent without the hint chooses its own way at junctions (Plan.turn)
+            world.route = goal.route
         result["spawn"] = {"lane": scen.spawn_lane, "pos_m": round(scen.spawn_pos_m, 3)}
         result["goal"] = {"x_m": round(float(goal.point[0]), 3), "y_m": round(float(goal.point[1]), 3),
                           "lane": goal.lane_id, "landmark": goal.landmark_id}
@@ -238,6 +240,21 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "started", cfg.command))
     termination = "timeout"
 
+    turn_applied = ""
+
+    def steer_route(turn: str) -> None:
+        """Route the ego the way the agent says at the next junction; once per intention."""
+        nonlocal turn_applied
+        if turn not in TURNS or turn == turn_applied:
+            return
+        if turn == "":
+            turn_applied = ""
+            return
+        new = route_with_turn(world.nm, world.ego_lane, world.ego_lane_pos_m, world.route, turn)
+        if new is not None:
+            world.route = new
+            turn_applied = turn
+
     def install(obs_step, pose_then, t_then) -> bool:
         nonlocal plan_w, n_plans
         plan = transport.receive_plan(obs_step, cfg.agent_timeout_s)
@@ -247,6 +264,8 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
         plan_ms.append(plan.compute_ms)
         if plan.mask:  # an agent that predicts the goal shows what it saw
             trace.predicted[obs_step] = (plan.mask, plan.goal_x_m, plan.goal_y_m)
+        if not cfg.goal_hint:
+            steer_route(plan.turn)
         plan_w = _plan_to_world(plan, pose_then, t_then, plan.stops)
         trace.plans.append(plan_w.xy)
         return True
@@ -364,7 +383,8 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
                 termination = "step_ungroundable"
                 result["error"] = f"step {step_i + 1} ({step_spec(steps[step_i])}): {err}"
                 break
-            world.route = goal.route
+            if cfg.goal_hint:
+                world.route = goal.route
             result.setdefault("goals", [dict(result["goal"])]).append(
                 {"x_m": round(float(goal.point[0]), 3), "y_m": round(float(goal.point[1]), 3),
                  "lane": goal.lane_id, "landmark": goal.landmark_id})

@@ -8,8 +8,9 @@ import numpy as np
 from cosim.camera import CameraModel
 from cosim.snapshot import PTS, VEC, Snapshot
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: Plan.turn
 IMAGE_ENCODINGS = ("jpeg", "raw", "none")  # "none": the agent said it reads no frames
+TURNS = ("", "left", "right", "straight")
 
 
 @dataclass
@@ -54,6 +55,9 @@ class Plan:
     mask: bytes = b""  # optional predicted goal mask, PNG
     agent: str = ""
     compute_ms: float = 0.0
+    # which way to go at the next junction, for an agent that is given no route (the learned one):
+    # "left", "right", "straight", or "" (keep the route as it is)
+    turn: str = ""
 
 
 @dataclass

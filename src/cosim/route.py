@@ -152,3 +152,25 @@ def straight_route(nm: NetMap, lane_id: str, length_m: float = 600.0, first: lis
         if not p.lane_id.startswith(":") and (not route or route[-1] != e):
             route.append(e)
     return route
+
+
+LINK_DIRS = {"left": ("l", "L"), "right": ("r", "R"), "straight": ("s",)}
+
+
+def route_with_turn(nm: NetMap, lane_id: str, pos_m: float, route: list[str], turn: str,
+                    search_m: float = 150.0) -> list[str] | None:
+    """The route that takes `turn` ("left", "right", "straight") at the first junction ahead that
+    offers a choice, or None if no junction within `search_m` lets this lane go that way."""
+    dirs = LINK_DIRS[turn]
+    prefix: list[str] = []
+    for p in pieces_ahead(nm, lane_id, pos_m, route, search_m):
+        if p.lane_id.startswith(":"):
+            continue
+        edge = nm.lanes[p.lane_id].edge_id
+        if not prefix or prefix[-1] != edge:
+            prefix.append(edge)
+        options = nm.successors(p.lane_id)
+        match = [lk for lk in options if lk.direction in dirs]
+        if match and (len({lk.direction for lk in options}) > 1 or turn == "straight"):
+            return prefix + straight_route(nm, match[0].to_lane)
+    return None

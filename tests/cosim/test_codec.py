@@ -90,6 +90,10 @@ def test_inconsistent_plan_and_frame_are_rejected():
     o.image = o.image[:-1]
     with pytest.raises(codec.DecodeError, match="raw"):
         codec.decode(codec.encode(o))
+    p = plan()
+    p.turn = "backwards"
+    with pytest.raises(codec.DecodeError, match="Plan.turn"):
+        codec.decode(codec.encode(p))
 
 
 def test_non_finite_numbers_are_rejected():

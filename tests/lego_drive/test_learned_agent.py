@@ -91,3 +91,14 @@ def test_over_zenoh_and_in_process_the_learned_agent_drives_the_same(agent):
     assert a["n_plans"] > 5 and a["error"] == ""
     drop = set(TIMING_KEYS) | {"transport"}
     assert {k: v for k, v in a.items() if k not in drop} == {k: v for k, v in b.items() if k not in drop}
+
+
+def test_the_learned_agent_chooses_its_own_way_at_the_junction(agent):
+    """No route leaks from the true goal: told "left" while success is judged on "right", it goes left."""
+    opts = {"text_encoder": agent.encoder, "understand": agent.understand}
+    right = EpisodeConfig(town="grid", command="Turn right at the next intersection", seed=0, max_sim_s=40.0)
+    assert run_single(right, "lego-drive", "inproc", agent_options=opts, understand=agent.understand)["success"]
+    wrong = EpisodeConfig(town="grid", command="Turn left at the next intersection", steps=("turn_right",), seed=0,
+                          max_sim_s=30.0)
+    res = run_single(wrong, "lego-drive", "inproc", agent_options=opts, understand=agent.understand)
+    assert not res["success"] and res["final_goal_distance_m"] > 20.0

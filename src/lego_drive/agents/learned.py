@@ -17,6 +17,8 @@ Each replan:
    the checkpoint's NeuralPlanner plans the trajectory with the differentiable optimizer.
 5. A step is done when the car has passed its goal (lanes, turns, slow-downs) or stood
    still beside it (stops); then the next step's goal is predicted from the next frame.
+6. The agent is given no route: for a turn step its plans say which way to go at the next
+   junction (`Plan.turn`), and the simulator routes the car that way.
 
 The success mode (stop, pass, slow) comes from the understood intent, never from the runner.
 """
@@ -41,6 +43,7 @@ from lego_drive.frenet import FrenetFrame
 from lego_drive.model import pixel_to_ground
 
 SLOW_SPEED_MPS = 3.0  # what "slow down at" asks for (the annotator's figure)
+TURN_OF_KIND = {"turn_left": "left", "turn_right": "right", "straight": "straight"}
 
 
 class AgentError(RuntimeError):
@@ -246,6 +249,8 @@ class LeGoDriveAgent:
             else:
                 goal_ego = _to_ego(ep.track.point, ego)
             plan = self._plan(obs, goal_ego, mode)
+            if ep.step_i < len(ep.steps):  # the simulator routes the car the way it says at the junction
+                plan.turn = TURN_OF_KIND.get(ep.steps[ep.step_i].kind, "")
             last = self.last_prediction
             if last is not None and last["step"] == obs.step:  # what it saw in this very frame, for the pictures
                 ok, png = cv2.imencode(".png", last["mask"] * 255)
