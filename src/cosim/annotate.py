@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cosim.commands import AtomicCommand, CommandError
-from cosim.route import Piece, path_polyline, pieces_ahead
+from cosim.route import Piece, lanes_ahead, path_polyline, pieces_ahead, straight_route
 from cosim.scene import StaticScene
 from sumo_scenarios import geometry as geo
 
@@ -151,15 +151,7 @@ def _ground_lane_change(cmd, scene, ego) -> Goal:
 def _ground_turn(cmd, scene, ego) -> Goal:
     nm = scene.netmap
     dirs = TURN_DIRS[cmd.kind]
-    pieces = pieces_ahead(nm, ego.lane_id, ego.pos_m, ego.route, SEARCH_M)
-    route_prefix = []
-    for p in pieces:
-        if p.lane_id.startswith(":"):
-            continue
-        edge = nm.lanes[p.lane_id].edge_id
-        if not route_prefix or route_prefix[-1] != edge:
-            route_prefix.append(edge)
-        options = nm.successors(p.lane_id)
+    for route_prefix, lane_id, options in lanes_ahead(nm, ego.lane_id, ego.pos_m, ego.route, SEARCH_M):
         match = [lk for lk in options if lk.direction in dirs]
         distinct = {lk.direction for lk in options}
         if match and (len(distinct) > 1 or cmd.kind == "straight"):
@@ -167,15 +159,14 @@ def _ground_turn(cmd, scene, ego) -> Goal:
             to = nm.lanes[lk.to_lane]
             pos = min(TURN_GOAL_INTO_M, to.length_m - 3.0)
             pt, h = nm.point_on_lane(lk.to_lane, pos)
-            from cosim.route import straight_route
-
             route = route_prefix + straight_route(nm, lk.to_lane)
             return Goal(cmd, nm.lane_polygon(lk.to_lane, max(pos - 5, 0), pos + 5), pt, h, lk.to_lane, route,
                         target_lanes=(lk.to_lane,))
+        edge = nm.lanes[lane_id].edge_id
         others = [l for l in nm.car_lanes_of_edge(edge) if any(k.direction in dirs for k in nm.successors(l))]
         if others and len(distinct) > 1:
             raise CommandError(f"{cmd.kind.replace('_', ' ')} at the next junction needs lane "
-                               f"{others[0]}, the ego is on {p.lane_id}")
+                               f"{others[0]}, the ego is on {lane_id}")
     raise CommandError(f"no junction within {SEARCH_M:.0f} m ahead allows {cmd.kind.replace('_', ' ')}")
 
 

@@ -157,11 +157,8 @@ def straight_route(nm: NetMap, lane_id: str, length_m: float = 600.0, first: lis
 LINK_DIRS = {"left": ("l", "L"), "right": ("r", "R"), "straight": ("s",)}
 
 
-def route_with_turn(nm: NetMap, lane_id: str, pos_m: float, route: list[str], turn: str,
-                    search_m: float = 150.0) -> list[str] | None:
-    """The route that takes `turn` ("left", "right", "straight") at the first junction ahead that
-    offers a choice, or None if no junction within `search_m` lets this lane go that way."""
-    dirs = LINK_DIRS[turn]
+def lanes_ahead(nm: NetMap, lane_id: str, pos_m: float, route: list[str], search_m: float = 150.0):
+    """(edges so far, lane id, links leaving it) for each lane ahead along the route, junctions skipped."""
     prefix: list[str] = []
     for p in pieces_ahead(nm, lane_id, pos_m, route, search_m):
         if p.lane_id.startswith(":"):
@@ -169,7 +166,15 @@ def route_with_turn(nm: NetMap, lane_id: str, pos_m: float, route: list[str], tu
         edge = nm.lanes[p.lane_id].edge_id
         if not prefix or prefix[-1] != edge:
             prefix.append(edge)
-        options = nm.successors(p.lane_id)
+        yield list(prefix), p.lane_id, nm.successors(p.lane_id)
+
+
+def route_with_turn(nm: NetMap, lane_id: str, pos_m: float, route: list[str], turn: str,
+                    search_m: float = 150.0) -> list[str] | None:
+    """The route that takes `turn` ("left", "right", "straight") at the first junction ahead that
+    offers a choice, or None if no junction within `search_m` lets this lane go that way."""
+    dirs = LINK_DIRS[turn]
+    for prefix, _, options in lanes_ahead(nm, lane_id, pos_m, route, search_m):
         match = [lk for lk in options if lk.direction in dirs]
         if match and (len({lk.direction for lk in options}) > 1 or turn == "straight"):
             return prefix + straight_route(nm, match[0].to_lane)
