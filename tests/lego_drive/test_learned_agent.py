@@ -102,3 +102,15 @@ def test_the_learned_agent_chooses_its_own_way_at_the_junction(agent):
                           max_sim_s=30.0)
     res = run_single(wrong, "lego-drive", "inproc", agent_options=opts, understand=agent.understand)
     assert not res["success"] and res["final_goal_distance_m"] > 20.0
+
+
+def test_a_tampered_minilm_stops_run_before_the_simulation(tmp_path, monkeypatch, capsys):
+    import lego_drive.text as text
+
+    for name in text.MINILM_SHA256:
+        (tmp_path / name).write_bytes(b"tampered")
+    monkeypatch.setattr(text, "minilm_dir", lambda: tmp_path)
+    assert main(["run", "--town", "grid", "--agent", "lego-drive", "--command", "Keep the lane",
+                 "--transport", "inproc"]) == 2
+    err = capsys.readouterr().err
+    assert "SHA-256" in err and "refusing to load" in err
