@@ -234,7 +234,7 @@ class LeGoDriveAgent:
         elif finished:  # the last step was passed: drive on along the lane
             plan = self._plan(obs, self._lane_ahead(obs, 30.0), "pass")
         else:
-            step = ep.steps[min(ep.step_i, len(ep.steps) - 1)]
+            step = ep.steps[ep.step_i]
             mode = MODE_OF_KIND[step.kind]
             self._predict(obs, ep, step, mode)
             self._advance(obs, ep, mode)
@@ -242,13 +242,16 @@ class LeGoDriveAgent:
                 step = ep.steps[ep.step_i]
                 mode = MODE_OF_KIND[step.kind]
                 self._predict(obs, ep, step, mode)  # the next step's goal, from this very frame
-            if ep.step_i >= len(ep.steps):
+            if ep.step_i >= len(ep.steps):  # the last step has just been done here
                 goal_ego, mode = self._lane_ahead(obs, 30.0), "pass"
             elif ep.track.point is None:  # nothing seen yet: keep to the lane and look
                 goal_ego, mode = self._lane_ahead(obs, 25.0), "pass"
             else:
                 goal_ego = _to_ego(ep.track.point, ego)
-            plan = self._plan(obs, goal_ego, mode)
+            if ep.step_i >= len(ep.steps) and ep.steps[-1].mode == "stop":
+                plan = self._hold(obs)  # a final stop is held, not driven away from
+            else:
+                plan = self._plan(obs, goal_ego, mode)
             if ep.step_i < len(ep.steps):  # the simulator routes the car the way it says at the junction
                 plan.turn = TURN_OF_KIND.get(ep.steps[ep.step_i].kind, "")
             last = self.last_prediction
