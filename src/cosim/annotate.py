@@ -61,6 +61,13 @@ class EgoOnMap:
     width_m: float = 1.9
 
 
+def ego_at_goal(nm, goal: "Goal") -> EgoOnMap:
+    """Where a goal leaves the ego, to ground the step after it from: its lane, its point, its route."""
+    lane = nm.lanes[goal.lane_id]
+    s, _ = geo.project(lane.shape, [goal.point])
+    return EgoOnMap(goal.lane_id, float(np.clip(s[0], 0.0, lane.length_m)), list(goal.route))
+
+
 class _Path:
     """The ego's path ahead as a polyline with the lane pieces it is made of."""
 

@@ -12,6 +12,10 @@ KINDS = ("keep_lane", "lane_left", "lane_right", "turn_left", "turn_right", "str
          "stop_bus_stop", "park_area", "park_behind", "stop_at", "slow_at")
 VEHICLE_TARGETS = ("car", "bike", "bus")
 POI_TARGETS = ("food_stall", "gas_station", "cafe")
+# The targets a kind may name (keep_lane with a vehicle: follow it); these three must name one.
+TARGETS_OF_KIND = {"park_behind": VEHICLE_TARGETS, "stop_at": POI_TARGETS, "slow_at": POI_TARGETS,
+                   "keep_lane": VEHICLE_TARGETS}
+NEEDS_TARGET = ("park_behind", "stop_at", "slow_at")
 # How success is judged: stop there, pass through it, or pass it below a speed.
 MODE_OF_KIND = {"keep_lane": "pass", "lane_left": "pass", "lane_right": "pass", "turn_left": "pass",
                 "turn_right": "pass", "straight": "pass", "stop_bus_stop": "stop", "park_area": "stop",
@@ -113,11 +117,9 @@ def parse_step_spec(spec: str) -> AtomicCommand:
     kind, target, side = (parts + ["", ""])[:3]
     if side not in ("", "left", "right"):
         raise CommandError(f"step {spec!r}: side must be left or right")
-    targets = {"park_behind": VEHICLE_TARGETS, "stop_at": POI_TARGETS, "slow_at": POI_TARGETS,
-               "keep_lane": VEHICLE_TARGETS}
-    if target and target not in targets.get(kind, ()):
+    if target and target not in TARGETS_OF_KIND.get(kind, ()):
         raise CommandError(f"step {spec!r}: {kind} takes no target {target!r}")
-    if kind in ("park_behind", "stop_at", "slow_at") and not target:
+    if kind in NEEDS_TARGET and not target:
         raise CommandError(f"step {spec!r}: {kind} needs a target")
     return AtomicCommand(kind, target, side, text=spec)
 

@@ -347,11 +347,10 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             stopped_steps = stopped_steps + 1 if (v < STOPPED_MPS and dist <= SUCCESS_RADIUS_M) else 0
             result["final_goal_distance_m"] = dist
             if stopped_steps * STEP_S >= STOPPED_FOR_S:
-                done = True
-                ok = not result["offroad"]
-                if not ok:
+                if result["offroad"]:
                     termination = "goal_reached"  # reached, but not without leaving the road
                     break
+                done = True
         else:
             if dist <= SUCCESS_RADIUS_M:
                 zone_vmax = max(zone_vmax, v)
@@ -369,11 +368,10 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
         if done:
             result["steps_completed"] += 1
             step_i += 1
-            last_dist = dist
             if step_i >= len(steps):
                 termination = "goal_reached"
                 result["success"] = True
-                result["success_2m"] = last_dist <= 2.0
+                result["success_2m"] = dist <= 2.0
                 break
             transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "step_done",
                                                  step_spec(goal.command)))

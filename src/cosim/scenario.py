@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cosim.annotate import EgoOnMap, ground
+from cosim.annotate import EgoOnMap, ego_at_goal, ground
 from cosim.commands import AtomicCommand, CommandError
 from cosim.route import straight_route
 from cosim.scene import StaticScene
@@ -171,10 +171,7 @@ def plan_steps(scene: StaticScene, steps: list[AtomicCommand], rng: np.random.Ge
         try:
             goal = ground(steps[0], scene, ego, (), allow_blocked=True)
             for nxt in steps[1:]:
-                lane = nm.lanes[goal.lane_id]
-                s, _ = geo.project(lane.shape, [goal.point])
-                ego = EgoOnMap(goal.lane_id, float(np.clip(s[0], 0.0, lane.length_m)), list(goal.route))
-                goal = ground(nxt, scene, ego, (), allow_blocked=True)
+                goal = ground(nxt, scene, ego_at_goal(nm, goal), (), allow_blocked=True)
             return plan
         except CommandError as e:
             why = str(e)

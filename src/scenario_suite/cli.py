@@ -107,10 +107,8 @@ def cmd_run(args) -> int:
         args.run_id = new_run_id()
     cfg = _episode_config(args)
     out = Path(args.out) if args.out else None
-    options = _agent_options(args)
-    if args.agent == "lego-drive":
-        _check_agent(args.agent, options)  # a bad checkpoint ends here, before any simulation
-    result = run_single(cfg, args.agent, args.transport, out, agent_options=options)
+    # a bad checkpoint or text encoder ends run_single while it builds the agent, before any simulation
+    result = run_single(cfg, args.agent, args.transport, out, agent_options=_agent_options(args))
     if result["termination"] == "refused":
         print(f"refused: {result['refusal']}", file=sys.stderr)
         return 2
@@ -128,15 +126,6 @@ def cmd_run(args) -> int:
 
 def _agent_options(args) -> dict:
     return {"checkpoint": args.checkpoint} if getattr(args, "checkpoint", None) else {}
-
-
-def _check_agent(name: str, options: dict) -> None:
-    from lego_drive.agents.learned import AgentError, check_files
-
-    try:
-        check_files(options.get("checkpoint"))
-    except AgentError as e:
-        raise ValueError(str(e)) from None
 
 
 def cmd_agent(args) -> int:
@@ -167,12 +156,12 @@ def cmd_gallery(args) -> int:
 
 
 def cmd_suite(args) -> int:
-    from scenario_suite.suite import check_thresholds, load_suite, robustness_summary, run_suite, summarise
+    from scenario_suite.suite import check_thresholds, load_suite, robustness_summary, run_suite, summarise, variant_of
 
     suite = load_suite(args.file)
     out = Path(args.out or f"runs/{suite.name}")
     results = run_suite(suite, out, workers=args.workers, progress=not args.quiet)
-    originals = [r for r in results if r["episode_id"].count("|") == 4]
+    originals = [r for r in results if not variant_of(r["episode_id"])[1]]
     summary = summarise(originals)
     if suite.robustness:
         summary["robustness"] = robustness_summary(results)

@@ -94,7 +94,10 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
     """
     if transport not in TRANSPORTS:
         raise RunError(f"unknown transport {transport!r}; use one of {', '.join(TRANSPORTS)}")
-    cfg, refusal = prepare(cfg, agent, understand)
+    # built here for both transports: it drives an in-process episode; over zenoh it fails fast on a
+    # bad agent before any process starts. Either way its language understanding reads the command.
+    local = make_agent(agent, **(agent_options or {}))
+    cfg, refusal = prepare(cfg, agent, understand or getattr(local, "understand", None))
     if refusal:
         result = refused_result(cfg, agent, transport, refusal)
         if out_dir is not None:
@@ -102,9 +105,8 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
             (Path(out_dir) / "result.json").write_text(json.dumps(result, indent=2, sort_keys=True))
         return result
     if transport == "inproc":
-        return run_episode(cfg, InProcTransport(make_agent(agent, **(agent_options or {}))), assets, out_dir,
-                           on_observation, agent_name=agent, transport_name="inproc")
-    make_agent(agent, **(agent_options or {}))  # fail fast on a bad agent, before starting processes
+        return run_episode(cfg, InProcTransport(local), assets, out_dir, on_observation, agent_name=agent,
+                           transport_name="inproc")
     sim = ZenohSimTransport(cfg.run_id)
     proc = start_agent_process(cfg.run_id, sim.endpoint, agent, agent_options)
     try:

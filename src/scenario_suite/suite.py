@@ -45,6 +45,9 @@ class Suite:
     robustness: list[str] = field(default_factory=list)
 
     def episodes(self) -> list[tuple[str, EpisodeConfig]]:
+        from cosim.commands import parse_steps, step_spec
+
+        steps = {cmd: parse_steps(cmd) for cmd in self.commands} if self.robustness else {}
         out = []
         for town, cmd, traffic, weather, seed in itertools.product(self.towns, self.commands, self.traffic,
                                                                    self.weather, self.seeds):
@@ -52,21 +55,21 @@ class Suite:
             base = EpisodeConfig(town=town, command=cmd, traffic=traffic, weather=weather, seed=seed,
                                  max_sim_s=self.max_sim_s, run_id=f"suite-{len(out)}")
             out.append((eid, base))
-            for fam, text in command_variants(cmd, self.robustness, seed):
-                out.append((f"{eid}|{fam}", replace(base, command=text, steps=tuple(steps_of(cmd)),
+            for fam, text in command_variants(cmd, steps.get(cmd, []), self.robustness, seed):
+                out.append((f"{eid}|{fam}", replace(base, command=text, steps=tuple(map(step_spec, steps[cmd])),
                                                     run_id=f"suite-{len(out)}")))
         return out
 
 
-def steps_of(command: str) -> list[str]:
-    from cosim.commands import parse_steps, step_spec
+def variant_of(episode_id: str) -> tuple[str, str]:
+    """(the original episode's id, the variant family) of an episode id; ("", "") for an original."""
+    parts = episode_id.split("|")
+    return ("|".join(parts[:5]), parts[5]) if len(parts) == 6 else ("", "")
 
-    return [step_spec(c) for c in parse_steps(command)]
 
-
-def command_variants(command: str, families: list[str], seed: int) -> list[tuple[str, str]]:
-    """(family, text) of each family's variant of `command`, seeded by the episode's seed and the
-    family, so a rerun or a resumed run asks the same."""
+def command_variants(command: str, steps: list, families: list[str], seed: int) -> list[tuple[str, str]]:
+    """(family, text) of each family's variant of `command` (whose `steps` are AtomicCommands), seeded
+    by the episode's seed and the family, so a rerun or a resumed run asks the same."""
     if not families:
         return []
     import zlib
@@ -75,7 +78,7 @@ def command_variants(command: str, families: list[str], seed: int) -> list[tuple
 
     from lego_drive.language.variants import variants
 
-    steps = [tuple((s.split(":") + ["", ""])[:3]) for s in steps_of(command)]
+    steps = [(c.kind, c.target, c.side) for c in steps]
     out = []
     for fam in families:
         rng = np.random.default_rng([seed, zlib.crc32(f"{fam}|{command}".encode())])
@@ -204,8 +207,8 @@ def robustness_summary(results: list[dict]) -> dict:
     by_id = {r["episode_id"]: r for r in results}
     fams: dict[str, list[tuple[dict, dict]]] = {}
     for eid, r in by_id.items():
-        base_id, _, fam = eid.rpartition("|")
-        if base_id in by_id and fam and "|" in base_id and base_id.count("|") == 4:
+        base_id, fam = variant_of(eid)
+        if fam and base_id in by_id:
             fams.setdefault(fam, []).append((by_id[base_id], r))
     out = {}
     for fam, pairs in sorted(fams.items()):

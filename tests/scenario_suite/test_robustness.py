@@ -1,6 +1,7 @@
 """The instruction-robustness option of suites: variants on the same seeds, judged against the original steps."""
 import pytest
 
+from cosim.commands import parse_steps
 from scenario_suite.suite import SuiteError, command_variants, load_suite, robustness_summary, run_suite
 
 
@@ -11,8 +12,9 @@ def test_variants_are_deterministic_and_keep_the_original_steps(tmp_path):
     eps = load_suite(f).episodes()
     assert [e.rsplit("|", 1)[1] for e, _ in eps[1:]] == ["paraphrase", "ambiguity", "noise", "misleading"]
     assert all(c.steps == ("stop_bus_stop",) and c.seed == eps[0][1].seed for _, c in eps[1:])
-    assert command_variants("Stop at the bus stop", ["noise"], 0) == command_variants("Stop at the bus stop",
-                                                                                     ["noise"], 0)
+    steps = parse_steps("Stop at the bus stop")
+    assert command_variants("Stop at the bus stop", steps, ["noise"], 0) == command_variants(
+        "Stop at the bus stop", steps, ["noise"], 0)
     f.write_text(f.read_text().replace('"noise"', '"sarcasm"'))
     with pytest.raises(SuiteError, match="robustness family"):
         load_suite(f)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import cv2
@@ -36,18 +36,20 @@ import torch
 from cosim.commands import MODE_OF_KIND, AtomicCommand
 from cosim.messages import GoalHint, Observation, Plan
 from lego_drive.agents.planner import PlannerAgent
-from lego_drive.data.dataset import MAX_OBSTACLES, OBSTACLE_KEYS, lane_points
+from lego_drive.data.dataset import scene_arrays
 from lego_drive.data.grammar import POI_WORDS, TEMPLATES, VEHICLE_WORDS, intent_key
 from lego_drive.data.projection import scaled_camera
 from lego_drive.frenet import FrenetFrame
 from lego_drive.model import pixel_to_ground
+from sumo_scenarios import geometry as geo
 
 SLOW_SPEED_MPS = 3.0  # what "slow down at" asks for (the annotator's figure)
 TURN_OF_KIND = {"turn_left": "left", "turn_right": "right", "straight": "straight"}
 
 
-class AgentError(RuntimeError):
-    """The learned agent cannot start: a missing, corrupt or foreign checkpoint, a bad text encoder."""
+class AgentError(ValueError):
+    """The learned agent cannot start: a missing, corrupt or foreign checkpoint, a bad text encoder
+    (bad input: the CLI ends with exit status 2 and this reason)."""
 
 
 @dataclass(frozen=True)
@@ -110,15 +112,8 @@ class _Episode:
     stopped_since_s: float | None = None
 
 
-def _to_world(p_ego, ego) -> np.ndarray:
-    c, s = math.cos(ego.yaw_rad), math.sin(ego.yaw_rad)
-    return np.array([ego.x_m + c * p_ego[0] - s * p_ego[1], ego.y_m + s * p_ego[0] + c * p_ego[1]])
-
-
-def _to_ego(p_world, ego) -> np.ndarray:
-    c, s = math.cos(ego.yaw_rad), math.sin(ego.yaw_rad)
-    dx, dy = p_world[0] - ego.x_m, p_world[1] - ego.y_m
-    return np.array([c * dx + s * dy, -s * dx + c * dy])
+def _pose(ego) -> tuple[float, float, float]:
+    return ego.x_m, ego.y_m, ego.yaw_rad
 
 
 def decode_frame(obs: Observation) -> np.ndarray:
@@ -141,45 +136,33 @@ def model_inputs(obs: Observation, img_bgr: np.ndarray, width_px: int, height_px
     cam = scaled_camera(obs.camera, width_px, height_px)
 
     def lane(line):
-        return None if line is None else {"centre": line.centre, "s_m": line.s_m}
+        return {"centre": line.centre, "s_m": line.s_m}
 
-    lanes, valid = zip(lane_points(lane(snap.ego_lane)),
-                       lane_points(lane(snap.left_lanes[0]) if snap.left_lanes else None),
-                       lane_points(lane(snap.right_lanes[0]) if snap.right_lanes else None))
-    ob = np.zeros((MAX_OBSTACLES, len(OBSTACLE_KEYS)), np.float32)
-    for k, o in enumerate(snap.obstacles[:MAX_OBSTACLES]):
-        ob[k] = [float(getattr(o, key)) for key in OBSTACLE_KEYS]
-    n_obs = min(len(snap.obstacles), MAX_OBSTACLES)
+    scene = scene_arrays(lane(snap.ego_lane), lane(snap.left_lanes[0]) if snap.left_lanes else None,
+                         lane(snap.right_lanes[0]) if snap.right_lanes else None,
+                         [asdict(o) for o in snap.obstacles])
     img = torch.from_numpy(np.ascontiguousarray(img_bgr[:, :, ::-1].transpose(2, 0, 1))).float() / 255.0
-    return {"image": img[None], "lanes": torch.from_numpy(np.stack(lanes))[None],
-            "lanes_valid": torch.tensor(valid)[None], "obstacles": torch.from_numpy(ob)[None],
-            "obstacles_valid": (torch.arange(MAX_OBSTACLES) < n_obs)[None],
+    return {"image": img[None], **{k: v[None] for k, v in scene.items()},
             "ego_speed_mps": torch.tensor([float(snap.ego.speed_mps)]),
             "road_m": torch.tensor([[snap.road_right_m, snap.road_left_m]], dtype=torch.float32),
             "K": torch.from_numpy(cam.K).float()[None], "T_cam_from_ego": torch.from_numpy(cam.T_cam_from_ego).float()[None]}
 
 
-def check_files(checkpoint: str | None = None, minilm: bool = True) -> str:
-    """Check what the agent will load — the checkpoint and the MiniLM files — without building it;
-    return the checkpoint's path or raise `AgentError` with the reason."""
-    from lego_drive.text import TextEncoderError, minilm_dir, verify_minilm
+def load_agent_checkpoint(checkpoint: str | None = None):
+    """(model, checkpoint dict, path) of a Decoupled or E2E checkpoint (default: the shipped E2E one);
+    `AgentError` with the reason for a missing, corrupt, foreign or cascade one."""
     from lego_drive.train import SHIPPED_DIR, TrainError, load_checkpoint
 
     path = Path(checkpoint) if checkpoint else SHIPPED_DIR / "lego_drive_e2e.pt"
     try:
-        model, _ = load_checkpoint(path)
+        model, ck = load_checkpoint(path)
     except (TrainError, FileNotFoundError) as e:
         raise AgentError(str(e)) from None
     except Exception as e:  # a truncated or foreign file: torch's own error says little
         raise AgentError(f"{path} is not a readable LeGo-Drive checkpoint ({type(e).__name__}: {e})") from None
     if model.planner is None:
         raise AgentError(f"{path} has no NeuralPlanner (a cascade checkpoint); use a Decoupled or E2E one")
-    if minilm:
-        try:
-            verify_minilm(minilm_dir())
-        except TextEncoderError as e:
-            raise AgentError(str(e)) from None
-    return str(path)
+    return model, ck, str(path)
 
 
 class LeGoDriveAgent:
@@ -190,13 +173,11 @@ class LeGoDriveAgent:
                  keep_predictions: bool = False, text_encoder=None, understand=None, threads: int | None = 1):
         from lego_drive.language import CommandUnderstanding
         from lego_drive.text import MiniLMEncoder, TextEncoderError
-        from lego_drive.train import load_checkpoint
 
         if threads:  # beside a simulator torch gets one core
             torch.set_num_threads(threads)
-        self.checkpoint_path = check_files(checkpoint, minilm=False)  # MiniLMEncoder checks its own files
-        self.model, self.checkpoint = load_checkpoint(self.checkpoint_path)
-        try:
+        self.model, self.checkpoint, self.checkpoint_path = load_agent_checkpoint(checkpoint)
+        try:  # MiniLMEncoder checks its files' SHA-256 before it loads them
             self.encoder = text_encoder or MiniLMEncoder()
         except TextEncoderError as e:
             raise AgentError(str(e)) from None
@@ -247,7 +228,7 @@ class LeGoDriveAgent:
             elif ep.track.point is None:  # nothing seen yet: keep to the lane and look
                 goal_ego, mode = self._lane_ahead(obs, 25.0), "pass"
             else:
-                goal_ego = _to_ego(ep.track.point, ego)
+                goal_ego = geo.world_to_local([ep.track.point], _pose(ego))[0]
             if ep.step_i >= len(ep.steps) and ep.steps[-1].mode == "stop":
                 plan = self._hold(obs)  # a final stop is held, not driven away from
             else:
@@ -267,14 +248,15 @@ class LeGoDriveAgent:
         ego = obs.snapshot.ego
         track = ep.track
         if track.point is not None:
-            dist = float(np.hypot(*_to_ego(track.point, ego)))
+            dist = float(np.hypot(*geo.world_to_local([track.point], _pose(ego))[0]))
             if dist < self.cfg.freeze_within_m or (mode == "pass" and track.updates >= self.cfg.lane_goal_updates):
                 track.frozen = True
         if track.frozen:
             return
         w, h = self.net_cfg.width_px, self.net_cfg.height_px
         batch = model_inputs(obs, decode_frame(obs), w, h)
-        emb = self.encoder.encode([step_text(step)])
+        text = step_text(step)
+        emb = self.encoder.encode([text])
         self.model.eval()
         out = self.model.goal_net(batch["image"], emb)
         px = self.model.goal_pixel(out)
@@ -284,9 +266,9 @@ class LeGoDriveAgent:
         rng = float(np.hypot(*goal))
         weight = conf * (10.0 / max(rng, self.cfg.range_floor_m)) ** 4 if conf >= self.cfg.min_confidence else 0.0
         if weight > 0 and goal[0] > 0.5:
-            track.update(_to_world(goal, ego), weight, self.cfg.fade)
+            track.update(geo.local_to_world([goal], _pose(ego))[0], weight, self.cfg.fade)
         scale = obs.camera.width_px / w
-        self.last_prediction = {"step": obs.step, "step_index": ep.step_i, "text": step_text(step),
+        self.last_prediction = {"step": obs.step, "step_index": ep.step_i, "text": text,
                                 "pixel": (px[0].double().numpy() * scale).round(2).tolist(),
                                 "confidence": round(conf, 3), "goal_ego": goal.round(3).tolist(),
                                 "mask": (prob > self.net_cfg.mask_threshold).numpy().astype(np.uint8)}
@@ -298,7 +280,7 @@ class LeGoDriveAgent:
         if ep.track.point is None or ep.step_i >= len(ep.steps):
             return
         ego = obs.snapshot.ego
-        g = _to_ego(ep.track.point, ego)
+        g = geo.world_to_local([ep.track.point], _pose(ego))[0]
         c_off = ego.centre_offset_m
         done = False
         if mode == "stop":

@@ -39,6 +39,19 @@ def lane_points(lane: dict | None) -> tuple[np.ndarray, bool]:
     return out.astype(np.float32), True
 
 
+def scene_arrays(ego_lane: dict | None, left_lane: dict | None, right_lane: dict | None,
+                 obstacles: list[dict]) -> dict[str, torch.Tensor]:
+    """Lanes (3, 41, 2) ego/left/right with `lanes_valid`, obstacles (5, 8) with `obstacles_valid`: the
+    scene tensors of one sample, from lane dicts (`centre`, `s_m`) and obstacle dicts (`OBSTACLE_KEYS`)."""
+    lanes, valid = zip(lane_points(ego_lane), lane_points(left_lane), lane_points(right_lane))
+    obs = np.zeros((MAX_OBSTACLES, len(OBSTACLE_KEYS)), np.float32)
+    for k, ob in enumerate(obstacles[:MAX_OBSTACLES]):
+        obs[k] = [float(ob[key]) for key in OBSTACLE_KEYS]
+    return {"lanes": torch.from_numpy(np.stack(lanes)), "lanes_valid": torch.tensor(valid),
+            "obstacles": torch.from_numpy(obs),
+            "obstacles_valid": torch.arange(MAX_OBSTACLES) < min(len(obstacles), MAX_OBSTACLES)}
+
+
 class LegoDriveDataset(Dataset):
     """Items: image (3,H,W) RGB in [0,1], text, mask (1,H,W) in {0,1}, goal pixel (u,v) at (W,H), goal point
     (x,y) in the ego frame (m), lanes (3,41,2) ego/left/right with `lanes_valid`, obstacles (5,8) with
@@ -71,23 +84,16 @@ class LegoDriveDataset(Dataset):
             img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
         cam = scaled_camera(camera_from_dict(rec["camera"]), w, h)
         mask = goal_mask(cam, cmd["goal"]["region_ego"])
-        lanes, valid = zip(lane_points(rec["lanes"]["ego"]),
-                           lane_points(rec["lanes"]["left"][0] if rec["lanes"]["left"] else None),
-                           lane_points(rec["lanes"]["right"][0] if rec["lanes"]["right"] else None))
-        obs = np.zeros((MAX_OBSTACLES, len(OBSTACLE_KEYS)), np.float32)
-        for k, ob in enumerate(rec["obstacles"][:MAX_OBSTACLES]):
-            obs[k] = [float(ob[key]) for key in OBSTACLE_KEYS]
-        n_obs = min(len(rec["obstacles"]), MAX_OBSTACLES)
+        ln = rec["lanes"]
+        scene = scene_arrays(ln["ego"], ln["left"][0] if ln["left"] else None, ln["right"][0] if ln["right"] else None,
+                             rec["obstacles"])
         return {
             "image": torch.from_numpy(np.ascontiguousarray(img[:, :, ::-1].transpose(2, 0, 1))).float() / 255.0,
             "text": cmd["text"],
             "mask": torch.from_numpy(mask > 0).float()[None],
             "goal_px": torch.tensor(goal_pixel(cam, cmd["goal"]["point_ego"]), dtype=torch.float32),
             "goal_ego": torch.tensor(cmd["goal"]["point_ego"], dtype=torch.float32),
-            "lanes": torch.from_numpy(np.stack(lanes)),
-            "lanes_valid": torch.tensor(valid),
-            "obstacles": torch.from_numpy(obs),
-            "obstacles_valid": torch.arange(MAX_OBSTACLES) < n_obs,
+            **scene,
             "ego_speed_mps": torch.tensor(float(rec["ego"]["speed_mps"])),
             "road_m": torch.tensor([rec["lanes"]["road_right_m"], rec["lanes"]["road_left_m"]], dtype=torch.float32),
             "stops": cmd["goal"]["mode"] == "stop",

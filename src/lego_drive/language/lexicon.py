@@ -71,17 +71,13 @@ def normalise(text: str) -> str:
     return re.sub(r"\s+", " ", t).strip(" ,.;")
 
 
-def _vocabulary() -> tuple[str, ...]:
-    words: set[str] = set(SIDES) | set(LANE_WORDS) | set(JUNCTION_WORDS) | set(VERBS)
-    for names in (*POI_NAMES.values(), *VEHICLE_NAMES.values(), BUS_STOP_NAMES, PARKING_NAMES):
-        for n in names:
-            words.update(n.split())
-    words.update(("straight", "parked", "behind", "slowly", "slow", "down", "over", "intersection", "please"))
-    words.update(NON_PLACES)
-    return tuple(sorted(w for w in words if len(w) >= 4))
-
-
-VOCABULARY = _vocabulary()
+# every word of a place or target the agent can ground, and the words that name no place
+KNOWN_PLACE_WORDS = frozenset(
+    {w for names in (*POI_NAMES.values(), *VEHICLE_NAMES.values(), BUS_STOP_NAMES, PARKING_NAMES)
+     for n in names for w in n.split()} | set(SIDES) | set(LANE_WORDS) | set(JUNCTION_WORDS) | set(NON_PLACES))
+# the words typos are corrected towards
+VOCABULARY = tuple(sorted(w for w in KNOWN_PLACE_WORDS | set(VERBS) | {
+    "straight", "parked", "behind", "slowly", "slow", "down", "over", "please"} if len(w) >= 4))
 
 
 def _one_edit(a: str, b: str) -> bool:
@@ -191,10 +187,7 @@ _DET = r"(?:the|a|an|that|this|your|our|my|some|those|these)"
 
 def unknown_places(text: str) -> list[str]:
     """Places the command names after a preposition that are none of the things the agent knows."""
-    known = set(SIDES) | set(LANE_WORDS) | set(JUNCTION_WORDS) | set(NON_PLACES)
-    for names in (*POI_NAMES.values(), *VEHICLE_NAMES.values(), BUS_STOP_NAMES, PARKING_NAMES):
-        for n in names:
-            known.update(n.split())
+    known = KNOWN_PLACE_WORDS
     out = []
     for m in re.finditer(rf"\b{_PREP} (?:{_DET} )?([a-z']+(?: [a-z']+){{0,3}})", text):
         words = re.split(rf"\b{_PREP}\b|\b(?:and|then|but|or)\b|[,.;]", m.group(1))[0].split()

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from typing import Callable
 
-from cosim.commands import KINDS, POI_TARGETS, VEHICLE_TARGETS, AtomicCommand
+from cosim.commands import KINDS, NEEDS_TARGET, TARGETS_OF_KIND, AtomicCommand
 from lego_drive.language import lexicon as lx
 from lego_drive.language.understand import Understanding
 
@@ -35,9 +35,6 @@ Command: Park on the roof
 {{"steps": [], "refused": true, "reason": "cannot ground 'the roof' in the scene"}}
 Command: {command}
 """
-
-VALID_TARGETS = {"park_behind": VEHICLE_TARGETS, "stop_at": POI_TARGETS, "slow_at": POI_TARGETS,
-                 "keep_lane": VEHICLE_TARGETS}
 
 
 class LLMDecomposer:
@@ -75,9 +72,9 @@ def parse_reply(text: str, reply: str) -> Understanding:
         kind, target, side = str(s.get("kind", "")), str(s.get("target") or ""), str(s.get("side") or "")
         if kind not in KINDS:
             return Understanding(text, refused=True, reason=f"the language model gave an unknown kind {kind!r}")
-        if target and target not in VALID_TARGETS.get(kind, ()):
+        if target and target not in TARGETS_OF_KIND.get(kind, ()):
             return Understanding(text, refused=True, reason=f"target {target!r} is not one {kind} can have")
-        if kind in ("park_behind", "stop_at", "slow_at") and not target:
+        if kind in NEEDS_TARGET and not target:
             return Understanding(text, refused=True, reason=f"{kind} needs a target")
         if side not in ("", "left", "right"):
             return Understanding(text, refused=True, reason=f"side {side!r} is not left or right")

@@ -7,14 +7,13 @@ command of each paper type. A drive that collides or leaves the road keeps no fr
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 
 import cv2
 import numpy as np
 
 from cosim import labels as L
-from cosim.annotate import EgoOnMap, Goal, ground
+from cosim.annotate import EgoOnMap, Goal, ego_at_goal, ground
 from cosim.commands import AtomicCommand, CommandError
 from cosim.episode import EpisodeConfig, TownAssets, run_episode, tl_states
 from cosim.scene import DrivableArea
@@ -202,8 +201,7 @@ class Recorder:
         nm = self.assets.netmap
         if goal.lane_id not in nm.lanes or goal.mode == "stop":
             return None
-        s, _ = geo.project(nm.lanes[goal.lane_id].shape, [goal.point])
-        ego = EgoOnMap(goal.lane_id, float(np.clip(s[0], 0.0, nm.lanes[goal.lane_id].length_m)), list(goal.route))
+        ego = ego_at_goal(nm, goal)
         for i in self.rng.permutation(len(steps)):
             nxt = self._ground(steps[i], ego, vehicles)
             if nxt is not None:
