@@ -146,6 +146,10 @@ class CommandUnderstanding:
         keys = list(spans)
         cls = dict(zip(keys, self.classify([spans[k] for k in keys])))
         judged = {k: self._clause(spans[k], *cls[k]) for k in keys}
+        # a span may stand as a step beside others if it names something to act on, and drop out
+        # if it is no command and names no place the agent cannot find
+        standalone = {k: lx.landmark_words(spans[k]) for k in keys}
+        no_command = {k: judged[k][2] < self.min_similarity and not lx.unknown_places(spans[k]) for k in keys}
         best, best_score, reason = None, None, ""
         n = len(pieces)
         for cuts in itertools.product((False, True), repeat=n - 1):
@@ -154,9 +158,9 @@ class CommandUnderstanding:
             kept, ok = [], True
             for seg in segs:
                 cmd, why, sim = judged[seg]
-                if cmd is not None and (len(segs) == 1 or lx.landmark_words(spans[seg])):
+                if cmd is not None and (len(segs) == 1 or standalone[seg]):
                     kept.append((cmd, sim))
-                elif sim < self.min_similarity and not lx.unknown_places(spans[seg]) and len(segs) > 1:
+                elif no_command[seg] and len(segs) > 1:
                     continue  # "I'm hungry": not a command, dropped
                 else:
                     ok = False
@@ -168,8 +172,7 @@ class CommandUnderstanding:
             if best_score is None or score > best_score:
                 best, best_score = kept, score
         if best is None:
-            whole = spans[(0, n)]
-            if judged[(0, n)][2] < self.min_similarity and not lx.unknown_places(whole):
+            if no_command[(0, n)]:
                 return []  # "I'm starving." before the command: no command at all, dropped
             return reason or judged[(0, n)][1]
         return best
