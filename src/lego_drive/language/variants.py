@@ -33,13 +33,14 @@ def noise(text: str, rng: np.random.Generator, typo_rate: float = 0.15) -> str:
     words = text.split()
     out = []
     for w in words:
-        core = re.sub(r"[^A-Za-z]", "", w)
-        if len(core) >= 4 and rng.random() < typo_rate:
-            i = int(rng.integers(1, len(core) - 1))
+        head = re.match(r"[A-Za-z]*", w).group()  # the word's letters; "you're" keeps its "'re", "stop," its comma
+        tail = w[len(head):]
+        if len(head) >= 4 and rng.random() < typo_rate:
+            i = int(rng.integers(1, len(head) - 1))
             op = int(rng.integers(3))
-            core = (core[:i] + core[i + 1] + core[i] + core[i + 2:] if op == 0 and i < len(core) - 1
-                    else core[:i] + core[i + 1:] if op == 1 else core[:i] + core[i] + core[i:])
-            w = core + w[len(re.sub(r"[^A-Za-z].*$", "", w)):] if w[:1].isalpha() else w
+            head = (head[:i] + head[i + 1] + head[i] + head[i + 2:] if op == 0  # two letters swapped
+                    else head[:i] + head[i + 1:] if op == 1 else head[:i] + head[i] + head[i:])  # dropped, doubled
+            w = head + tail
         out.append(w)
     for _ in range(int(rng.integers(1, 3))):
         out.insert(int(rng.integers(0, len(out) + 1)), str(rng.choice(FILLER_WORDS)))
