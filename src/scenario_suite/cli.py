@@ -112,7 +112,9 @@ def cmd_run(args) -> int:
     if result["termination"] == "refused":
         print(f"refused: {result['refusal']}", file=sys.stderr)
         return 2
-    if result.get("steps") and (len(result["steps"]) > 1 or args.agent == "lego-drive"):
+    from lego_drive.agents import LEARNED_AGENTS
+
+    if result.get("steps") and (len(result["steps"]) > 1 or args.agent in LEARNED_AGENTS):
         print(f"steps: {'; '.join(result['steps'])}")
     keys = ["success", "success_2m", "final_goal_distance_m", "collisions", "offroad", "termination",
             "steps_completed", "sim_seconds", "wall_seconds"]
@@ -308,7 +310,8 @@ def cmd_command(args) -> int:
         print(f"refused: {u.reason}")
     else:
         for i, s in enumerate(u.steps, 1):
-            print(f"{i}. {s.kind}" + (f" target={s.target}" if s.target else "") + (f" side={s.side}" if s.side else ""))
+            print(f"{i}. {s.kind}" + (f" target={s.target}" if s.target else "")
+                  + (f" side={s.side}" if s.side else ""))
     return 2 if u.refused else 0
 
 
