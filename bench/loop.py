@@ -4,11 +4,13 @@
 - world_render: the episode loop (world, Snapshot, frames at 2 Hz, codec, controller) with a
                 trivial agent that answers a straight cruise, so planning costs nothing;
 - inproc:       the same loop with the oracle agent in-process;
-- zenoh:        the full loop with the oracle agent in a second process over zenoh. The oracle
+- zenoh:        the full loop with the oracle agent in a second process over zenoh (secure, the
+                default: authenticated router, access rules, signed plans). The oracle
                 reads no camera frames, so (by design) none are drawn for it but a few for the
                 episode's camera strip;
+- zenoh_plain:  the same without security (peers, no authentication): what security costs;
 - zenoh_frames: the same, with the oracle asking for a JPEG frame at every replan, as a
-                camera-based agent does;
+                camera-based agent does (secure, and plain for the ratio);
 - zenoh_learned: the learned LeGo-Drive agent (goal network, NeuralPlanner; camera frame at
                 every replan, no goal hint) in its own process over zenoh, on 1 torch thread;
                 with its step time (median and 99th percentile of the episodes' plans).
@@ -31,7 +33,7 @@ from cosim.scenario import plan_scenario  # noqa: E402
 from cosim.commands import parse_atomic  # noqa: E402
 from cosim.transport import InProcTransport  # noqa: E402
 from cosim.world import World  # noqa: E402
-from scenario_suite.runner import run_single  # noqa: E402
+from scenario_suite.runner import ZenohOptions, run_single  # noqa: E402
 from sumo_scenarios.demand import routes_xml, traffic_trips  # noqa: E402
 
 TOWN = "grid"
@@ -73,7 +75,7 @@ def raw_rate(assets: TownAssets, traffic: str, steps: int = 3000) -> tuple[float
 
 
 def loop_rate(assets, mode: str, traffic: str, options: dict | None = None, agent: str = "oracle",
-              plan_ms: list | None = None) -> tuple[float, float]:
+              plan_ms: list | None = None, secure: bool = True) -> tuple[float, float]:
     sim = wall = wall_total = 0.0
     for i, (cmd, seed) in enumerate(EPISODES):
         cfg = EpisodeConfig(town=TOWN, command=cmd, traffic=traffic, seed=seed, max_sim_s=30.0, run_id=f"bench-{i}")
@@ -81,7 +83,7 @@ def loop_rate(assets, mode: str, traffic: str, options: dict | None = None, agen
             r = run_episode(cfg, InProcTransport(Cruise()), assets)
         else:
             t0 = time.perf_counter()
-            r = run_single(cfg, agent, mode, assets=assets, agent_options=options)
+            r = run_single(cfg, agent, mode, assets=assets, agent_options=options, zenoh=ZenohOptions(secure=secure))
             wall_total += time.perf_counter() - t0
         if r["termination"] == "error":
             raise SystemExit(f"episode failed: {r['error']}")
@@ -103,6 +105,8 @@ def main() -> None:
         zn, zn_total = loop_rate(assets, "zenoh", traffic)
         ipf, _ = loop_rate(assets, "inproc", traffic, {"wants_frames": True})
         znf, _ = loop_rate(assets, "zenoh", traffic, {"wants_frames": True})
+        zp, _ = loop_rate(assets, "zenoh", traffic, secure=False)
+        zpf, _ = loop_rate(assets, "zenoh", traffic, {"wants_frames": True}, secure=False)
         steps: list = []
         zl, _ = loop_rate(assets, "zenoh", traffic, agent="lego-drive", plan_ms=steps)
         out[traffic] = {"vehicles": n_veh, "raw_sumo_x_realtime": round(raw, 1),
@@ -111,6 +115,11 @@ def main() -> None:
                         "zenoh_oracle_incl_process_start_x_realtime": round(zn_total, 1),
                         "inproc_oracle_frames_every_replan_x_realtime": round(ipf, 1),
                         "zenoh_oracle_frames_every_replan_x_realtime": round(znf, 1),
+                        "zenoh_plain_oracle_x_realtime": round(zp, 1),
+                        "zenoh_plain_oracle_frames_every_replan_x_realtime": round(zpf, 1),
+                        "secure_vs_plain_ratio": round(zn / zp, 3),
+                        "secure_vs_plain_frames_ratio": round(znf / zpf, 3),
+                        "security_within_5pct": min(zn / zp, znf / zpf) >= 0.95,
                         "zenoh_learned_x_realtime": round(zl, 1),
                         "learned_step_ms_p50": round(float(np.median([a for a, _ in steps])), 1),
                         "learned_step_ms_p99": round(float(np.max([b for _, b in steps])), 1),

@@ -2,7 +2,9 @@
 
 The agent process is a real second process that decodes the Observation and answers with a
 Plan at once. The reference, measured in the same run, is the in-process transport's round
-trip (encode + decode both ways, no network): the difference is what zenoh costs.
+trip (encode + decode both ways, no network): the difference is what zenoh costs. Both zenoh
+set-ups are measured: `plain` (peers, no authentication) and `secure`, the default (router with
+per-run credentials and access rules, signed plans): their difference is what security costs.
 """
 from __future__ import annotations
 
@@ -38,10 +40,12 @@ def answered(plan: Plan | None) -> Plan:
     return plan
 
 
-def serve(run_id: str, endpoint: str) -> None:
+def serve(run_id: str, endpoint: str, grant_on_stdin: bool) -> None:
+    from cosim.access import Grant
     from cosim.transport import ZenohAgentTransport
 
-    t = ZenohAgentTransport(run_id, endpoint)
+    grant = Grant.from_json(sys.stdin.readline()) if grant_on_stdin else None
+    t = ZenohAgentTransport(run_id, endpoint, grant)
     t.serve(echo_plan, idle_timeout_s=20.0)
     t.close()
 
@@ -52,10 +56,14 @@ def main() -> None:
 
     out = {}
     n = 400
-    for enc in ("jpeg", "raw"):
-        run_id = f"rtt-{enc}"
-        sim = ZenohSimTransport(run_id)
-        proc = subprocess.Popen([sys.executable, __file__, "--serve", run_id, sim.endpoint])
+    for enc, setup in (("jpeg", "plain"), ("jpeg", "secure"), ("raw", "plain"), ("raw", "secure")):
+        run_id = f"rtt-{enc}-{setup}"
+        secure = setup == "secure"
+        sim = ZenohSimTransport(run_id, secure=secure)
+        proc = subprocess.Popen([sys.executable, __file__, "--serve", run_id, sim.endpoint, str(int(secure))],
+                                stdin=subprocess.PIPE)
+        proc.stdin.write((sim.grant("agent").to_json() if secure else "").encode() + b"\n")
+        proc.stdin.close()
         try:
             if not sim.wait_agent_ready(30):
                 raise SystemExit("echo agent did not start")
@@ -71,18 +79,22 @@ def main() -> None:
             sim.close()
             proc.wait(timeout=10)
         ms = lambda xs, q: float(np.percentile(np.asarray(xs) * 1e3, q))  # noqa: E731
+        tag = enc if setup == "secure" else f"{enc}_plain"
         out[f"{enc}_payload_kb"] = round(len(obs[0].image) / 1024, 1)
-        out[f"{enc}_zenoh_rtt_median_ms"] = round(ms(rtt, 50), 3)
-        out[f"{enc}_zenoh_rtt_p99_ms"] = round(ms(rtt, 99), 3)
-        out[f"{enc}_inproc_rtt_median_ms"] = round(ms(ref, 50), 3)
-        out[f"{enc}_zenoh_overhead_median_ms"] = round(ms(rtt, 50) - ms(ref, 50), 3)
+        out[f"{tag}_zenoh_rtt_median_ms"] = round(ms(rtt, 50), 3)
+        out[f"{tag}_zenoh_rtt_p99_ms"] = round(ms(rtt, 99), 3)
+        out[f"{tag}_inproc_rtt_median_ms"] = round(ms(ref, 50), 3)
+        out[f"{tag}_zenoh_overhead_median_ms"] = round(ms(rtt, 50) - ms(ref, 50), 3)
+    for enc in ("jpeg", "raw"):
+        out[f"{enc}_security_overhead_median_ms"] = round(out[f"{enc}_zenoh_rtt_median_ms"]
+                                                         - out[f"{enc}_plain_zenoh_rtt_median_ms"], 3)
     out["target_overhead_ms"] = 3.0
     out["meets_target"] = out["jpeg_zenoh_overhead_median_ms"] <= 3.0
     emit("zenoh_rtt", samples=n, **out)
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "--serve":
-        serve(sys.argv[2], sys.argv[3])
+    if len(sys.argv) == 5 and sys.argv[1] == "--serve":
+        serve(sys.argv[2], sys.argv[3], sys.argv[4] == "1")
     else:
         main()

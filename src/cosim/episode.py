@@ -195,6 +195,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
             world.close()
     result.update(_metrics(trace, goal))
     result["rejected_messages"] = transport.decoder.rejected_total
+    result["rejected_reasons"] = dict(sorted(transport.decoder.rejected.items()))
     result["wall_seconds"] = round(time.perf_counter() - wall0, 3)
     if out_dir is not None:
         write_artefacts(Path(out_dir), cfg, result, trace, goal, assets, renderer)

@@ -6,17 +6,24 @@ and waits (with a timeout) for the Plan that answers that step. Key expressions:
     legodrive/<run>/sim/observation   legodrive/<run>/agent/plan
     legodrive/<run>/sim/status        legodrive/<run>/agent/status
     legodrive/<run>/episode/events
+
+Over zenoh the simulator's session is a router that only the run's own clients can join
+(`cosim.access`: fresh credentials, access rules, signed plans, optional TLS).
 """
 from __future__ import annotations
 
+import os
 import queue
 import re
+import shutil
 import socket
+import tempfile
 import threading
 import time
+from pathlib import Path
 from typing import Callable, Protocol
 
-from cosim import codec
+from cosim import access, codec
 from cosim.messages import EpisodeEvent, Observation, Plan, Status
 
 DEFAULT_AGENT_TIMEOUT_S = 5.0
@@ -96,20 +103,6 @@ def free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-def zenoh_config(listen: list[str] | None = None, connect: list[str] | None = None):
-    """Peer mode, multicast scouting off, loopback endpoints only unless told otherwise."""
-    import json
-
-    import zenoh
-
-    c = zenoh.Config()
-    c.insert_json5("mode", '"peer"')
-    c.insert_json5("scouting/multicast/enabled", "false")
-    c.insert_json5("listen/endpoints", json.dumps(listen or []))
-    c.insert_json5("connect/endpoints", json.dumps(connect or []))
-    return c
-
-
 def _payload(sample) -> bytes:
     return sample.payload.to_bytes()
 
@@ -117,23 +110,73 @@ def _payload(sample) -> bytes:
 class ZenohSimTransport:
     """The simulator's side: listens on a loopback endpoint the agent process connects to."""
 
-    def __init__(self, run_id: str, endpoint: str | None = None):
+    def __init__(self, run_id: str, endpoint: str | None = None, secure: bool = True,
+                 tls: access.TlsFiles | None = None, insecure: bool = False):
+        """`secure=False` is the plain peer loop without authentication (benchmarks' baseline only);
+        a non-loopback `endpoint` needs `tls` unless `insecure`."""
         import zenoh
 
-        self.run_id = run_id
-        self.endpoint = endpoint or f"tcp/127.0.0.1:{free_tcp_port()}"
+        self.run_id = check_run_id(run_id)
+        self.endpoint = endpoint or f"{'tls' if tls else 'tcp'}/127.0.0.1:{free_tcp_port()}"
+        access.check_listen(self.endpoint, insecure or tls is not None)
+        if tls is None and access.endpoint_host(self.endpoint)[0] == "tls":
+            raise access.AccessError(f"{self.endpoint} is a TLS endpoint: give the certificate and key (--tls-cert, --tls-key)")
         self.k = keys(run_id)
         self.decoder = codec.Decoder()
         self._plans: queue.Queue[bytes] = queue.Queue()
         self._ready = threading.Event()
         self.wants_frames = True
-        self.session = zenoh.open(zenoh_config(listen=[self.endpoint]))
+        self.tls = tls
+        self._count_lock = threading.Lock()
+        self.secrets = access.RunSecrets.fresh(run_id) if secure else None
+        # the credentials file lives in a folder only this user can read, removed on close
+        self._private = Path(tempfile.mkdtemp(prefix="legodrive-")) if secure else None
+        dictionary = self.secrets.write_dictionary(self._private) if secure else None
+        self.config = access.sim_config(self.endpoint, self.secrets, dictionary, tls)
+        try:
+            self.session = zenoh.open(access.to_zenoh(self.config))
+        except Exception as e:
+            self._remove_private()
+            raise TransportError(f"cannot open the simulator's zenoh session on {self.endpoint}: {e}") from None
         self._pub_obs = self.session.declare_publisher(self.k["observation"], express=True)
         self._pub_status = self.session.declare_publisher(self.k["sim_status"], express=True)
         self._pub_events = self.session.declare_publisher(self.k["events"], express=True)
-        self._sub_plan = self.session.declare_subscriber(self.k["plan"], lambda s: self._plans.put(_payload(s)))
+        self._sub_plan = self.session.declare_subscriber(self.k["plan"], self._on_plan)
         self._sub_status = self.session.declare_subscriber(self.k["agent_status"], self._on_status)
         self.stale_plans = 0
+
+    def grant(self, role: str) -> access.Grant | None:
+        """What an agent or a monitor needs to join this run (None when security is off)."""
+        if self.secrets is None:
+            return None
+        return self.secrets.grant(role, self.endpoint, self.tls.ca if self.tls else "")
+
+    def write_grant(self, role: str, path: Path | None = None) -> Path | None:
+        """The grant as a file only this user can read (in the run's private folder by default)."""
+        g = self.grant(role)
+        if g is None:
+            return None
+        path = Path(path) if path is not None else self._private / f"{role}.grant.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(g.to_json())
+        return path
+
+    def _on_plan(self, sample) -> None:
+        """Checked as it arrives, so every forged plan is counted even if no step waits for it."""
+        raw = _payload(sample)
+        if self.secrets is not None:  # the tag is checked before a byte of the plan is decoded
+            raw, why = access.verify(self.secrets.plan_key, raw)
+            if raw is None:
+                with self._count_lock:
+                    self.decoder.rejected[f"plan {why}"] += 1
+                return
+        self._plans.put(raw)
+
+    def _remove_private(self) -> None:
+        if self._private is not None:
+            shutil.rmtree(self._private, ignore_errors=True)
 
     def _on_status(self, sample) -> None:
         st = self.decoder(_payload(sample), Status)
@@ -176,20 +219,30 @@ class ZenohSimTransport:
             self._pub_status.put(codec.encode(Status(self.run_id, "sim", "done", detail)))
         finally:
             self.session.close()
+            self._remove_private()
 
 
 class ZenohAgentTransport:
     """The agent's side: connects to the simulator, answers each Observation with a Plan."""
 
-    def __init__(self, run_id: str, connect: str):
+    def __init__(self, run_id: str, connect: str, grant: access.Grant | None = None,
+                 tls: access.TlsFiles | None = None):
+        """With a `grant` (the simulator's default) the agent authenticates and signs its plans."""
         import zenoh
 
-        self.run_id = run_id
+        self.run_id = check_run_id(run_id)
         self.k = keys(run_id)
         self.decoder = codec.Decoder()
         self._obs: queue.Queue[bytes] = queue.Queue()
         self._done = threading.Event()
-        self.session = zenoh.open(zenoh_config(connect=[connect]))
+        self.grant = grant
+        if tls is None and grant is not None and grant.ca_certificate:
+            tls = access.TlsFiles(ca=grant.ca_certificate)
+        self.config = access.client_config(connect, grant.credential() if grant else None, tls)
+        try:
+            self.session = zenoh.open(access.to_zenoh(self.config))
+        except Exception as e:
+            raise TransportError(f"cannot join the simulator at {connect}: {e}") from None
         self._sub_obs = self.session.declare_subscriber(self.k["observation"], lambda s: self._obs.put(_payload(s)))
         self._sub_status = self.session.declare_subscriber(self.k["sim_status"], self._on_status)
         self._pub_plan = self.session.declare_publisher(self.k["plan"], express=True)
@@ -224,11 +277,61 @@ class ZenohAgentTransport:
             t0 = time.perf_counter()
             plan = agent(obs)
             plan.compute_ms = (time.perf_counter() - t0) * 1e3
-            self._pub_plan.put(codec.encode(plan))
+            body = codec.encode(plan)
+            self._pub_plan.put(access.sign(self.grant.plan_key, body) if self.grant else body)
             answered += 1
             if max_observations is not None and answered >= max_observations:
                 break
         return answered
+
+    def close(self) -> None:
+        self.session.close()
+
+
+class ZenohMonitor:
+    """A read-only view of a run: every observation, plan, status and event, decoded.
+
+    It joins with the run's monitor grant; the access rules let it subscribe and nothing else,
+    so whatever it publishes never reaches the simulator.
+    """
+
+    def __init__(self, grant: access.Grant, tls: access.TlsFiles | None = None, on_message=None):
+        import zenoh
+
+        if tls is None and grant.ca_certificate:
+            tls = access.TlsFiles(ca=grant.ca_certificate)
+        self.grant = grant
+        self.k = keys(grant.run_id)
+        self.decoder = codec.Decoder()
+        self.messages: queue.Queue[tuple[str, object]] = queue.Queue()
+        self.on_message = on_message
+        self.config = access.client_config(grant.endpoint, grant.credential(), tls)
+        try:
+            self.session = zenoh.open(access.to_zenoh(self.config))
+        except Exception as e:
+            raise TransportError(f"cannot join run {grant.run_id} at {grant.endpoint}: {e}") from None
+        kinds = {self.k["observation"]: ("observation", Observation), self.k["plan"]: ("plan", Plan),
+                 self.k["sim_status"]: ("sim_status", Status), self.k["agent_status"]: ("agent_status", Status),
+                 self.k["events"]: ("event", EpisodeEvent)}
+        self._subs = [self.session.declare_subscriber(key, self._handler(name, typ))
+                      for key, (name, typ) in kinds.items()]
+
+    def _handler(self, name: str, typ: type):
+        def on_sample(sample) -> None:
+            raw = _payload(sample)
+            if name == "plan" and raw.startswith(access.PLAN_MAGIC):  # a monitor cannot check the tag, only read past it
+                raw = raw[len(access.PLAN_MAGIC) + access.TAG_BYTES:]
+            msg = self.decoder(raw, typ)
+            if msg is None:
+                return
+            self.messages.put((name, msg))
+            if self.on_message is not None:
+                self.on_message(name, msg)
+        return on_sample
+
+    def publish(self, key: str, payload: bytes) -> None:
+        """What a hostile monitor would try: the rules drop it before the simulator sees it."""
+        self.session.put(key, payload)
 
     def close(self) -> None:
         self.session.close()

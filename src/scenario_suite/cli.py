@@ -108,7 +108,8 @@ def cmd_run(args) -> int:
     cfg = _episode_config(args)
     out = Path(args.out) if args.out else None
     # a bad checkpoint or text encoder ends run_single while it builds the agent, before any simulation
-    result = run_single(cfg, args.agent, args.transport, out, agent_options=_agent_options(args))
+    result = run_single(cfg, args.agent, args.transport, out, agent_options=_agent_options(args),
+                        zenoh=_zenoh_options(args), on_sim_ready=lambda sim: _announce(sim, out, args.remote_agent))
     if result["termination"] == "refused":
         print(f"refused: {result['refusal']}", file=sys.stderr)
         return 2
@@ -126,6 +127,41 @@ def cmd_run(args) -> int:
     return 0 if result["termination"] != "error" else 2
 
 
+def _tls(args, side: str):
+    from cosim.access import TlsFiles
+
+    cert, key, ca = getattr(args, "tls_cert", None), getattr(args, "tls_key", None), getattr(args, "tls_ca", None)
+    if not (cert or key or ca):
+        return None
+    tls = TlsFiles(cert or "", key or "", ca or "", bool(getattr(args, "mtls", False)))
+    tls.check(side)
+    return tls
+
+
+def _zenoh_options(args):
+    from cosim.access import check_listen
+    from scenario_suite.runner import ZenohOptions
+
+    tls = _tls(args, "sim")
+    if args.listen:  # before any agent or simulator is built
+        check_listen(args.listen, args.insecure or tls is not None)
+    return ZenohOptions(listen=args.listen, tls=tls, insecure=args.insecure,
+                        remote_agent=args.remote_agent, agent_wait_s=args.agent_wait_s)
+
+
+def _announce(sim, out: Path | None, remote_agent: bool) -> None:
+    """How others join this run: a monitor always; the agent too when it runs elsewhere."""
+    if sim.secrets is None:
+        return
+    where = out if out is not None else None
+    mon = sim.write_grant("monitor", where / "monitor.grant.json" if where else None)
+    print(f"monitor this run (read-only): lego-drive monitor --join {mon}", flush=True)
+    if remote_agent:
+        ag = sim.write_grant("agent", where / "agent.grant.json" if where else None)
+        print(f"waiting for the agent: copy {ag} to its machine over a private channel (it holds the run's "
+              f"credentials and plan key), then run: lego-drive agent --join agent.grant.json --agent NAME", flush=True)
+
+
 def _agent_options(args) -> dict:
     return {"checkpoint": args.checkpoint} if getattr(args, "checkpoint", None) else {}
 
@@ -138,15 +174,68 @@ def cmd_agent(args) -> int:
         options = json.loads(args.options) if args.options else {}
     except json.JSONDecodeError as e:
         raise ValueError(f"--options is not JSON: {e}") from None
+    from cosim.access import Grant
+
+    grant = None
+    if args.grant_stdin:
+        grant = Grant.from_json(sys.stdin.readline())
+    elif args.join:
+        grant = Grant.from_json(Path(args.join).read_text())
+    run_id = args.run_id or (grant.run_id if grant else None)
+    connect = args.connect or (grant.endpoint if grant else None)
+    if not run_id or not connect:
+        raise ValueError("agent: give --join FILE (or --run-id and --connect)")
+    tls = _tls(args, "client")
     agent = make_agent(args.agent, **options)
     if "torch" in sys.modules:  # learned agents share the cores with the simulator
         sys.modules["torch"].set_num_threads(1)
-    t = ZenohAgentTransport(args.run_id, args.connect)
+    t = ZenohAgentTransport(run_id, connect, grant, tls)
     try:
         t.serve(agent, idle_timeout_s=args.idle_timeout_s)
     finally:
         t.close()
     return 0
+
+
+def cmd_monitor(args) -> int:
+    import queue
+    import time
+
+    from cosim.access import Grant, TlsFiles
+    from cosim.transport import ZenohMonitor
+
+    grant = Grant.from_json(Path(args.join).read_text())
+    tls = TlsFiles(ca=args.tls_ca) if args.tls_ca else None
+    mon = ZenohMonitor(grant, tls)
+    print(f"watching run {grant.run_id} at {grant.endpoint} (read-only)", file=sys.stderr, flush=True)
+    t_end = time.monotonic() + args.for_s if args.for_s > 0 else None
+    try:
+        while t_end is None or time.monotonic() < t_end:
+            try:
+                name, msg = mon.messages.get(timeout=0.5)
+            except queue.Empty:
+                continue
+            line = _monitor_line(name, msg)
+            print(json.dumps(line) if args.json else " ".join(f"{k}={v}" for k, v in line.items()), flush=True)
+            if name == "sim_status" and getattr(msg, "state", "") == "done":
+                break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        mon.close()
+    return 0
+
+
+def _monitor_line(name: str, msg) -> dict:
+    if name == "observation":
+        e = msg.snapshot.ego
+        return {"msg": name, "step": msg.step, "t_s": round(msg.sim_time_s, 2), "speed_mps": round(e.speed_mps, 2),
+                "x_m": round(e.x_m, 2), "y_m": round(e.y_m, 2)}
+    if name == "plan":
+        return {"msg": name, "step": msg.step, "agent": msg.agent, "compute_ms": round(msg.compute_ms, 2)}
+    if name == "event":
+        return {"msg": name, **{k: v for k, v in msg.__dict__.items() if isinstance(v, (str, int, float, bool))}}
+    return {"msg": name, "sender": msg.sender, "state": msg.state, "detail": msg.detail}
 
 
 def cmd_gallery(args) -> int:
@@ -358,15 +447,41 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--run-id")
     e.add_argument("--max-sim-s", type=float, default=60.0)
     e.add_argument("--agent-timeout-s", type=float, default=5.0)
+    z = e.add_argument_group("zenoh (see README, Security)")
+    z.add_argument("--listen", help="the simulator's endpoint (default: a free loopback port); "
+                   "off loopback it must be tls/HOST:PORT")
+    z.add_argument("--tls-cert", help="PEM certificate the simulator presents on a tls/ endpoint")
+    z.add_argument("--tls-key", help="its PEM private key")
+    z.add_argument("--tls-ca", help="PEM CA the agent checks the simulator against (and, with --mtls, the "
+                   "simulator checks clients against)")
+    z.add_argument("--mtls", action="store_true", help="mutual TLS: clients must present certificates too")
+    z.add_argument("--insecure", action="store_true", help="allow a non-loopback listener without TLS")
+    z.add_argument("--remote-agent", action="store_true", help="start no agent: write the agent's grant to the "
+                   "run folder and wait for one to join (`lego-drive agent --join FILE`)")
+    z.add_argument("--agent-wait-s", type=float, default=30.0, help="how long to wait for the agent to join")
     e.set_defaults(fn=cmd_run)
 
     a = sub.add_parser("agent", help="serve an agent over zenoh (started by `run`)")
-    a.add_argument("--run-id", required=True)
-    a.add_argument("--connect", required=True, help="zenoh endpoint of the simulator, e.g. tcp/127.0.0.1:7447")
+    a.add_argument("--run-id", help="the run to serve (with --join: read from the grant)")
+    a.add_argument("--connect", help="zenoh endpoint of the simulator, e.g. tcp/127.0.0.1:7447 "
+                   "(with --join: read from the grant)")
+    a.add_argument("--join", metavar="FILE", help="the agent grant a `run --remote-agent` wrote (credentials and "
+                   "plan key; copy it over a private channel)")
+    a.add_argument("--grant-stdin", action="store_true", help="read the grant from stdin (how `run` hands it over)")
+    a.add_argument("--tls-ca", help="PEM CA to check the simulator's certificate against (default: the grant's)")
+    a.add_argument("--tls-cert", help="mutual TLS: this agent's PEM certificate")
+    a.add_argument("--tls-key", help="mutual TLS: its PEM private key")
     a.add_argument("--agent", default="oracle")
     a.add_argument("--idle-timeout-s", type=float, default=60.0)
     a.add_argument("--options", help='agent constructor options as JSON, e.g. \'{"wants_frames": true}\'')
     a.set_defaults(fn=cmd_agent)
+
+    mo = sub.add_parser("monitor", help="watch a run over zenoh, read-only (`run` prints the command)")
+    mo.add_argument("--join", metavar="FILE", required=True, help="the monitor grant the run wrote")
+    mo.add_argument("--tls-ca", help="PEM CA to check the simulator's certificate against (default: the grant's)")
+    mo.add_argument("--for-s", type=float, default=0.0, help="stop after this many seconds (default: when the run ends)")
+    mo.add_argument("--json", action="store_true", help="one JSON line per message")
+    mo.set_defaults(fn=cmd_monitor)
 
     su = sub.add_parser("suite", help="run a suite of episodes from a TOML file")
     su.add_argument("action", choices=["run"])

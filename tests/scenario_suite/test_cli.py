@@ -59,3 +59,45 @@ def test_broken_suite_files_are_rejected(tmp_path, capsys):
     bad.write_text('name = "x"\ntowns = ["grid"\n')
     assert main(["suite", "run", str(bad)]) == 2
     assert "not valid TOML" in capsys.readouterr().err
+
+
+def test_simulator_and_a_remote_agent_joined_with_its_grant(tmp_path):
+    """The two-machine recipe of the README, on one machine: `run --remote-agent` writes the agent's
+    grant, `agent --join` drives with it; a monitor joins with its own grant, read-only."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    sim = subprocess.Popen([sys.executable, "-m", "scenario_suite.cli", "run", "--town", "grid", "--command",
+                            "Keep the lane", "--remote-agent", "--agent-wait-s", "60", "--out", str(out)],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    grant = out / "agent.grant.json"
+    t0 = time.monotonic()
+    while not grant.exists() and time.monotonic() - t0 < 60 and sim.poll() is None:
+        time.sleep(0.1)
+    assert grant.exists(), sim.communicate()[1]
+    assert grant.stat().st_mode & 0o077 == 0 and (out / "monitor.grant.json").stat().st_mode & 0o077 == 0
+    mon = subprocess.Popen([sys.executable, "-m", "scenario_suite.cli", "monitor", "--join",
+                            str(out / "monitor.grant.json"), "--json", "--for-s", "60"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    time.sleep(1.0)
+    agent = subprocess.run([sys.executable, "-m", "scenario_suite.cli", "agent", "--join", str(grant),
+                            "--idle-timeout-s", "20"], capture_output=True, text=True, env=env, timeout=120)
+    stdout, stderr = sim.communicate(timeout=120)
+    assert sim.returncode == 0 and agent.returncode == 0, stderr + agent.stderr
+    assert "lego-drive monitor --join" in stdout and "lego-drive agent --join" in stdout
+    r = json.loads((out / "result.json").read_text())
+    assert r["success"] and r["rejected_messages"] == 0
+    lines = [json.loads(x) for x in mon.communicate(timeout=60)[0].splitlines()]
+    kinds = {x["msg"] for x in lines}
+    assert {"observation", "plan", "sim_status"} <= kinds and lines[-1] == {**lines[-1], "state": "done"}
+    assert sum(x["msg"] == "observation" for x in lines) == r["n_plans"] or sum(
+        x["msg"] == "observation" for x in lines) == r["n_plans"] + 1
+
+
+def test_a_listener_off_loopback_without_tls_is_refused(capsys):
+    assert main(["run", "--town", "grid", "--listen", "tcp/0.0.0.0:47111", "--out", "/tmp/never"]) == 2
+    assert "without TLS" in capsys.readouterr().err
