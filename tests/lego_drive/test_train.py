@@ -11,8 +11,9 @@ from lego_drive.train import (SplitTensors, TrainError, _epochs_plan, goal_modul
 @pytest.fixture(scope="module")
 def tiny_e2e(small_dataset, minilm, tmp_path_factory):
     out = tmp_path_factory.mktemp("train") / "e2e"
-    # the paper's plain sum (no clip on the planner's pull): both planner losses must fall
-    cfg = preset("tiny", mask_only_epochs=0, goal_epochs=1, planner_epochs=3, threads=1, e2e_px_grad_clip=0.0)
+    # the paper's plain sum (no clip on the planner's pull): both planner losses and the goal module's
+    # fall over 5 joint epochs (over 3 the goal module's L1 still wanders on this small set)
+    cfg = preset("tiny", mask_only_epochs=0, goal_epochs=1, planner_epochs=5, threads=1, e2e_px_grad_clip=0.0)
     summary = train("e2e", small_dataset, out, cfg, progress=False, text_encoder=minilm, val_limit=16)
     return out, cfg, summary
 
@@ -21,11 +22,11 @@ def test_tiny_e2e_training_lowers_both_planner_losses_and_the_goal_module_loss(t
     out, _, summary = tiny_e2e
     rows = [r for r in json.loads(json.dumps(torch.load(out / "checkpoint.pt", weights_only=True)["metrics"]))
             if r["phase"] == "joint"]
-    assert len(rows) == 3
+    assert len(rows) == 5
     assert rows[-1]["l_planner"] < rows[0]["l_planner"]
     assert rows[-1]["l_goal"] <= rows[0]["l_goal"] + 1e-4
     assert rows[-1]["bce"] < rows[0]["bce"] and rows[-1]["goal_l1"] < rows[0]["goal_l1"]
-    assert summary["train_seconds"] > 0 and (out / "metrics.csv").read_text().count("\n") == 5
+    assert summary["train_seconds"] > 0 and (out / "metrics.csv").read_text().count("\n") == 7
 
 
 def test_checkpoint_round_trip_gives_the_same_outputs(tiny_e2e, small_dataset, minilm):

@@ -39,7 +39,7 @@ def test_small_dataset_has_its_sizes_and_checks_clean(small, capsys):
     assert types == {"I", "II", "III"}
 
 
-def test_frames_are_ten_metres_apart_and_hold_what_the_issue_lists(small):
+def test_frames_are_ten_metres_apart_four_near_the_goal_and_hold_what_the_issue_lists(small):
     recs = read_index(small / "train")
     by_drive: dict = {}
     for r in recs:
@@ -48,7 +48,9 @@ def test_frames_are_ten_metres_apart_and_hold_what_the_issue_lists(small):
     for rs in by_drive.values():
         xy = np.array([[r["ego_world"]["x_m"], r["ego_world"]["y_m"]] for r in rs])
         gaps += list(np.hypot(*np.diff(xy, axis=0).T))
-    assert gaps and min(gaps) >= 9.0  # one frame every 10 m travelled (straight-line gap)
+    # one frame every 10 m travelled (straight-line gap), every 4 m in the last 30 m before the drive's goal
+    assert gaps and min(gaps) >= 3.5
+    assert any(g >= 9.0 for g in gaps) and any(g < 6.0 for g in gaps)
     r = recs[0]
     assert r["image"].endswith(".jpg") and r["lanes"]["ego"]["centre"] and "K" in r["camera"]
     c = r["commands"][0]

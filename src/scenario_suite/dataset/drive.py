@@ -1,7 +1,7 @@
 """One recorded drive: an oracle episode whose frames are kept every 10 m and labelled by the annotator.
 
 At every 0.1 s step (10 FPS of simulated time) the recorder checks how far the ego has
-travelled; every `frame_every_m` it renders the camera, grounds every candidate command
+travelled; every `frame_every_m` (`frame_every_m_near` close to the drive's goal) it renders the camera, grounds every candidate command
 from where the ego is, keeps those whose goal is visible and reachable, and picks up to one
 command of each paper type. A drive that collides or leaves the road keeps no frame.
 """
@@ -31,6 +31,10 @@ DRIVE_COMMANDS = ("Keep the lane", "Switch to the left lane", "Switch to the rig
                   "Park behind the bike in front", "Park behind the car in front", "Park behind the bus in front",
                   "Stop at the cafe", "Stop at the gas station", "Stop at the food stall",
                   "Slow down at the cafe", "Slow down at the food stall", "Slow down at the gas station")
+# How often each drive command is drawn. Lane goals are in view on almost every frame of any drive;
+# a bus stop, a parking area or a bike to park behind only on the drives that go to one, and the
+# closed loop must stop at them from 60 m down to a few metres: those drives are drawn 3x as often.
+DRIVE_WEIGHTS = (1, 1, 1, 2, 2, 1, 3, 3, 3, 2, 2, 3, 2, 2, 1, 1, 1)
 LANE_STEPS = [("keep_lane", "", ""), ("lane_left", "", ""), ("lane_right", "", ""), ("turn_left", "", ""),
               ("turn_right", "", ""), ("straight", "", "")]
 OBJECT_STEPS = ([("stop_bus_stop", "", ""), ("park_area", "", "")]
@@ -45,6 +49,10 @@ class LabelRules:
     """What makes a goal fit to learn from (the visibility floor and the planner's reach)."""
 
     frame_every_m: float = 10.0
+    # the last metres before a drive's own goal are where the closed loop decides to stop: frames
+    # are kept this often within `near_goal_m` of it
+    frame_every_m_near: float = 4.0
+    near_goal_m: float = 30.0
     min_ahead_m: float = 5.0  # the goal lies at least this far in front of the rear axle
     max_distance_m: float = 60.0  # beyond this a goal region is a sliver on the horizon
     min_mask_frac: float = 0.0006  # of the frame's pixels (184 px at 640x480)
@@ -56,6 +64,10 @@ class LabelRules:
     lane_share: float = 0.5
     composite_share: float = 0.5
     three_step_share: float = 0.3
+    # a type I kind is drawn with these weights among those groundable on a frame (1 for the rest):
+    # the rarest landmarks would otherwise be a few percent of the data
+    kind_weights: tuple[tuple[str, float], ...] = (("stop_bus_stop", 4.0), ("park_area", 3.0), ("park_behind", 3.0),
+                                                   ("stop_at", 2.0))
 
 
 @dataclass(frozen=True)
@@ -128,7 +140,12 @@ class Recorder:
         if not first:
             self.travelled_m += float(np.hypot(*(c - self.last_xy)))
         self.last_xy = c.copy()
-        if not first and self.travelled_m < self.rules.frame_every_m:
+        every = self.rules.frame_every_m
+        if _goal is not None:
+            g = geo.world_to_local([_goal.point], (world.ego.x_m, world.ego.y_m, world.ego.yaw_rad))[0]
+            if 0.0 < g[0] <= self.rules.near_goal_m:
+                every = self.rules.frame_every_m_near
+        if not first and self.travelled_m < every:
             return
         self.travelled_m = 0.0
         self.stats["candidate_frames"] += 1
@@ -223,7 +240,9 @@ class Recorder:
             avail = [s for s in pool if s in cands]
             kinds = sorted({s[0] for s in avail})
             if kinds:
-                kind = kinds[int(rng.integers(len(kinds)))]
+                wk = dict(r.kind_weights)
+                w = np.array([wk.get(k, 1.0) for k in kinds])
+                kind = kinds[int(rng.choice(len(kinds), p=w / w.sum()))]
                 opts = [s for s in avail if s[0] == kind]
                 chosen.append((ptype, cands[opts[int(rng.integers(len(opts)))]]))
         # type III: follow the lead car, or two or three steps whose first is grounded here
@@ -318,7 +337,8 @@ def record_drive(spec: DriveSpec, assets: TownAssets, rules: LabelRules = LabelR
     rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 7]))
     out = DriveRecord(spec)
     stats_total: dict = {}
-    for attempt, i in enumerate(rng.permutation(len(DRIVE_COMMANDS))[:4]):
+    w = np.asarray(DRIVE_WEIGHTS, float)
+    for attempt, i in enumerate(rng.choice(len(DRIVE_COMMANDS), size=4, replace=False, p=w / w.sum())):
         command = DRIVE_COMMANDS[i]
         rec = Recorder(spec, assets, rules, np.random.default_rng(np.random.SeedSequence([spec.seed, 11, attempt])),
                        command)
