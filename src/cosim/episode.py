@@ -46,6 +46,7 @@ class EpisodeConfig:
     town: str = "grid"
     net: str | None = None
     additional: tuple[str, ...] = ()
+    net_name: str = ""  # what results call the net (default: its file name)
     command: str = "Stop at the bus stop"
     # the steps the command means, `kind[:target[:side]]` each: what success is judged against.
     # Empty: the command's own steps, if each is a phrasing `cosim.commands` knows.
@@ -150,7 +151,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     dataset recorder reads the world there (the agent never sees it).
     """
     wall0 = time.perf_counter()
-    result: dict = {"town": cfg.town if cfg.net is None else Path(cfg.net).name, "command": cfg.command,
+    result: dict = {"town": cfg.town if cfg.net is None else (cfg.net_name or Path(cfg.net).name), "command": cfg.command,
                     "traffic": cfg.traffic, "weather": cfg.weather, "seed": cfg.seed, "agent": agent_name,
                     "transport": transport_name, "success": False, "success_2m": False,
                     "final_goal_distance_m": None, "collisions": 0, "offroad": False, "termination": "error",
@@ -186,7 +187,8 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
               assets.scene)
         result["loop_wall_seconds"] = round(time.perf_counter() - loop0, 4)
     except CommandError as e:
-        result["termination"], result["error"] = "error", f"command: {e}"
+        where = f"net {cfg.net_name or Path(cfg.net).name}" if cfg.net else f"town {cfg.town}"
+        result["termination"], result["error"] = "error", f"command: {e} ({where})"
     except Exception as e:  # a broken episode is reported, never hidden
         result["termination"], result["error"] = "error", f"{type(e).__name__}: {e}"
         result["traceback"] = traceback.format_exc(limit=-4)
@@ -359,7 +361,14 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
                 result["final_goal_distance_m"] = dist
             if not passed and along >= 0.0:
                 passed = True
-                on_lane = world.ego_lane in goal.target_lanes
+                # on a real net the goal can lie just past a long junction lane: still inside it, the
+                # car is on the lane that junction lane leads into
+                lane_now = world.ego_lane
+                for _ in range(4):
+                    if not lane_now.startswith(":") or lane_now in goal.target_lanes:
+                        break
+                    lane_now = world.nm.internal_next.get(lane_now, "")
+                on_lane = lane_now in goal.target_lanes
                 ok = on_lane and dist <= SUCCESS_RADIUS_M and not result["offroad"]
                 if goal.mode == "slow":
                     ok = ok and zone_vmax <= SLOW_SUCCESS_MPS

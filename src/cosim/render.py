@@ -17,7 +17,7 @@ import numpy as np
 from cosim import labels as L
 from cosim.camera import CameraModel
 from cosim.looks import Look, get_look
-from cosim.scene import StaticScene
+from cosim.scene import POI_SIZES, StaticScene
 from sumo_scenarios import geometry as geo
 
 NEAR_M = 0.5
@@ -176,9 +176,6 @@ def _static_objects(scene: StaticScene) -> list[list[Box]]:
         elif lm.kind in POI_STYLE:
             body, accent = POI_STYLE[lm.kind]
             label = L.POI_LABEL[lm.kind]
-            length, depth = (np.hypot(*(lm.footprint[0] - lm.footprint[1])) if False else None), None
-            from cosim.scene import POI_SIZES
-
             length, depth, height = POI_SIZES[lm.kind]
             c, y = lm.centre, lm.yaw_rad
             if lm.kind == "food_stall":
@@ -205,7 +202,8 @@ def _static_objects(scene: StaticScene) -> list[list[Box]]:
             continue
         ln = nm.lanes[lane_id]
         sibs = nm.car_lanes_of_edge(ln.edge_id)
-        if ln.index != min(nm.lanes[s].index for s in sibs):
+        # a signalised bike, bus or tram lane gets no mast of its own; the car lanes' rightmost does
+        if lane_id not in sibs or ln.index != min(nm.lanes[s].index for s in sibs):
             continue
         lk = next((k for k in tl_links if k.direction == "s"), tl_links[0])
         p, h = nm.point_on_lane(lane_id, ln.length_m - 1.0, -(ln.width_m / 2 + 0.8))

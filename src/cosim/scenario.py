@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cosim.annotate import EgoOnMap, ego_at_goal, ground
-from cosim.commands import AtomicCommand, CommandError
+from cosim.commands import VEHICLE_TARGETS, AtomicCommand, CommandError
 from cosim.route import straight_route
 from cosim.scene import StaticScene
 from sumo_scenarios import geometry as geo
@@ -57,9 +57,22 @@ def _normal_car_lanes(nm: NetMap) -> list[str]:
 def _spawn_before(nm, lane, pos, rng, kind) -> tuple[str, float, list[str]]:
     back = float(rng.uniform(*SPAWN_BACK_M))
     up = upstream(nm, lane, pos, back)
+    if up is None:  # a dead end or the net's edge behind: the shortest run-up there is
+        up = upstream(nm, lane, pos, SPAWN_BACK_M[0])
     if up is None:
-        raise CommandError(f"no room to start {back:.0f} m before the target of {kind}")
+        raise CommandError(f"no room to start {SPAWN_BACK_M[0]:.0f} m before the target of {kind}")
     return up
+
+
+def _first_with_room(nm, stops: list, rng, kind):
+    """The first of `stops` (bus stops or parking areas, the drawn one first) with room to start before it."""
+    why = None
+    for st in stops:
+        try:
+            return st, _spawn_before(nm, st.lane, st.start_m, rng, kind)
+        except CommandError as e:
+            why = why or e
+    raise why
 
 
 def _side_ok(d: float, side: str) -> bool:
@@ -103,16 +116,18 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
         if not nm.bus_stops:
             raise CommandError("this net has no bus stops")
         ids = sorted(nm.bus_stops)
-        bs = nm.bus_stops[ids[rng.integers(len(ids))]]
-        lane, pos, edges = _spawn_before(nm, bs.lane, bs.start_m, rng, kind)
+        first = int(rng.integers(len(ids)))
+        bs, (lane, pos, edges) = _first_with_room(nm, [nm.bus_stops[ids[(first + k) % len(ids)]] for k in range(len(ids))],
+                                                  rng, kind)
         route, target_id = edges + straight_route(nm, bs.lane)[1:], bs.id
         parked = [p for p in parked if p.bus_stop != bs.id]  # the stop itself is free
     elif kind in ("park_area", "park_behind"):
         if not nm.parking_areas:
             raise CommandError("this net has no parking areas")
         ids = sorted(nm.parking_areas)
-        pa = nm.parking_areas[ids[rng.integers(len(ids))]]
-        lane, pos, edges = _spawn_before(nm, pa.lane, pa.start_m, rng, kind)
+        first = int(rng.integers(len(ids)))
+        pa, (lane, pos, edges) = _first_with_room(
+            nm, [nm.parking_areas[ids[(first + k) % len(ids)]] for k in range(len(ids))], rng, kind)
         route, target_id = edges + straight_route(nm, pa.lane)[1:], pa.id
         parked = [p for p in parked if p.parking_area != pa.id]
         n_lots = pa.capacity
@@ -155,18 +170,20 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
 
 def plan_steps(scene: StaticScene, steps: list[AtomicCommand], rng: np.random.Generator, tries: int = 24,
                fill_parking: bool = True) -> ScenarioPlan:
-    """A scenario for the first step from which every later step can be grounded in turn.
+    """A scenario for the first step from which every step can be grounded in turn.
 
     Each candidate start (drawn by `plan_scenario` for step 1) is checked on the map alone:
-    step k+1 is grounded from where step k's goal leaves the ego. Traffic is not known yet,
+    step 1 is grounded from the start, step k+1 from where step k's goal leaves the ego. Traffic is not known yet,
     so the episode grounds each later step again when it starts it.
     """
-    if len(steps) == 1:
-        return plan_scenario(scene, steps[0], rng, fill_parking)
     nm = scene.netmap
     why = ""
     for _ in range(tries):
+        # what the map cannot offer at all (no bus stops) ends here; a start the step cannot be
+        # grounded from (a turn whose junction is not the next one) is drawn again
         plan = plan_scenario(scene, steps[0], rng, fill_parking)
+        if len(steps) == 1 and (steps[0].kind == "park_behind" or steps[0].target in VEHICLE_TARGETS):
+            return plan  # its target is a vehicle the episode places: nothing to check on the map
         ego = EgoOnMap(plan.spawn_lane, plan.spawn_pos_m, list(plan.route))
         try:
             goal = ground(steps[0], scene, ego, (), allow_blocked=True)

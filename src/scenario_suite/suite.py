@@ -24,7 +24,8 @@ class SuiteError(ValueError):
 
 _KEYS = {"name": str, "description": str, "agent": str, "transport": str, "towns": list, "commands": list,
          "traffic": list, "weather": list, "seeds": list, "max_sim_s": (int, float), "thresholds": dict,
-         "robustness": list}
+         "robustness": list, "nets": list}
+_NET_KEYS = {"file": str, "name": str, "additional": list, "commands": list}
 
 
 @dataclass
@@ -43,17 +44,34 @@ class Suite:
     # instruction robustness: each episode also runs under a variant of its command of each of
     # these families (lego_drive.language.variants), same seed, judged against the original steps
     robustness: list[str] = field(default_factory=list)
+    # your own nets beside (or instead of) the towns: {file, additional = [...], commands = [...]};
+    # paths relative to the suite file, or `sumo:PATH` inside the installed eclipse-sumo wheel; an
+    # entry's commands replace the suite's for that net (what the net can ground)
+    nets: list[dict] = field(default_factory=list)
+
+    def places(self) -> list[tuple[str, str | None, tuple[str, ...], list[str]]]:
+        """(name, net file or None, additional files, commands) of every town and net."""
+        out = [(t, None, (), self.commands) for t in self.towns]
+        for n in self.nets:
+            f = n["file"]
+            out.append((n.get("name") or Path(f).name, f, tuple(n.get("additional", ())),
+                        n.get("commands") or self.commands))
+        return out
 
     def episodes(self) -> list[tuple[str, EpisodeConfig]]:
         from cosim.commands import parse_steps, step_spec
 
         steps = {cmd: parse_steps(cmd) for cmd in self.commands} if self.robustness else {}
         out = []
-        for town, cmd, traffic, weather, seed in itertools.product(self.towns, self.commands, self.traffic,
-                                                                   self.weather, self.seeds):
+        combos = [(name, net, adds, cmd, traffic, weather, seed) for name, net, adds, cmds in self.places()
+                  for cmd, traffic, weather, seed in itertools.product(cmds, self.traffic, self.weather, self.seeds)]
+        for town, net, adds, cmd, traffic, weather, seed in combos:
+            if cmd not in steps and self.robustness:
+                steps[cmd] = parse_steps(cmd)
             eid = f"{town}|{cmd}|{traffic}|{weather}|{seed}"
-            base = EpisodeConfig(town=town, command=cmd, traffic=traffic, weather=weather, seed=seed,
-                                 max_sim_s=self.max_sim_s, run_id=f"suite-{len(out)}")
+            base = EpisodeConfig(town=town, net=net, additional=adds, net_name=town if net else "", command=cmd,
+                                 traffic=traffic, weather=weather, seed=seed, max_sim_s=self.max_sim_s,
+                                 run_id=f"suite-{len(out)}")
             out.append((eid, base))
             for fam, text in command_variants(cmd, steps.get(cmd, []), self.robustness, seed):
                 out.append((f"{eid}|{fam}", replace(base, command=text, steps=tuple(map(step_spec, steps[cmd])),
@@ -105,9 +123,17 @@ def load_suite(path: str | Path) -> Suite:
             raise SuiteError(f"{path}: unknown key {k!r}; known keys: {', '.join(_KEYS)}")
         if not isinstance(v, _KEYS[k]):
             raise SuiteError(f"{path}: {k} has the wrong type ({type(v).__name__})")
-    for k in ("name", "towns", "commands"):
+    for k in ("name", "commands"):
         if k not in raw:
             raise SuiteError(f"{path}: missing required key {k!r}")
+    if not raw.get("towns") and not raw.get("nets"):
+        raise SuiteError(f"{path}: give towns = [...] or nets = [{{file = ...}}] (or both)")
+    raw.setdefault("towns", [])
+    raw["nets"] = [_net_entry(path, i, n) for i, n in enumerate(raw.get("nets", []))]
+    names = [n["name"] for n in raw["nets"]] + list(raw["towns"])
+    for nm in names:
+        if names.count(nm) > 1:
+            raise SuiteError(f"{path}: two places are called {nm!r}: give the nets a name = \"...\" each")
     suite = Suite(**raw)
     check_names(suite.towns, list_town_names(), "town", SuiteError, f"{path}: ")
     check_names(suite.traffic, DENSITIES_VEH_PER_LANE_KM, "traffic", SuiteError, f"{path}: ")
@@ -116,7 +142,7 @@ def load_suite(path: str | Path) -> Suite:
         raise SuiteError(f"{path}: seeds must be integers")
     from cosim.commands import parse_steps
 
-    for c in suite.commands:
+    for c in suite.commands + [c for n in suite.nets for c in n.get("commands", [])]:
         parse_steps(c)  # composites of known phrasings too; raises CommandError with examples
     from lego_drive.language.variants import FAMILIES
 
@@ -124,18 +150,50 @@ def load_suite(path: str | Path) -> Suite:
     return suite
 
 
+def resolve_net_path(spec: str, base: Path) -> Path:
+    """`sumo:tools/game/...` inside the installed eclipse-sumo wheel, else relative to `base`."""
+    if spec.startswith("sumo:"):
+        import sumo
+
+        return Path(sumo.SUMO_HOME) / spec[len("sumo:"):]
+    p = Path(spec).expanduser()
+    return p if p.is_absolute() else base / p
+
+
+def _net_entry(path: Path, i: int, n) -> dict:
+    where = f"{path}: nets[{i}]"
+    if not isinstance(n, dict):
+        raise SuiteError(f"{where} must be a table like {{file = \"my.net.xml\"}}")
+    for k, v in n.items():
+        if k not in _NET_KEYS:
+            raise SuiteError(f"{where}: unknown key {k!r}; known keys: {', '.join(_NET_KEYS)}")
+        if not isinstance(v, _NET_KEYS[k]):
+            raise SuiteError(f"{where}: {k} has the wrong type ({type(v).__name__})")
+    if "file" not in n:
+        raise SuiteError(f"{where}: missing required key 'file'")
+    out = {"file": str(resolve_net_path(n["file"], path.parent)),
+           "additional": [str(resolve_net_path(a, path.parent)) for a in n.get("additional", [])]}
+    for f in [out["file"], *out["additional"]]:
+        if not Path(f).is_file():
+            raise SuiteError(f"{where}: file not found: {f}")
+    if n.get("commands"):
+        out["commands"] = list(n["commands"])
+    out["name"] = n.get("name") or Path(out["file"]).name
+    return out
+
+
 @lru_cache(maxsize=8)
-def _assets(town: str):
-    """Town assets of this worker process (each pool worker loads a town once)."""
+def _assets(town: str, net: str | None = None, additional: tuple[str, ...] = ()):
+    """Town (or net) assets of this worker process (each pool worker loads one once)."""
     from cosim.episode import TownAssets
 
-    return TownAssets.load(town)
+    return TownAssets.load(None if net else town, net, additional)
 
 
 def _run_one(eid: str, cfg: EpisodeConfig, agent: str, transport: str) -> dict:
     from scenario_suite.runner import run_single
 
-    result = run_single(cfg, agent, transport, assets=_assets(cfg.town))
+    result = run_single(cfg, agent, transport, assets=_assets(cfg.town, cfg.net, tuple(cfg.additional)))
     result["episode_id"] = eid
     return result
 

@@ -1,0 +1,63 @@
+"""Real SUMO networks from the installed eclipse-sumo wheel (located at run time, nothing copied in)."""
+import collections
+from pathlib import Path
+
+import pytest
+import sumo
+
+from cosim.episode import EpisodeConfig, run_episode
+from cosim.transport import InProcTransport
+from lego_drive.agents import make_agent
+from scenario_suite.cli import main
+from scenario_suite.suite import SuiteError, load_suite, run_suite, summarise
+
+GAME = Path(sumo.SUMO_HOME) / "tools" / "game"
+NETS = {"ingolstadt": GAME / "fkk_in" / "ingolstadt.net.xml.gz", "braunschweig": GAME / "fokr_bs_demo" / "fokr_bs.net.xml.gz",
+        "berlin-a10": GAME / "A10KW" / "osm.net.xml", "drt": GAME / "DRT" / "osm.net.xml"}
+
+
+def test_the_oracle_drives_the_wheel_nets(tmp_path):
+    """20 seeded episodes of groundable commands per net: >= 85 % each, no error termination."""
+    suite = load_suite("suites/real_nets_oracle.toml")
+    results = run_suite(suite, tmp_path, workers=2, progress=False)
+    by = collections.defaultdict(list)
+    for r in results:
+        by[r["town"]].append(r)
+    assert set(by) == set(NETS) and all(len(v) == 20 for v in by.values())
+    s = summarise(results)
+    assert s["errors"] == 0, [r["error"] for r in results if r["error"]]
+    for net, rs in by.items():
+        assert sum(r["success"] for r in rs) / len(rs) >= 0.85, (net, [(r["command"], r["termination"]) for r in rs])
+    assert s["collisions"] == 0
+
+
+@pytest.mark.parametrize("name", sorted(NETS))
+def test_render_writes_a_frame_on_each_net(name, tmp_path):
+    import cv2
+
+    out = tmp_path / f"{name}.png"
+    assert main(["render", "--net", str(NETS[name]), "--out", str(out)]) == 0
+    img = cv2.imread(str(out))
+    assert img.shape == (480, 640, 3) and img.std() > 5.0
+
+
+def test_a_missing_landmark_says_which_and_in_which_net():
+    r = run_episode(EpisodeConfig(net=str(NETS["ingolstadt"]), command="Park in the parking area"),
+                    InProcTransport(make_agent("oracle")))
+    assert r["termination"] == "error"
+    assert "no parking areas" in r["error"] and "ingolstadt.net.xml.gz" in r["error"]
+
+
+def test_suite_nets_are_validated(tmp_path):
+    base = 'name = "x"\ncommands = ["Keep the lane"]\n'
+    cases = {'[[nets]]\nfile = "missing.net.xml"\n': "file not found",
+             '[[nets]]\nfile = "sumo:tools/game/A10KW/osm.net.xml"\nlanes = 3\n': "unknown key 'lanes'",
+             '[[nets]]\nadditional = []\n': "missing required key 'file'",
+             '[[nets]]\nfile = "sumo:tools/game/A10KW/osm.net.xml"\n[[nets]]\nfile = "sumo:tools/game/DRT/osm.net.xml"\n':
+                 "two places are called 'osm.net.xml'",
+             "": "give towns"}
+    for body, msg in cases.items():
+        f = tmp_path / "s.toml"
+        f.write_text(base + body)
+        with pytest.raises(SuiteError, match=msg):
+            load_suite(f)
