@@ -249,7 +249,20 @@ def cmd_gallery(args) -> int:
 def cmd_suite(args) -> int:
     from scenario_suite.suite import check_thresholds, load_suite, robustness_summary, run_suite, summarise, variant_of
 
+    from dataclasses import replace
+
     suite = load_suite(args.file)
+    if args.seeds:
+        try:
+            suite = replace(suite, seeds=[int(x) for x in args.seeds.split(",") if x.strip()])
+        except ValueError:
+            raise ValueError(f"--seeds must be comma-separated integers, not {args.seeds!r}") from None
+    if args.agent:
+        from lego_drive.agents import AGENTS
+
+        if args.agent not in AGENTS:
+            raise ValueError(f"unknown agent {args.agent!r}; agents: {', '.join(sorted(AGENTS))}")
+        suite = replace(suite, agent=args.agent)
     out = Path(args.out or f"runs/{suite.name}")
     results = run_suite(suite, out, workers=args.workers, progress=not args.quiet)
     originals = [r for r in results if not variant_of(r["episode_id"])[1]]
@@ -488,6 +501,8 @@ def build_parser() -> argparse.ArgumentParser:
     su.add_argument("file")
     su.add_argument("--out", help="output folder (default runs/<suite name>)")
     su.add_argument("--workers", type=int, default=1, help="parallel episode processes")
+    su.add_argument("--seeds", help="comma-separated seeds instead of the suite file's, e.g. 0,1,2")
+    su.add_argument("--agent", help="run the suite with this agent instead of the file's")
     su.add_argument("--quiet", action="store_true")
     su.set_defaults(fn=cmd_suite)
 

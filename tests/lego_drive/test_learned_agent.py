@@ -6,7 +6,8 @@ import pytest
 
 from cosim.commands import AtomicCommand
 from cosim.episode import EpisodeConfig
-from lego_drive.agents.learned import AgentError, GoalTrack, LeGoDriveAgent, step_text
+from lego_drive.agents.learned import (AgentError, GoalTrack, LearnedAgentConfig, LeGoDriveAgent, behind_named_vehicle,
+                                       plausible, step_text)
 from scenario_suite.cli import main
 from scenario_suite.runner import prepare, run_single
 
@@ -72,6 +73,54 @@ def test_goal_track_weights_near_predictions_and_freezes():
     t.frozen = True
     t.update(np.array([99.0, 0.0]), 5.0, 0.7)
     assert t.point[0] < 20.0
+
+
+def test_a_stop_goal_is_confirmed_only_where_successive_predictions_agree_while_the_car_moves():
+    cfg = LearnedAgentConfig()
+    still, moving, parked_car = GoalTrack(), GoalTrack(), GoalTrack()
+    for k in range(3):
+        ego = np.array([4.0 * k, 0.0])
+        still.observe(np.array([50.0 + 0.5 * k, -3.0]), 1.0, ego, cfg)  # a bus stop: stays put
+        moving.observe(ego + [25.0, 0.0], 1.0, ego, cfg)  # the network's prior range: moves with the car
+        parked_car.observe(np.array([50.0, -3.0]), 1.0, np.zeros(2), cfg)  # the car stood still: says nothing
+    assert still.confirmed and abs(still.point[0] - 50.5) < 0.01
+    assert not moving.confirmed and not parked_car.confirmed
+
+
+def test_predictions_that_contradict_the_words_are_dropped():
+    assert plausible("turn_right", np.array([20.0, -8.0])) and not plausible("turn_right", np.array([20.0, 0.0]))
+    assert plausible("turn_left", np.array([20.0, 8.0])) and not plausible("turn_left", np.array([20.0, -8.0]))
+    assert plausible("lane_left", np.array([30.0, 3.2])) and not plausible("lane_left", np.array([30.0, -3.2]))
+    assert plausible("stop_bus_stop", np.array([30.0, -2.0])) and not plausible("keep_lane", np.array([-5.0, 0.0]))
+
+
+def test_park_behind_moves_the_predicted_point_behind_the_named_vehicle():
+    from dataclasses import replace
+
+    from cosim.examples import example_observation
+    from cosim.snapshot import Obstacle
+
+    obs = example_observation("none", 64, 48)
+    bike = Obstacle("bike1", "bike", 40.0, -3.0, 0.0, 0.0, 0.0, 1.8, 0.7, True)
+    car = Obstacle("car1", "car", 30.0, -3.0, 0.0, 0.0, 0.0, 4.5, 1.8, True)
+    moving_bike = Obstacle("bike2", "bike", 20.0, 0.0, 0.0, 4.0, 0.0, 1.8, 0.7, False)
+    obs = replace(obs, snapshot=replace(obs.snapshot, obstacles=[car, bike, moving_bike]))
+    p = behind_named_vehicle(obs, "bike", np.array([28.0, -3.0]), 40.0)
+    half = obs.snapshot.ego.length_m / 2
+    assert p is not None and abs(p[0] - (40.0 - 0.9 - 1.2 - half)) < 1e-6 and p[1] == -3.0
+    assert behind_named_vehicle(obs, "bike", np.array([-60.0, 0.0]), 40.0) is None  # none near the prediction
+    assert behind_named_vehicle(obs, "bus", np.array([28.0, -3.0]), 40.0) is None
+
+
+@pytest.mark.parametrize("town, command", [("grid", "Could you drop me off at the bus stop?"),
+                                           ("village", "Park behind the bike in front"),
+                                           ("downtown", "Find a spot in the parking area")])
+def test_the_learned_agent_stops_where_it_was_told(agent, town, command):
+    """The chain end to end: words and frames in, a stop at the right place out (seed 0, light traffic)."""
+    opts = {"text_encoder": agent.encoder, "understand": agent.understand}
+    cfg = EpisodeConfig(town=town, command=command, seed=0, max_sim_s=60.0)
+    res = run_single(cfg, "lego-drive", "inproc", agent_options=opts, understand=agent.understand)
+    assert res["success"] and res["collisions"] == 0, res
 
 
 def test_each_step_reads_as_the_grammar_first_wording():

@@ -8,7 +8,10 @@ Each replan:
    grammar's own first wording, the language the network was trained on — and predicts the
    goal mask and pixel; the pixel meets the ground through the frame's camera.
 3. The goal is kept in the world frame (the snapshot carries the ego's pose) and refined
-   while the target is in view: a running mean over successive predictions, each weighted
+   while the target is in view. A stop or slow-down goal is driven to only once three
+   predictions in a row agree on its place while the car moved (a target too far to see is
+   predicted at the network's prior range, a point that moves with the car); until then the
+   car keeps its lane and looks. Refinement is a running mean over successive predictions, each weighted
    by the mask's confidence and by the inverse variance of its depth (range^-4: a far goal's
    depth is a few pixels of height), old ones fading. A goal near the car, or a lane goal once settled, is frozen, so a target
    that leaves the frame as the car comes close (a bus stop beside it) is still driven to.
@@ -33,6 +36,7 @@ import cv2
 import numpy as np
 import torch
 
+from cosim.annotate import PARK_GAP_M
 from cosim.commands import MODE_OF_KIND, AtomicCommand
 from cosim.messages import GoalHint, Observation, Plan
 from lego_drive.agents.planner import PlannerAgent
@@ -59,7 +63,24 @@ class LearnedAgentConfig:
     # a prediction's weight falls as range^-4: its depth error grows as range^2 (a pixel of height
     # spans r^2 / (f h) metres of ground), so a goal seen at 10 m outweighs 16 seen at 20 m
     range_floor_m: float = 5.0
-    freeze_within_m: float = 12.0  # closer than this the goal is no longer updated
+    # closer than this the goal is no longer updated: nearer, the target slides out of the frame's
+    # bottom and side, and what is left in view pulls the predicted point forward (by 5 m at 15 m)
+    freeze_within_m: float = 18.0
+    # a stop or slow-down goal is driven to only once successive predictions agree on where it is in
+    # the world while the car moves: a target too far to see is predicted at the network's prior
+    # range, a point that travels with the car, and the car keeps to its lane and looks on
+    confirm_predictions: int = 3
+    confirm_radius_m: float = 3.0
+    confirm_travel_m: float = 2.0
+    # "park behind the bike": the network finds the parking row, the observation's obstacle list
+    # the vehicle. The predicted point moves to the space behind the parked vehicle of the named
+    # class nearest to it, if one is within this many metres (0: the network's point as it is)
+    vehicle_gate_m: float = 40.0
+    approach_mps: float = 6.0  # speed while a stop goal is seen but not yet confirmed (stops in 6 m)
+    # this close to a confirmed stop goal and this slow, brake to rest instead of planning on:
+    # the planner creeps at walking pace towards a goal a metre off, and traffic behind runs into it
+    settle_radius_m: float = 2.0
+    settle_mps: float = 2.0
     lane_goal_updates: int = 4  # a pass-mode goal (lanes, turns) is frozen after this many updates
     stop_hold_s: float = 1.5  # standing still this long beside a stop goal finishes the step
     stop_radius_m: float = 3.0
@@ -80,14 +101,46 @@ def step_text(step: AtomicCommand) -> str:
     return text.replace("{side}", side)
 
 
+# which side of the car a goal of these kinds can lie on (ego frame, y to the left, m): a prediction on
+# the other side, or straight ahead for a turn (a turn's goal is on the road it turns into), contradicts
+# the words and is dropped; the lane, routed the way the command says, is followed instead
+SIDE_OF_KIND = {"turn_right": (-math.inf, -2.0), "turn_left": (2.0, math.inf),
+                "lane_left": (0.5, math.inf), "lane_right": (-math.inf, -0.5)}
+
+
+def plausible(kind: str, goal_ego: np.ndarray) -> bool:
+    lo, hi = SIDE_OF_KIND.get(kind, (-math.inf, math.inf))
+    return bool(goal_ego[0] > 0.5 and lo <= goal_ego[1] <= hi)
+
+
+def behind_named_vehicle(obs: Observation, target: str, goal_ego: np.ndarray, gate_m: float) -> np.ndarray | None:
+    """The space behind the parked `target` (car, bike, bus) in the obstacle list nearest to the
+    predicted `goal_ego` (ego frame, m), within `gate_m`; None if there is none."""
+    classes = {target, "van"} if target == "car" else {target}
+    ego = obs.snapshot.ego
+    best, best_d = None, gate_m
+    for o in obs.snapshot.obstacles:
+        if not o.parked or o.cls not in classes or o.x_m <= 0.0:
+            continue
+        back = o.length_m / 2 + PARK_GAP_M + ego.length_m / 2
+        p = np.array([o.x_m - back * math.cos(o.heading_rad), o.y_m - back * math.sin(o.heading_rad)])
+        d = float(np.hypot(*(p - goal_ego)))
+        if d <= best_d:
+            best, best_d = p, d
+    return best
+
+
 @dataclass
 class GoalTrack:
-    """A goal in the world frame, refined by weighted predictions."""
+    """A goal in the world frame, refined by weighted predictions; `confirmed` once the last few
+    agree on one place while the car moved (a goal that travels with the car is no goal)."""
 
     point: np.ndarray | None = None
     weight: float = 0.0
     updates: int = 0
     frozen: bool = False
+    confirmed: bool = False
+    recent: list = field(default_factory=list)  # (goal xy, weight, ego xy) of the latest predictions
 
     def update(self, p: np.ndarray, w: float, fade: float) -> None:
         if self.frozen or w <= 0:
@@ -100,6 +153,26 @@ class GoalTrack:
             self.weight = keep + w
         self.updates += 1
 
+    def observe(self, p: np.ndarray, w: float, ego_xy: np.ndarray, cfg: "LearnedAgentConfig") -> None:
+        """Update, and confirm once `confirm_predictions` in a row lie within `confirm_radius_m` of
+        their mean while the ego moved `confirm_travel_m`: then the track restarts from those."""
+        if self.frozen or w <= 0:
+            return
+        self.recent = (self.recent + [(np.asarray(p, float), w, np.asarray(ego_xy, float))])[-cfg.confirm_predictions:]
+        if self.confirmed:
+            self.update(p, w, cfg.fade)
+            return
+        if len(self.recent) == cfg.confirm_predictions:
+            pts = np.array([q for q, _, _ in self.recent])
+            ws = np.array([x for _, x, _ in self.recent])
+            mean = (ws[:, None] * pts).sum(0) / ws.sum()
+            moved = float(np.hypot(*(self.recent[-1][2] - self.recent[0][2])))
+            if np.hypot(*(pts - mean).T).max() <= cfg.confirm_radius_m and moved >= cfg.confirm_travel_m:
+                self.confirmed = True
+                self.point, self.weight, self.updates = mean, float(ws.sum()), len(self.recent)
+                return
+        self.update(p, w, cfg.fade)
+
 
 @dataclass
 class _Episode:
@@ -110,6 +183,7 @@ class _Episode:
     step_i: int = 0
     track: GoalTrack = field(default_factory=GoalTrack)
     stopped_since_s: float | None = None
+    through_junction: bool = False  # since the current step began (a turn is done only after one)
 
 
 def _pose(ego) -> tuple[float, float, float]:
@@ -217,6 +291,7 @@ class LeGoDriveAgent:
         else:
             step = ep.steps[ep.step_i]
             mode = MODE_OF_KIND[step.kind]
+            speed = SLOW_SPEED_MPS
             self._predict(obs, ep, step, mode)
             self._advance(obs, ep, mode)
             if ep.step_i < len(ep.steps) and ep.steps[ep.step_i] is not step:
@@ -225,14 +300,22 @@ class LeGoDriveAgent:
                 self._predict(obs, ep, step, mode)  # the next step's goal, from this very frame
             if ep.step_i >= len(ep.steps):  # the last step has just been done here
                 goal_ego, mode = self._lane_ahead(obs, 30.0), "pass"
-            elif ep.track.point is None:  # nothing seen yet: keep to the lane and look
+            elif ep.track.point is None:  # nothing seen: keep to the lane and look
                 goal_ego, mode = self._lane_ahead(obs, 25.0), "pass"
+            elif mode != "pass" and not ep.track.confirmed:
+                # seen but not yet confirmed: keep to the lane at a speed it can still stop from
+                goal_ego, mode, speed = self._lane_ahead(obs, 14.0), "slow", self.cfg.approach_mps
             else:
                 goal_ego = geo.world_to_local([ep.track.point], _pose(ego))[0]
+                if mode == "pass" and goal_ego[0] < ego.centre_offset_m + 2.0:
+                    goal_ego = self._lane_ahead(obs, 25.0)  # passed, the turn still ahead: follow the lane into it
             if ep.step_i >= len(ep.steps) and ep.steps[-1].mode == "stop":
                 plan = self._hold(obs)  # a final stop is held, not driven away from
+            elif (mode == "stop" and ep.track.confirmed and ego.speed_mps <= self.cfg.settle_mps
+                  and math.hypot(goal_ego[0] - ego.centre_offset_m, goal_ego[1]) <= self.cfg.settle_radius_m):
+                plan = self._hold(obs)  # there: come to rest
             else:
-                plan = self._plan(obs, goal_ego, mode)
+                plan = self._plan(obs, goal_ego, mode, speed)
             if ep.step_i < len(ep.steps):  # the simulator routes the car the way it says at the junction
                 plan.turn = TURN_OF_KIND.get(ep.steps[ep.step_i].kind, "")
             last = self.last_prediction
@@ -249,7 +332,8 @@ class LeGoDriveAgent:
         track = ep.track
         if track.point is not None:
             dist = float(np.hypot(*geo.world_to_local([track.point], _pose(ego))[0]))
-            if dist < self.cfg.freeze_within_m or (mode == "pass" and track.updates >= self.cfg.lane_goal_updates):
+            if (mode == "pass" and track.updates >= self.cfg.lane_goal_updates) or (
+                    dist < self.cfg.freeze_within_m and (mode == "pass" or track.confirmed)):
                 track.frozen = True
         if track.frozen:
             return
@@ -263,25 +347,37 @@ class LeGoDriveAgent:
         goal = pixel_to_ground(px, batch["K"], batch["T_cam_from_ego"])[0].double().numpy()
         prob = torch.sigmoid(out["mask_logits"][0, 0])
         conf = float(prob.max())
+        seen = conf >= self.cfg.min_confidence
+        if step.kind == "park_behind" and self.cfg.vehicle_gate_m > 0:
+            # a parking row with no such vehicle in it is not the goal yet: drive on and look
+            behind = behind_named_vehicle(obs, step.target, goal, self.cfg.vehicle_gate_m)
+            seen = seen and behind is not None
+            goal = behind if behind is not None else goal
         rng = float(np.hypot(*goal))
-        weight = conf * (10.0 / max(rng, self.cfg.range_floor_m)) ** 4 if conf >= self.cfg.min_confidence else 0.0
-        if weight > 0 and goal[0] > 0.5:
-            track.update(geo.local_to_world([goal], _pose(ego))[0], weight, self.cfg.fade)
+        weight = conf * (10.0 / max(rng, self.cfg.range_floor_m)) ** 4 if seen else 0.0
+        if weight > 0 and plausible(step.kind, goal):
+            world = geo.local_to_world([goal], _pose(ego))[0]
+            if mode == "pass":
+                track.update(world, weight, self.cfg.fade)
+            else:
+                track.observe(world, weight, np.array([ego.x_m, ego.y_m]), self.cfg)
         scale = obs.camera.width_px / w
         self.last_prediction = {"step": obs.step, "step_index": ep.step_i, "text": text,
                                 "pixel": (px[0].double().numpy() * scale).round(2).tolist(),
                                 "confidence": round(conf, 3), "goal_ego": goal.round(3).tolist(),
+                                "confirmed": bool(track.confirmed or mode == "pass"),
                                 "mask": (prob > self.net_cfg.mask_threshold).numpy().astype(np.uint8)}
         if self.keep_predictions:
             self.predictions.append(self.last_prediction)
 
     def _advance(self, obs: Observation, ep: _Episode, mode: str) -> None:
         """The agent's own judgement of whether the current step is done."""
-        if ep.track.point is None or ep.step_i >= len(ep.steps):
+        if ep.track.point is None or ep.step_i >= len(ep.steps) or (mode != "pass" and not ep.track.confirmed):
             return
         ego = obs.snapshot.ego
         g = geo.world_to_local([ep.track.point], _pose(ego))[0]
         c_off = ego.centre_offset_m
+        ep.through_junction = ep.through_junction or ego.lane_id.startswith(":")
         done = False
         if mode == "stop":
             near = math.hypot(g[0] - c_off, g[1]) <= self.cfg.stop_radius_m
@@ -290,22 +386,23 @@ class LeGoDriveAgent:
                 done = obs.sim_time_s - ep.stopped_since_s >= self.cfg.stop_hold_s
             else:
                 ep.stopped_since_s = None
-        else:
-            done = g[0] < c_off  # the body centre has passed the goal
+        else:  # the body centre has passed the goal (for a turn: beyond the junction it turns at)
+            done = g[0] < c_off and (ep.through_junction or ep.steps[ep.step_i].kind not in TURN_OF_KIND)
         if done and ep.step_i < len(ep.steps) - 1:
             ep.step_i += 1
             ep.track = GoalTrack()
             ep.stopped_since_s = None
+            ep.through_junction = False
         elif done:
             ep.step_i = len(ep.steps)
 
-    def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str) -> Plan:
+    def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str, slow_mps: float = SLOW_SPEED_MPS) -> Plan:
         line = obs.snapshot.ego_lane
         fr = FrenetFrame(line.centre, float(line.s_m[0]))
         (sg,), _ = fr.to_frenet([tuple(goal_ego)])
         heading = float(fr.heading([sg])[0])
         hint = GoalHint(float(goal_ego[0]), float(goal_ego[1]), heading, mode,
-                        SLOW_SPEED_MPS if mode == "slow" else 0.0, np.zeros((0, 2)))
+                        slow_mps if mode == "slow" else 0.0, np.zeros((0, 2)))
         return self.planner(replace(obs, goal_hint=hint))
 
     @staticmethod
