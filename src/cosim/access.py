@@ -192,7 +192,8 @@ def acl(run_id: str, agent_user: str, monitor_user: str) -> dict:
 
 
 def _base(mode: str, listen: list[str], connect: list[str]) -> dict:
-    return {"mode": mode, "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
+    # no scouting: endpoints are given; without `delay: 0` a router waits 0.5 s for scouting at open
+    return {"mode": mode, "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}, "delay": 0},
             "listen": {"endpoints": listen}, "connect": {"endpoints": connect}}
 
 
