@@ -17,8 +17,8 @@ setup: $(STAMP)
 demo: setup
 	$(BIN)/lego-drive run --town grid --command "Stop at the bus stop" --traffic light --weather day \
 		--seed 0 --agent oracle --transport zenoh --out runs/demo
-	$(BIN)/lego-drive command "Please get into the left lane, thanks"
-	$(BIN)/lego-drive run --town grid --command "Please get into the left lane, thanks" --traffic light \
+	$(BIN)/lego-drive command "Could you drop me off at the bus stop, please?"
+	$(BIN)/lego-drive run --town grid --command "Could you drop me off at the bus stop, please?" --traffic light \
 		--weather day --seed 0 --agent lego-drive --transport zenoh --out runs/demo-learned
 
 test: setup
