@@ -143,6 +143,9 @@ def _zenoh_options(args):
     from scenario_suite.runner import ZenohOptions
 
     tls = _tls(args, "sim")
+    if args.mtls and not args.remote_agent:
+        raise ValueError("--mtls needs --remote-agent: the agent presents its own certificate "
+                         "(lego-drive agent --join FILE --tls-cert AGENT.pem --tls-key AGENT.key)")
     if args.listen:  # before any agent or simulator is built
         check_listen(args.listen, args.insecure or tls is not None)
     return ZenohOptions(listen=args.listen, tls=tls, insecure=args.insecure,

@@ -217,3 +217,59 @@ def test_signatures():
         access.Grant.from_json('{"run_id": "x"}')
     g = replace(access.RunSecrets.fresh("r").grant("monitor", "tcp/127.0.0.1:1"))
     assert access.Grant.from_json(g.to_json()) == g and g.plan_key == b""
+
+
+def test_mutual_tls_needs_a_client_certificate(tmp_path):
+    """With --mtls the simulator checks the client's certificate too: the agent with one is served,
+    a client that has the password and the CA but no certificate is refused."""
+    import threading
+
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+
+    from cosim.examples import example_observation, example_plan
+    from cosim.transport import ZenohAgentTransport, ZenohSimTransport
+
+    pki = _certificates(tmp_path / "pki")
+    ca = x509.load_pem_x509_certificate((tmp_path / "pki" / "ca.pem").read_bytes())
+    # the CA's key is not kept by _certificates: sign the client with a CA of its own, trusted by both
+    ca_key = ec.generate_private_key(ec.SECP256R1())
+    now = datetime.datetime.now(datetime.timezone.utc)
+    name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "client CA")])
+    client_ca = (x509.CertificateBuilder().subject_name(name).issuer_name(name).public_key(ca_key.public_key())
+                 .serial_number(x509.random_serial_number()).not_valid_before(now - datetime.timedelta(minutes=5))
+                 .not_valid_after(now + datetime.timedelta(days=1))
+                 .add_extension(x509.BasicConstraints(ca=True, path_length=None), critical=True)
+                 .sign(ca_key, hashes.SHA256()))
+    key = ec.generate_private_key(ec.SECP256R1())
+    cert = (x509.CertificateBuilder().subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "agent")]))
+            .issuer_name(name).public_key(key.public_key()).serial_number(x509.random_serial_number())
+            .not_valid_before(now - datetime.timedelta(minutes=5)).not_valid_after(now + datetime.timedelta(days=1))
+            .add_extension(x509.SubjectAlternativeName([x509.DNSName("agent")]), critical=False)
+            .sign(ca_key, hashes.SHA256()))
+    both = tmp_path / "both-cas.pem"
+    both.write_bytes(ca.public_bytes(serialization.Encoding.PEM) + client_ca.public_bytes(serialization.Encoding.PEM))
+    (tmp_path / "agent.pem").write_bytes(cert.public_bytes(serialization.Encoding.PEM))
+    (tmp_path / "agent.key").write_bytes(key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                                           serialization.NoEncryption()))
+    sim = ZenohSimTransport("t-mtls", tls=TlsFiles(pki.certificate, pki.key, str(both), mutual=True))
+    try:
+        grant = sim.grant("agent")
+        with pytest.raises(Exception, match="connect"):  # password and CA, no certificate
+            _open(access.client_config(sim.endpoint, grant.credential(), TlsFiles(ca=str(both))))
+        agent = ZenohAgentTransport("t-mtls", sim.endpoint, grant,
+                                    TlsFiles(str(tmp_path / "agent.pem"), str(tmp_path / "agent.key"), str(both), True))
+        th = threading.Thread(target=agent.serve, args=(lambda o: example_plan(o.run_id, o.step),),
+                              kwargs={"idle_timeout_s": 5.0, "max_observations": 1})
+        th.start()
+        assert sim.wait_agent_ready(10.0)
+        obs = example_observation("raw", 64, 48)
+        obs.run_id = "t-mtls"
+        plan = sim.request_plan(obs, 5.0)
+        th.join(10.0)
+        agent.close()
+        assert plan is not None and plan.step == obs.step and sim.decoder.rejected_total == 0
+    finally:
+        sim.close()
