@@ -54,6 +54,29 @@ def _normal_car_lanes(nm: NetMap) -> list[str]:
     return sorted(l for l, ln in nm.lanes.items() if ln.function == "normal" and ln.allows_car)
 
 
+def offered(nm: NetMap) -> dict[str, int]:
+    """How many places of a net each command kind can start from (0: the net cannot ground it),
+    counted the way `plan_scenario` picks them: what `towns list --net` shows."""
+    lanes = _normal_car_lanes(nm)
+    out = {"keep_lane": sum(nm.lanes[l].length_m >= 90 for l in lanes)}
+    for kind, step in (("lane_left", 1), ("lane_right", -1)):
+        out[kind] = sum(nm.lanes[l].length_m >= 100 and any(
+            nm.lanes[o].index == nm.lanes[l].index + step for o in nm.car_lanes_of_edge(nm.lanes[l].edge_id))
+            for l in lanes)
+    for kind, dirs in TURN_DIRS.items():
+        out[kind] = sum(any(lk.direction in dirs for lk in nm.successors(l))
+                        and len({lk.direction for lk in nm.successors(l)}) > (0 if kind == "straight" else 1)
+                        for l in lanes)
+    out["stop_bus_stop"] = len(nm.bus_stops)
+    out["park_area"] = len(nm.parking_areas)
+    out["park_behind"] = sum(pa.capacity >= 3 for pa in nm.parking_areas.values())
+    for poi in nm.pois.values():
+        for kind in ("stop_at", "slow_at"):
+            key = f"{kind}:{poi.type}"
+            out[key] = out.get(key, 0) + 1
+    return out
+
+
 def _spawn_before(nm, lane, pos, rng, kind) -> tuple[str, float, list[str]]:
     back = float(rng.uniform(*SPAWN_BACK_M))
     up = upstream(nm, lane, pos, back)

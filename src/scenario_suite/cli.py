@@ -26,6 +26,28 @@ def cmd_towns(args) -> int:
     from sumo_scenarios.netmap import load_netmap
     from sumo_scenarios.towns import town_source
 
+    if args.action == "list" and args.net:  # what a user's net offers, and what it cannot ground
+        from cosim.scenario import offered
+
+        town = resolve_town(None, args.net, tuple(args.additional))
+        nm = load_netmap(town)
+        kinds = offered(nm)
+        row = {"name": town.name, "net": str(town.net_file), "edges": len(nm.edges_lanes),
+               "car_lanes": sum(1 for l in nm.lanes.values() if l.function == "normal" and l.allows_car),
+               "traffic_lights": len(nm.tl_junctions), "bus_stops": len(nm.bus_stops),
+               "parking_areas": len(nm.parking_areas), "commands": kinds}
+        if args.json:
+            print(json.dumps(row, indent=2))
+        else:
+            print(f"{row['name']}: {row['edges']} edges, {row['car_lanes']} car lanes, {row['traffic_lights']} "
+                  f"signalised junctions, {row['bus_stops']} bus stops, {row['parking_areas']} parking areas")
+            print("can ground: " + ", ".join(f"{k} ({v})" for k, v in kinds.items() if v))
+            missing = [k for k, v in kinds.items() if not v]
+            if missing:
+                print("cannot ground: " + ", ".join(missing))
+            if not any(k.startswith("stop_at:") for k in kinds):
+                print("no POIs: stop at / slow down at a cafe, food stall or gas station cannot be grounded")
+        return 0
     if args.action == "list":
         rows = []
         for name in list_town_names():

@@ -61,3 +61,16 @@ def test_suite_nets_are_validated(tmp_path):
         f.write_text(base + body)
         with pytest.raises(SuiteError, match=msg):
             load_suite(f)
+
+
+def test_towns_list_shows_what_a_net_offers(capsys):
+    import json
+
+    assert main(["towns", "list", "--net", str(NETS["drt"]), "--additional", str(GAME / "DRT" / "drtstops.xml"),
+                 "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)
+    assert row["edges"] > 8000 and row["bus_stops"] == 8 and row["commands"]["stop_bus_stop"] == 8
+    assert row["commands"]["park_area"] == 0 and row["commands"]["turn_left"] > 0
+    assert main(["towns", "list", "--net", str(NETS["ingolstadt"])]) == 0
+    out = capsys.readouterr().out
+    assert "cannot ground: stop_bus_stop, park_area, park_behind" in out
