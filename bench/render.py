@@ -2,6 +2,8 @@
 
 The scene is a real one: grid town, medium traffic after a 30 s warm-up; the ego pose moves
 along its lane from frame to frame so culling and clipping vary as they do in an episode.
+In the same run, a city net from the eclipse-sumo wheel (the OSM-derived DRT net, 8109 edges)
+at 640x480, day and night, with its ratio to the grid town (target: within 2x).
 """
 from __future__ import annotations
 
@@ -38,6 +40,23 @@ def main() -> None:
                 out[key] = round(1.0 / statistics.median(ts), 1)
     out["target_fps_640x480"] = 300
     out["meets_target"] = out["fps_640x480_day"] >= 300
+    import sumo
+
+    drt = Path(sumo.SUMO_HOME) / "tools" / "game" / "DRT" / "osm.net.xml"
+    city = TownAssets.load(None, str(drt))
+    cv = preview(city, "Keep the lane", "medium", "day", seed=3, warmup_s=30.0)
+    cx, cy, cyaw = cv.pose
+    cposes = [(cx + d * math.cos(cyaw), cy + d * math.sin(cyaw), cyaw) for d in range(0, 40)]
+    out["city_net"] = {"net": "DRT/osm.net.xml", "edges": len(city.netmap.edges_lanes),
+                       "vehicles_in_scene": len(cv.vehicles)}
+    for look in ("day", "night"):
+        r = Renderer(city.scene, CameraModel.front(640, 480), look, seed=0)
+        i = iter(range(10**9))
+        ts = timed(lambda: r.render(cposes[next(i) % len(cposes)], cv.vehicles, {}), 300)
+        fps = round(1.0 / statistics.median(ts), 1)
+        out["city_net"][f"fps_640x480_{look}"] = fps
+        out["city_net"][f"ratio_to_grid_{look}"] = round(fps / out[f"fps_640x480_{look}"], 3)
+    out["city_net"]["within_2x"] = min(out["city_net"]["ratio_to_grid_day"], out["city_net"]["ratio_to_grid_night"]) >= 0.5
     emit("render", **out)
 
 

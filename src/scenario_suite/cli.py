@@ -330,9 +330,14 @@ def cmd_dataset(args) -> int:
         from scenario_suite.dataset.make import DatasetRequest, make_dataset
 
         base = DatasetRequest()
+        towns = _names(args.towns, base.towns)
+        net = str(Path(args.net).resolve()) if args.net else ""
+        if net:  # one place: the user's net, named by its file
+            towns = (Path(net).name.split(".net.xml")[0],)
         req = DatasetRequest(train=args.train, val=args.val, seed=args.seed, width_px=args.width,
-                             height_px=args.height, towns=_names(args.towns, base.towns),
-                             traffic=_names(args.traffic, base.traffic), looks=_names(args.looks, base.looks))
+                             height_px=args.height, towns=towns,
+                             traffic=_names(args.traffic, base.traffic), looks=_names(args.looks, base.looks),
+                             net=net, additional=tuple(str(Path(a).resolve()) for a in args.additional))
         m = make_dataset(args.dir, req, workers=args.workers, force=args.force, progress=not args.quiet)
         c = m["counts"]
         print(json.dumps({"train": c["train"]["frames"], "val": c["val"]["frames"],
@@ -551,6 +556,8 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--width", type=int, default=640)
     ds.add_argument("--height", type=int, default=480)
     ds.add_argument("--towns", help="comma-separated towns (default: all six)")
+    ds.add_argument("--net", help="make: drive on your own SUMO net instead of the towns")
+    ds.add_argument("--additional", action="append", default=[], help="make: additional file(s) for --net")
     ds.add_argument("--traffic", help="comma-separated densities (default: empty,light,medium,dense)")
     ds.add_argument("--looks", help="comma-separated looks (default: day,dusk,night,fog,rain)")
     ds.add_argument("--force", action="store_true", help="replace a folder that holds another dataset")

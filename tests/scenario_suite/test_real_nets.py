@@ -74,3 +74,15 @@ def test_towns_list_shows_what_a_net_offers(capsys):
     assert main(["towns", "list", "--net", str(NETS["ingolstadt"])]) == 0
     out = capsys.readouterr().out
     assert "cannot ground: stop_bus_stop, park_area, park_behind" in out
+
+
+def test_a_small_dataset_made_on_a_real_net_passes_its_check(tmp_path, capsys):
+    out = tmp_path / "drt"
+    assert main(["dataset", "make", "--out", str(out), "--net", str(NETS["drt"]), "--additional",
+                 str(GAME / "DRT" / "drtstops.xml"), "--train", "16", "--val", "4", "--workers", "2", "--quiet"]) == 0
+    assert main(["dataset", "check", str(out), "--quiet"]) == 0
+    assert "0 bad records" in capsys.readouterr().out
+    import json
+
+    recs = [json.loads(x) for x in (out / "train" / "index.jsonl").read_text().splitlines()]
+    assert len(recs) == 16 and {r["town"] for r in recs} == {"osm"}

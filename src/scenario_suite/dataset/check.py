@@ -34,14 +34,14 @@ class CheckReport:
 
 
 @lru_cache(maxsize=8)
-def _drivable(town: str):
+def _drivable(town: str, net: str = "", additional: tuple[str, ...] = ()):
     from cosim.episode import TownAssets
     from cosim.scene import DrivableArea
 
-    return DrivableArea(TownAssets.load(town).scene)
+    return DrivableArea(TownAssets.load(None if net else town, net or None, additional).scene)
 
 
-def check_record(split_dir: Path, rec: dict) -> list[str]:
+def check_record(split_dir: Path, rec: dict, net: str = "", additional: tuple[str, ...] = ()) -> list[str]:
     """Reasons a record is bad (empty when it is good)."""
     errs = schema_errors(rec)
     if errs:
@@ -54,7 +54,7 @@ def check_record(split_dir: Path, rec: dict) -> list[str]:
         errs.append(f"frame is {img.shape[1]}x{img.shape[0]}, camera says {cam.width_px}x{cam.height_px}")
     pose = (rec["ego_world"]["x_m"], rec["ego_world"]["y_m"], rec["ego_world"]["yaw_rad"])
     try:
-        drivable = _drivable(rec["town"])
+        drivable = _drivable(rec["town"], net, tuple(additional))
     except Exception as e:  # a town that no longer exists is a bad record, not a crash
         return errs + [f"town {rec['town']!r} cannot be loaded: {e}"]
     for i, c in enumerate(rec["commands"]):
@@ -94,6 +94,8 @@ def check_dataset(root: str | Path, progress: bool = False) -> CheckReport:
     if not root.is_dir():
         raise FileNotFoundError(f"no dataset folder {root}")
     manifest = read_manifest(root)
+    req = manifest.get("request", {})
+    net, additional = req.get("net", ""), tuple(req.get("additional", ()))  # a dataset made on a user's net
     rep = CheckReport()
     for split in SPLITS:
         recs = read_index(root / split)
@@ -111,7 +113,7 @@ def check_dataset(root: str | Path, progress: bool = False) -> CheckReport:
             seen.add(rid)
             if isinstance(rec, dict) and rec.get("split") != split:
                 rep.bad.append((rid, f"split field {rec.get('split')!r} in the {split} index"))
-            for reason in (check_record(root / split, rec) if isinstance(rec, dict) else ["not an object"]):
+            for reason in (check_record(root / split, rec, net, additional) if isinstance(rec, dict) else ["not an object"]):
                 rep.bad.append((rid, reason))
         want = manifest.get("request", {}).get(split)
         if want is not None and want != len(recs):

@@ -80,6 +80,8 @@ class DriveSpec:
     seed: int
     width_px: int = 640
     height_px: int = 480
+    net: str = ""  # a user's net (then `town` is its name)
+    additional: tuple[str, ...] = ()
 
     @property
     def name(self) -> str:
@@ -342,7 +344,8 @@ def record_drive(spec: DriveSpec, assets: TownAssets, rules: LabelRules = LabelR
         command = DRIVE_COMMANDS[i]
         rec = Recorder(spec, assets, rules, np.random.default_rng(np.random.SeedSequence([spec.seed, 11, attempt])),
                        command)
-        cfg = EpisodeConfig(town=spec.town, command=command, traffic=spec.traffic, weather=spec.look,
+        cfg = EpisodeConfig(town=spec.town, net=spec.net or None, additional=spec.additional,
+                            net_name=spec.town if spec.net else "", command=command, traffic=spec.traffic, weather=spec.look,
                             seed=int(spec.seed + 1000003 * attempt) % (2**31 - 1), width_px=spec.width_px,
                             height_px=spec.height_px, max_sim_s=max_sim_s, run_id=f"ds-{spec.split}-{spec.name}",
                             strip_frames=0, strip_every_s=1e9)

@@ -46,6 +46,8 @@ class DatasetRequest:
     towns: tuple[str, ...] = ("grid", "arterial", "highway", "suburb", "village", "downtown")
     traffic: tuple[str, ...] = DENSITIES
     looks: tuple[str, ...] = ("day", "dusk", "night", "fog", "rain")
+    net: str = ""  # a user's net instead of the towns (towns then holds its one name)
+    additional: tuple[str, ...] = ()
 
     def size(self, split: str) -> int:
         return self.train if split == "train" else self.val
@@ -59,7 +61,12 @@ class DatasetRequest:
                 raise DatasetError(f"--{split} must be a positive number of frames, not {self.size(split)}")
         if self.width_px < 64 or self.height_px < 48:
             raise DatasetError(f"frames of {self.width_px}x{self.height_px} are too small (at least 64x48)")
-        check_names(self.towns, list_town_names(), "town", DatasetError)
+        if self.net:
+            for f in (self.net, *self.additional):
+                if not Path(f).is_file():
+                    raise DatasetError(f"net or additional file not found: {f}")
+        else:
+            check_names(self.towns, list_town_names(), "town", DatasetError)
         check_names(self.traffic, DENSITIES, "traffic density", DatasetError)
         check_names(self.looks, LOOK_NAMES, "look", DatasetError)
         if not (self.towns and self.traffic and self.looks):
@@ -74,14 +81,14 @@ def drive_spec(req: DatasetRequest, split: str, i: int) -> DriveSpec:
     seed = int(np.random.SeedSequence([req.seed, SPLIT_CODE[split], i]).generate_state(1)[0] % (2**31 - 1))
     return DriveSpec(split, i, req.towns[i % len(req.towns)],
                      req.traffic[(i // len(req.towns)) % len(req.traffic)], req.looks[i % len(req.looks)], seed,
-                     req.width_px, req.height_px)
+                     req.width_px, req.height_px, req.net, tuple(req.additional))
 
 
 @lru_cache(maxsize=8)
-def _assets(town: str):
+def _assets(town: str, net: str = "", additional: tuple[str, ...] = ()):
     from cosim.episode import TownAssets
 
-    return TownAssets.load(town)
+    return TownAssets.load(None if net else town, net or None, additional)
 
 
 def _worker_init() -> None:
@@ -99,7 +106,7 @@ def run_drive(root: Path, spec: DriveSpec, rules: LabelRules) -> dict:
     final = drive_dir(root, spec)
     if (final / "drive.json").is_file():
         return json.loads((final / "drive.json").read_text())
-    rec = record_drive(spec, _assets(spec.town), rules)
+    rec = record_drive(spec, _assets(spec.town, spec.net, spec.additional), rules)
     tmp = final.parent / f".tmp-{spec.name}-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
