@@ -253,8 +253,10 @@ class Renderer:
             radii = np.array([np.max(np.hypot(*(p - p.mean(0)).T)) for p in polys])
         else:
             verts, offs, centres, radii = np.zeros((0, 2)), np.zeros(1, int), np.zeros((0, 2)), np.zeros(0)
+        lens = np.diff(offs)
         return {"layer": layer, "verts": np.column_stack([verts, np.zeros(len(verts))]), "offs": offs,
-                "centres": centres, "radii": radii, "far": far_m}
+                "lens": lens, "poly_of": np.repeat(np.arange(len(lens)), lens), "centres": centres, "radii": radii,
+                "far": far_m}
 
     def _precompute(self):
         cam, lk = self.cam, self.look
@@ -321,15 +323,25 @@ class Renderer:
     def _project_polys(self, packed: dict, M, t, cam_xy) -> list[np.ndarray]:
         if len(packed["centres"]) == 0:
             return []
-        near = np.hypot(*(packed["centres"] - cam_xy).T) - packed["radii"] < packed["far"]
+        c, r = packed["centres"], packed["radii"]
+        near = np.hypot(*(c - cam_xy).T) - r < packed["far"]
+        # and inside the view: a ground polygon lies within its circle, and a ground point r away moves
+        # at most r in camera x and z, so these tests drop only polygons no pixel of the frame shows
+        K, W = self.cam.K, self.cam.width_px
+        zc = c @ M[2, :2] + t[2]
+        xc = c @ M[0, :2] + t[0]
+        near &= (zc + r >= NEAR_M) & (np.abs(xc) - r <= max(K[0, 2], W - K[0, 2]) / K[0, 0] * (zc + r))
         if not near.any():
             return []
-        P = packed["verts"] @ M.T + t
-        offs = packed["offs"]
+        # only the vertices of polygons within range are projected: a city net's layer holds tens of
+        # thousands of them, a few hundred of which the camera can see
+        keep = np.flatnonzero(near)
+        P = packed["verts"][near[packed["poly_of"]]] @ M.T + t
+        offs = np.concatenate([[0], np.cumsum(packed["lens"][keep])])
+        near = np.ones(len(keep), bool)
         z = P[:, 2]
         zmin = np.minimum.reduceat(z, offs[:-1])
         zmax = np.maximum.reduceat(z, offs[:-1])
-        K = self.cam.K
         zz = np.maximum(z, NEAR_M)[:, None]
         px = np.round(np.clip(P[:, :2] / zz * (K[0, 0], K[1, 1]) + K[:2, 2], -1e5, 1e5) * SCALE).astype(np.int32)
         out = [px[offs[i]:offs[i + 1]] for i in np.flatnonzero(near & (zmin >= NEAR_M))]
