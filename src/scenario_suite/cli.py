@@ -26,6 +26,17 @@ def cmd_towns(args) -> int:
     from sumo_scenarios.netmap import load_netmap
     from sumo_scenarios.towns import town_source
 
+    if args.action == "import-osm":
+        from sumo_scenarios.osm_import import import_osm
+
+        if len(args.names) != 1 or not args.name:
+            raise SystemExit("towns import-osm FILE.osm[.gz] --name NAME")
+        town = import_osm(args.names[0], args.name, force=args.force)
+        print(f"imported {args.names[0]} as town {town.name!r}: {town.net_file} "
+              f"({len(town.additional_files)} additional files); sumocfg {town.sumocfg}")
+        print(f"what it offers: lego-drive towns list --net {town.net_file}"
+              + "".join(f" --additional {a}" for a in town.additional_files))
+        return 0
     if args.action == "list" and args.net:  # what a user's net offers, and what it cannot ground
         from cosim.scenario import offered
 
@@ -49,8 +60,10 @@ def cmd_towns(args) -> int:
                 print("no POIs: stop at / slow down at a cafe, food stall or gas station cannot be grounded")
         return 0
     if args.action == "list":
+        from sumo_scenarios.osm_import import osm_towns
+
         rows = []
-        for name in list_town_names():
+        for name in list_town_names() + [n for n in osm_towns() if n not in list_town_names()]:
             town = resolve_town(name)
             nm = load_netmap(town)
             kinds: dict[str, int] = {}
@@ -455,7 +468,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="cmd", required=True)
 
     t = sub.add_parser("towns", help="list, build or draw the towns")
-    t.add_argument("action", choices=["list", "build", "show"])
+    t.add_argument("action", choices=["list", "build", "show", "import-osm"],
+                   help="import-osm FILE.osm[.gz] --name NAME: an OpenStreetMap extract made into a town")
+    t.add_argument("--name", help="import-osm: the new town's name")
     t.add_argument("names", nargs="*")
     t.add_argument("--json", action="store_true")
     t.add_argument("--force", action="store_true", help="rebuild even if cached")

@@ -72,4 +72,10 @@ def resolve_town(name: str | None = None, net: str | Path | None = None,
         raise TownError("give a town name or --net FILE.net.xml")
     from sumo_scenarios.build import build_town
 
+    if name not in list_town_names():  # a town imported from OpenStreetMap into the cache
+        from sumo_scenarios.osm_import import load_osm_town, osm_towns
+
+        imported = osm_towns(cache_dir)
+        if name in imported:
+            return load_osm_town(imported[name])
     return build_town(town_source(name), cache_dir=cache_dir)

@@ -86,3 +86,35 @@ def test_a_small_dataset_made_on_a_real_net_passes_its_check(tmp_path, capsys):
 
     recs = [json.loads(x) for x in (out / "train" / "index.jsonl").read_text().splitlines()]
     assert len(recs) == 16 and {r["town"] for r in recs} == {"osm"}
+
+
+def test_an_osm_extract_imports_byte_identically_and_drives(tmp_path, monkeypatch, capsys):
+    """The wheel's spreewaldring.osm (a racing circuit: its car roads offer lane keeping, going
+    straight and two bus stops) through `towns import-osm`, twice; then 20 oracle episodes."""
+    import hashlib
+
+    monkeypatch.setenv("LEGO_DRIVE_CACHE", str(tmp_path / "cache"))
+    osm = GAME / "racing" / "spreewaldring.osm"
+    assert main(["towns", "import-osm", str(osm), "--name", "spreewald"]) == 0
+    folder = tmp_path / "cache" / "osm" / "spreewald"
+
+    def digests():
+        return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
+
+    first = digests()
+    assert main(["towns", "import-osm", str(osm), "--name", "spreewald", "--force"]) == 0
+    assert digests() == first and {"spreewald.net.xml", "spreewald.sumocfg", "town.json"} <= set(first)
+    assert main(["towns", "list"]) == 0 and "spreewald" in capsys.readouterr().out
+    assert main(["render", "--town", "spreewald", "--out", str(tmp_path / "f.png")]) == 0
+    from cosim.episode import TownAssets
+
+    assets = TownAssets.load("spreewald")
+    assert len(assets.netmap.bus_stops) == 2
+    cmds = ["Keep the lane", "Go straight at the intersection", "Stop at the bus stop"]
+    results = [run_episode(EpisodeConfig(town="spreewald", command=cmds[i % 3], seed=i),
+                           InProcTransport(make_agent("oracle")), assets) for i in range(20)]
+    assert not [r["error"] for r in results if r["termination"] == "error"]
+    assert sum(r["success"] for r in results) >= 17, [(r["command"], r["termination"]) for r in results]
+    capsys.readouterr()
+    assert main(["towns", "import-osm", str(osm), "--name", "grid"]) == 2
+    assert "built-in town" in capsys.readouterr().err
