@@ -115,6 +115,13 @@ def test_an_osm_extract_imports_byte_identically_and_drives(tmp_path, monkeypatc
                            InProcTransport(make_agent("oracle")), assets) for i in range(20)]
     assert not [r["error"] for r in results if r["termination"] == "error"]
     assert sum(r["success"] for r in results) >= 17, [(r["command"], r["termination"]) for r in results]
+    # a one-net suite on the imported town's files
+    suite_file = tmp_path / "one.toml"
+    suite_file.write_text(f'name = "one-net"\ncommands = ["Keep the lane", "Stop at the bus stop"]\nseeds = [0]\n'
+                          f'[[nets]]\nname = "spreewald"\nfile = "{folder / "spreewald.net.xml"}"\n'
+                          f'additional = ["{folder / "spreewald.stops.add.xml"}"]\n')
+    s = summarise(run_suite(load_suite(suite_file), tmp_path / "suite", workers=1, progress=False))
+    assert s["episodes"] == 2 and s["errors"] == 0 and s["success_rate"] == 1.0
     capsys.readouterr()
     assert main(["towns", "import-osm", str(osm), "--name", "grid"]) == 2
     assert "built-in town" in capsys.readouterr().err
