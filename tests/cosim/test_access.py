@@ -97,18 +97,21 @@ def test_a_monitor_sees_every_observation_and_status(town_assets):
     mon = box["mon"]
     seen: dict[str, list] = {}
     deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline and not any(getattr(m, "state", "") == "done" for m in seen.get("sim_status", [])):
-        try:
-            name, msg = mon.messages.get(timeout=0.2)
+    done_at = None
+    while time.monotonic() < deadline and (done_at is None or time.monotonic() < done_at + 0.5):
+        try:  # until the simulator's "done", and half a second more for what the agent sent last
+            name, msg = mon.messages.get(timeout=0.1)
         except Exception:
             continue
         seen.setdefault(name, []).append(msg)
+        if name == "sim_status" and msg.state == "done" and done_at is None:
+            done_at = time.monotonic()
     mon.close()
     assert r["termination"] != "error" and r["rejected_messages"] == 0
     assert [o.step for o in seen["observation"]] == box["sent"]
     assert [(s.sender, s.state) for s in seen["agent_status"]][:1] == [("agent", "ready")]
     assert seen["sim_status"][-1].state == "done"
-    assert len(seen["plan"]) >= len(box["sent"]) - 1  # the final observation's plan may come after the end
+    assert len(seen["plan"]) >= r["n_plans"] > 0  # every plan the simulator executed, and maybe one it did not
 
 
 def _certificates(folder, common_name="127.0.0.1"):
