@@ -110,12 +110,16 @@ class RunSecrets:
 
     def write_dictionary(self, folder: Path) -> Path:
         """The credentials file zenoh's usrpwd reads: user:password lines, readable by this user only."""
-        path = Path(folder) / "credentials.txt"
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        with os.fdopen(fd, "w") as f:
-            for c in (self.agent, self.monitor):
-                f.write(f"{c.user}:{c.password}\n")
-        return path
+        return write_private(Path(folder) / "credentials.txt",
+                             "".join(f"{c.user}:{c.password}\n" for c in (self.agent, self.monitor)))
+
+
+def write_private(path: Path, text: str) -> Path:
+    """Write `text` to a file created readable and writable by this user only (mode 0600)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    return path
 
 
 @dataclass(frozen=True)
@@ -278,6 +282,12 @@ def dump(config: dict, path: Path) -> Path:
 # -- plan signatures ----------------------------------------------------------------------------
 def sign(key: bytes, body: bytes) -> bytes:
     return PLAN_MAGIC + hmac.new(key, body, hashlib.sha256).digest() + body
+
+
+def body_of(blob: bytes) -> bytes:
+    """The plan inside a signed message, unchecked (for readers without the key: monitors)."""
+    head = len(PLAN_MAGIC) + TAG_BYTES
+    return blob[head:] if blob.startswith(PLAN_MAGIC) and len(blob) >= head else blob
 
 
 def verify(key: bytes, blob: bytes) -> tuple[bytes | None, str]:

@@ -240,6 +240,13 @@ def _ground_parking(cmd, scene, ego, path: _Path, vehicles) -> Goal:
     raise CommandError(f"no parking area on the road within {SEARCH_M:.0f} m ahead")
 
 
+def space_behind(x_m: float, y_m: float, yaw_rad: float, length_m: float, ego_length_m: float) -> np.ndarray:
+    """Where the ego's body centre parks behind a vehicle (centre x, y, heading, length): a gap of
+    `PARK_GAP_M` between them. In whatever frame the vehicle's pose is given."""
+    back = length_m / 2 + PARK_GAP_M + ego_length_m / 2
+    return np.array([x_m - back * math.cos(yaw_rad), y_m - back * math.sin(yaw_rad)])
+
+
 def _ground_behind(cmd, scene, ego, path: _Path, vehicles, allow_blocked: bool = False) -> Goal:
     cands = []
     for v in vehicles:
@@ -251,8 +258,7 @@ def _ground_behind(cmd, scene, ego, path: _Path, vehicles, allow_blocked: bool =
     if not cands:
         raise CommandError(f"no parked {cmd.target} within {SEARCH_M:.0f} m ahead")
     s, v = min(cands, key=lambda c: c[0])
-    back = v.length_m / 2 + PARK_GAP_M + ego.length_m / 2
-    c = np.array([v.x_m - back * math.cos(v.yaw_rad), v.y_m - back * math.sin(v.yaw_rad)])
+    c = space_behind(v.x_m, v.y_m, v.yaw_rad, v.length_m, ego.length_m)
     if not _in_bay(scene, c):
         # SUMO parks a vehicle that stops at the kerb (a bus at its stop) beside the lane: the
         # space behind it is on the lane, not on the verge beside it

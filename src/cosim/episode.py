@@ -151,7 +151,8 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     dataset recorder reads the world there (the agent never sees it).
     """
     wall0 = time.perf_counter()
-    result: dict = {"town": cfg.town if cfg.net is None else (cfg.net_name or Path(cfg.net).name), "command": cfg.command,
+    place = cfg.town if cfg.net is None else (cfg.net_name or Path(cfg.net).name)
+    result: dict = {"town": place, "command": cfg.command,
                     "traffic": cfg.traffic, "weather": cfg.weather, "seed": cfg.seed, "agent": agent_name,
                     "transport": transport_name, "success": False, "success_2m": False,
                     "final_goal_distance_m": None, "collisions": 0, "offroad": False, "termination": "error",
@@ -187,8 +188,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
               assets.scene)
         result["loop_wall_seconds"] = round(time.perf_counter() - loop0, 4)
     except CommandError as e:
-        where = f"net {cfg.net_name or Path(cfg.net).name}" if cfg.net else f"town {cfg.town}"
-        result["termination"], result["error"] = "error", f"command: {e} ({where})"
+        result["termination"], result["error"] = "error", f"command: {e} ({'net' if cfg.net else 'town'} {place})"
     except Exception as e:  # a broken episode is reported, never hidden
         result["termination"], result["error"] = "error", f"{type(e).__name__}: {e}"
         result["traceback"] = traceback.format_exc(limit=-4)

@@ -54,19 +54,26 @@ def _normal_car_lanes(nm: NetMap) -> list[str]:
     return sorted(l for l, ln in nm.lanes.items() if ln.function == "normal" and ln.allows_car)
 
 
+def start_lanes(nm: NetMap, kind: str, lanes: list[str] | None = None) -> list[str]:
+    """The lanes `plan_scenario` starts a lane keep, lane change or turn from (in id order), among
+    `lanes` (default: the net's normal car lanes)."""
+    lanes = _normal_car_lanes(nm) if lanes is None else lanes
+    if kind == "keep_lane":
+        return [l for l in lanes if nm.lanes[l].length_m >= 90]
+    if kind in ("lane_left", "lane_right"):
+        step = 1 if kind == "lane_left" else -1
+        return [l for l in lanes if nm.lanes[l].length_m >= 100 and any(
+            nm.lanes[o].index == nm.lanes[l].index + step for o in nm.car_lanes_of_edge(nm.lanes[l].edge_id))]
+    dirs = TURN_DIRS[kind]
+    return [l for l in lanes if any(lk.direction in dirs for lk in nm.successors(l))
+            and len({lk.direction for lk in nm.successors(l)}) > (0 if kind == "straight" else 1)]
+
+
 def offered(nm: NetMap) -> dict[str, int]:
     """How many places of a net each command kind can start from (0: the net cannot ground it),
     counted the way `plan_scenario` picks them: what `towns list --net` shows."""
     lanes = _normal_car_lanes(nm)
-    out = {"keep_lane": sum(nm.lanes[l].length_m >= 90 for l in lanes)}
-    for kind, step in (("lane_left", 1), ("lane_right", -1)):
-        out[kind] = sum(nm.lanes[l].length_m >= 100 and any(
-            nm.lanes[o].index == nm.lanes[l].index + step for o in nm.car_lanes_of_edge(nm.lanes[l].edge_id))
-            for l in lanes)
-    for kind, dirs in TURN_DIRS.items():
-        out[kind] = sum(any(lk.direction in dirs for lk in nm.successors(l))
-                        and len({lk.direction for lk in nm.successors(l)}) > (0 if kind == "straight" else 1)
-                        for l in lanes)
+    out = {k: len(start_lanes(nm, k, lanes)) for k in ("keep_lane", "lane_left", "lane_right", *TURN_DIRS)}
     out["stop_bus_stop"] = len(nm.bus_stops)
     out["park_area"] = len(nm.parking_areas)
     out["park_behind"] = sum(pa.capacity >= 3 for pa in nm.parking_areas.values())
@@ -87,10 +94,13 @@ def _spawn_before(nm, lane, pos, rng, kind) -> tuple[str, float, list[str]]:
     return up
 
 
-def _first_with_room(nm, stops: list, rng, kind):
-    """The first of `stops` (bus stops or parking areas, the drawn one first) with room to start before it."""
+def _first_with_room(nm, table: dict, rng, kind):
+    """One of `table`'s bus stops or parking areas, drawn from `rng`, or the next after it (in id
+    order) with room to start before it; with the spawn `_spawn_before` gives."""
+    ids = sorted(table)
+    first = int(rng.integers(len(ids)))
     why = None
-    for st in stops:
+    for st in (table[ids[(first + k) % len(ids)]] for k in range(len(ids))):
         try:
             return st, _spawn_before(nm, st.lane, st.start_m, rng, kind)
         except CommandError as e:
@@ -111,25 +121,21 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
     kind = cmd.kind
     target_id = ""
     if kind == "keep_lane":
-        cands = [l for l in lanes if nm.lanes[l].length_m >= 90]
+        cands = start_lanes(nm, kind, lanes)
         if not cands:
             raise CommandError("no lane of 90 m or more to keep")
         lane = cands[rng.integers(len(cands))]
         pos = float(rng.uniform(5.0, nm.lanes[lane].length_m - 50.0))
         route = straight_route(nm, lane)
     elif kind in ("lane_left", "lane_right"):
-        step = 1 if kind == "lane_left" else -1
-        cands = [l for l in lanes if nm.lanes[l].length_m >= 100 and any(
-            nm.lanes[o].index == nm.lanes[l].index + step for o in nm.car_lanes_of_edge(nm.lanes[l].edge_id))]
+        cands = start_lanes(nm, kind, lanes)
         if not cands:
             raise CommandError(f"this town has no road with a lane to the {kind.split('_')[1]}")
         lane = cands[rng.integers(len(cands))]
         pos = float(rng.uniform(5.0, nm.lanes[lane].length_m - 60.0))
         route = straight_route(nm, lane)
     elif kind in TURN_DIRS:
-        dirs = TURN_DIRS[kind]
-        cands = [l for l in lanes if any(lk.direction in dirs for lk in nm.successors(l))
-                 and len({lk.direction for lk in nm.successors(l)}) > (0 if kind == "straight" else 1)]
+        cands = start_lanes(nm, kind, lanes)
         if not cands:
             raise CommandError(f"no junction in this town allows {kind.replace('_', ' ')}")
         approach = cands[rng.integers(len(cands))]
@@ -138,19 +144,13 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
     elif kind == "stop_bus_stop":
         if not nm.bus_stops:
             raise CommandError("this net has no bus stops")
-        ids = sorted(nm.bus_stops)
-        first = int(rng.integers(len(ids)))
-        bs, (lane, pos, edges) = _first_with_room(nm, [nm.bus_stops[ids[(first + k) % len(ids)]] for k in range(len(ids))],
-                                                  rng, kind)
+        bs, (lane, pos, edges) = _first_with_room(nm, nm.bus_stops, rng, kind)
         route, target_id = edges + straight_route(nm, bs.lane)[1:], bs.id
         parked = [p for p in parked if p.bus_stop != bs.id]  # the stop itself is free
     elif kind in ("park_area", "park_behind"):
         if not nm.parking_areas:
             raise CommandError("this net has no parking areas")
-        ids = sorted(nm.parking_areas)
-        first = int(rng.integers(len(ids)))
-        pa, (lane, pos, edges) = _first_with_room(
-            nm, [nm.parking_areas[ids[(first + k) % len(ids)]] for k in range(len(ids))], rng, kind)
+        pa, (lane, pos, edges) = _first_with_room(nm, nm.parking_areas, rng, kind)
         route, target_id = edges + straight_route(nm, pa.lane)[1:], pa.id
         parked = [p for p in parked if p.parking_area != pa.id]
         n_lots = pa.capacity

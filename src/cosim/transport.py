@@ -12,7 +12,6 @@ Over zenoh the simulator's session is a router that only the run's own clients c
 """
 from __future__ import annotations
 
-import os
 import queue
 import re
 import shutil
@@ -103,6 +102,20 @@ def free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
+def _join(connect: str, grant: access.Grant | None, tls: access.TlsFiles | None, what: str):
+    """(config, session) of a client joining the simulator: with the grant's login, and TLS with the
+    grant's CA unless `tls` says otherwise."""
+    import zenoh
+
+    if tls is None and grant is not None and grant.ca_certificate:
+        tls = access.TlsFiles(ca=grant.ca_certificate)
+    config = access.client_config(connect, grant.credential() if grant else None, tls)
+    try:
+        return config, zenoh.open(access.to_zenoh(config))
+    except Exception as e:
+        raise TransportError(f"cannot join {what}: {e}") from None
+
+
 def _payload(sample) -> bytes:
     return sample.payload.to_bytes()
 
@@ -158,10 +171,7 @@ class ZenohSimTransport:
             return None
         path = Path(path) if path is not None else self._private / f"{role}.grant.json"
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        with os.fdopen(fd, "w") as f:
-            f.write(g.to_json())
-        return path
+        return access.write_private(path, g.to_json())
 
     def _on_plan(self, sample) -> None:
         """Checked as it arrives, so every forged plan is counted even if no step waits for it."""
@@ -228,21 +238,13 @@ class ZenohAgentTransport:
     def __init__(self, run_id: str, connect: str, grant: access.Grant | None = None,
                  tls: access.TlsFiles | None = None):
         """With a `grant` (the simulator's default) the agent authenticates and signs its plans."""
-        import zenoh
-
         self.run_id = check_run_id(run_id)
         self.k = keys(run_id)
         self.decoder = codec.Decoder()
         self._obs: queue.Queue[bytes] = queue.Queue()
         self._done = threading.Event()
         self.grant = grant
-        if tls is None and grant is not None and grant.ca_certificate:
-            tls = access.TlsFiles(ca=grant.ca_certificate)
-        self.config = access.client_config(connect, grant.credential() if grant else None, tls)
-        try:
-            self.session = zenoh.open(access.to_zenoh(self.config))
-        except Exception as e:
-            raise TransportError(f"cannot join the simulator at {connect}: {e}") from None
+        self.config, self.session = _join(connect, grant, tls, f"the simulator at {connect}")
         self._sub_obs = self.session.declare_subscriber(self.k["observation"], lambda s: self._obs.put(_payload(s)))
         self._sub_status = self.session.declare_subscriber(self.k["sim_status"], self._on_status)
         self._pub_plan = self.session.declare_publisher(self.k["plan"], express=True)
@@ -296,20 +298,12 @@ class ZenohMonitor:
     """
 
     def __init__(self, grant: access.Grant, tls: access.TlsFiles | None = None, on_message=None):
-        import zenoh
-
-        if tls is None and grant.ca_certificate:
-            tls = access.TlsFiles(ca=grant.ca_certificate)
         self.grant = grant
         self.k = keys(grant.run_id)
         self.decoder = codec.Decoder()
         self.messages: queue.Queue[tuple[str, object]] = queue.Queue()
         self.on_message = on_message
-        self.config = access.client_config(grant.endpoint, grant.credential(), tls)
-        try:
-            self.session = zenoh.open(access.to_zenoh(self.config))
-        except Exception as e:
-            raise TransportError(f"cannot join run {grant.run_id} at {grant.endpoint}: {e}") from None
+        self.config, self.session = _join(grant.endpoint, grant, tls, f"run {grant.run_id} at {grant.endpoint}")
         kinds = {self.k["observation"]: ("observation", Observation), self.k["plan"]: ("plan", Plan),
                  self.k["sim_status"]: ("sim_status", Status), self.k["agent_status"]: ("agent_status", Status),
                  self.k["events"]: ("event", EpisodeEvent)}
@@ -319,8 +313,8 @@ class ZenohMonitor:
     def _handler(self, name: str, typ: type):
         def on_sample(sample) -> None:
             raw = _payload(sample)
-            if name == "plan" and raw.startswith(access.PLAN_MAGIC):  # a monitor cannot check the tag, only read past it
-                raw = raw[len(access.PLAN_MAGIC) + access.TAG_BYTES:]
+            if name == "plan":  # a monitor cannot check the tag, only read past it
+                raw = access.body_of(raw)
             msg = self.decoder(raw, typ)
             if msg is None:
                 return

@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 import torch
 
-from cosim.annotate import PARK_GAP_M
+from cosim.annotate import space_behind
 from cosim.commands import MODE_OF_KIND, AtomicCommand
 from cosim.messages import GoalHint, Observation, Plan
 from lego_drive.agents.planner import PlannerAgent
@@ -122,8 +122,7 @@ def behind_named_vehicle(obs: Observation, target: str, goal_ego: np.ndarray, ga
     for o in obs.snapshot.obstacles:
         if not o.parked or o.cls not in classes or o.x_m <= 0.0:
             continue
-        back = o.length_m / 2 + PARK_GAP_M + ego.length_m / 2
-        p = np.array([o.x_m - back * math.cos(o.heading_rad), o.y_m - back * math.sin(o.heading_rad)])
+        p = space_behind(o.x_m, o.y_m, o.heading_rad, o.length_m, ego.length_m)
         d = float(np.hypot(*(p - goal_ego)))
         if d <= best_d:
             best, best_d = p, d
