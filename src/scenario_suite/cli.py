@@ -191,11 +191,10 @@ def _announce(sim, out: Path | None, remote_agent: bool) -> None:
     """How others join this run: a monitor always; the agent too when it runs elsewhere."""
     if sim.secrets is None:
         return
-    where = out if out is not None else None
-    mon = sim.write_grant("monitor", where / "monitor.grant.json" if where else None)
+    mon = sim.write_grant("monitor", out / "monitor.grant.json" if out else None)
     print(f"monitor this run (read-only): lego-drive monitor --join {mon}", flush=True)
     if remote_agent:
-        ag = sim.write_grant("agent", where / "agent.grant.json" if where else None)
+        ag = sim.write_grant("agent", out / "agent.grant.json" if out else None)
         print(f"waiting for the agent: copy {ag} to its machine over a private channel (it holds the run's "
               f"credentials and plan key), then run: lego-drive agent --join agent.grant.json --agent NAME", flush=True)
 

@@ -61,13 +61,12 @@ class Suite:
     def episodes(self) -> list[tuple[str, EpisodeConfig]]:
         from cosim.commands import parse_steps, step_spec
 
-        steps = {cmd: parse_steps(cmd) for cmd in self.commands} if self.robustness else {}
+        places = self.places()
+        steps = ({cmd: parse_steps(cmd) for *_, cmds in places for cmd in cmds} if self.robustness else {})
         out = []
-        combos = [(name, net, adds, cmd, traffic, weather, seed) for name, net, adds, cmds in self.places()
+        combos = [(name, net, adds, cmd, traffic, weather, seed) for name, net, adds, cmds in places
                   for cmd, traffic, weather, seed in itertools.product(cmds, self.traffic, self.weather, self.seeds)]
         for town, net, adds, cmd, traffic, weather, seed in combos:
-            if cmd not in steps and self.robustness:
-                steps[cmd] = parse_steps(cmd)
             eid = f"{town}|{cmd}|{traffic}|{weather}|{seed}"
             base = EpisodeConfig(town=town, net=net, additional=adds, net_name=town if net else "", command=cmd,
                                  traffic=traffic, weather=weather, seed=seed, max_sim_s=self.max_sim_s,
