@@ -140,7 +140,7 @@ def _ground_lane_change(cmd, scene, ego) -> Goal:
     ln = nm.lanes[ego.lane_id]
     if ego.lane_id.startswith(":"):
         raise CommandError("cannot change lanes inside a junction")
-    want = ln.index + (1 if cmd.kind == "lane_left" else -1)
+    want = ln.index + nm.left_index_step * (1 if cmd.kind == "lane_left" else -1)
     side = "left" if cmd.kind == "lane_left" else "right"
     target = next((l for l in nm.car_lanes_of_edge(ln.edge_id) if nm.lanes[l].index == want), None)
     if target is None:

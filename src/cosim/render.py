@@ -134,15 +134,16 @@ def _markings(scene: StaticScene):
         if not car:
             continue
         idx = sorted(car, key=lambda l: nm.lanes[l].index)
+        k_out = nm.kerb_sign  # lane 0's outer edge is the kerb; higher indices lie the other way
         for k, lid in enumerate(idx):
             ln = nm.lanes[lid]
-            left = geo.offset(ln.shape, ln.width_m / 2 - 0.1)
+            inner = geo.offset(ln.shape, -k_out * (ln.width_m / 2 - 0.1))
             if k + 1 < len(idx):
-                white += _dashes(left, 3.0, 6.0, 0.07)
+                white += _dashes(inner, 3.0, 6.0, 0.07)
             else:
-                white += _solid(left, 0.07)
+                white += _solid(inner, 0.07)
             if k == 0:
-                white += _solid(geo.offset(ln.shape, -(ln.width_m / 2 - 0.1)), 0.07)
+                white += _solid(geo.offset(ln.shape, k_out * (ln.width_m / 2 - 0.1)), 0.07)
     for ln in nm.lanes.values():
         if ln.function == "crossing":  # zebra stripes across the crossing's direction of travel
             total = geo.cumulative_length(ln.shape)[-1]
@@ -169,7 +170,8 @@ def _static_objects(scene: StaticScene) -> list[list[Box]]:
     for lm in scene.landmarks:
         if lm.kind == "bus_stop":
             ln = nm.lanes[lm.lane_id]
-            c = lm.centre + (ln.width_m / 2 + 1.6) * np.array([math.sin(lm.yaw_rad), -math.cos(lm.yaw_rad)])
+            kerb = nm.kerb_sign * np.array([-math.sin(lm.yaw_rad), math.cos(lm.yaw_rad)])
+            c = lm.centre + (ln.width_m / 2 + 1.6) * kerb
             objs.append([Box(c, 0.0, lm.yaw_rad, 4.0, 1.4, 2.5, (170, 140, 60), L.SHELTER),
                          Box(c + 2.6 * np.array([math.cos(lm.yaw_rad), math.sin(lm.yaw_rad)]), 0.0, lm.yaw_rad,
                              0.25, 0.25, 3.0, (20, 180, 230), L.SHELTER)])
@@ -202,11 +204,11 @@ def _static_objects(scene: StaticScene) -> list[list[Box]]:
             continue
         ln = nm.lanes[lane_id]
         sibs = nm.car_lanes_of_edge(ln.edge_id)
-        # a signalised bike, bus or tram lane gets no mast of its own; the car lanes' rightmost does
+        # a signalised bike, bus or tram lane gets no mast of its own; the car lanes' kerb-side one does
         if lane_id not in sibs or ln.index != min(nm.lanes[s].index for s in sibs):
             continue
         lk = next((k for k in tl_links if k.direction == "s"), tl_links[0])
-        p, h = nm.point_on_lane(lane_id, ln.length_m - 1.0, -(ln.width_m / 2 + 0.8))
+        p, h = nm.point_on_lane(lane_id, ln.length_m - 1.0, nm.kerb_sign * (ln.width_m / 2 + 0.8))
         objs.append([Box(p, 0.0, h, 0.18, 0.18, 3.2, (40, 40, 40), L.TRAFFIC_LIGHT),
                      Box(p, 3.2, h, 0.35, 0.35, 0.9, (25, 25, 25), L.TRAFFIC_LIGHT, tl=(lk.tl_id, lk.tl_index))])
     return objs

@@ -61,7 +61,7 @@ def start_lanes(nm: NetMap, kind: str, lanes: list[str] | None = None) -> list[s
     if kind == "keep_lane":
         return [l for l in lanes if nm.lanes[l].length_m >= 90]
     if kind in ("lane_left", "lane_right"):
-        step = 1 if kind == "lane_left" else -1
+        step = nm.left_index_step * (1 if kind == "lane_left" else -1)
         return [l for l in lanes if nm.lanes[l].length_m >= 100 and any(
             nm.lanes[o].index == nm.lanes[l].index + step for o in nm.car_lanes_of_edge(nm.lanes[l].edge_id))]
     dirs = TURN_DIRS[kind]
@@ -177,7 +177,8 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
                 s, d = geo.project(ln.shape, [(poi.x_m, poi.y_m)])
                 if 0.0 <= s[0] <= ln.length_m and abs(d[0]) <= 25.0 and _side_ok(d[0], cmd.side):
                     sibs = [nm.lanes[o].index for o in nm.car_lanes_of_edge(ln.edge_id)]
-                    if ln.index == (max(sibs) if d[0] > 0 else min(sibs)):  # kerb-side lane
+                    # the lane nearest the POI's side of the road
+                    if ln.index == (max(sibs) if (d[0] > 0) != nm.lefthand else min(sibs)):
                         cands.append((l, float(s[0]), poi.id))
         if not cands:
             where = f" on the {cmd.side}" if cmd.side else ""

@@ -72,7 +72,7 @@ def build_scene(nm: NetMap) -> StaticScene:
     for pa in nm.parking_areas.values():
         poly = nm.parking_polygon(pa)
         c, h = nm.point_on_lane(pa.lane, (pa.start_m + pa.end_m) / 2,
-                                -(nm.lanes[pa.lane].width_m / 2 + pa.width_m / 2))
+                                nm.kerb_sign * (nm.lanes[pa.lane].width_m / 2 + pa.width_m / 2))
         lms.append(LandmarkGeom(pa.id, "parking_area", c, h, poly, 0.0, pa.lane))
     for poi in nm.pois.values():
         c = np.array([poi.x_m, poi.y_m])

@@ -370,9 +370,11 @@ class World:
                     continue
                 poly, _, _ = centre_line(self.nm, sib, self._lane_pos, self.route, behind_m, ahead_m)
                 line = self._lane_line(sib, poly, pose)
-                (left if self.nm.lanes[sib].index > ln.index else right).append(line)
-        left.sort(key=lambda l: self.nm.lanes[l.lane_id].index)
-        right.sort(key=lambda l: -self.nm.lanes[l.lane_id].index)
+                step = (self.nm.lanes[sib].index - ln.index) * self.nm.left_index_step
+                (left if step > 0 else right).append(line)
+        # nearest first
+        left.sort(key=lambda l: self.nm.lanes[l.lane_id].index * self.nm.left_index_step)
+        right.sort(key=lambda l: -self.nm.lanes[l.lane_id].index * self.nm.left_index_step)
         road_left = ln.width_m / 2 + sum(l.width_m for l in left)
         road_right = -(ln.width_m / 2 + sum(l.width_m for l in right))
         return Snapshot(self.step_index, round(self.sim_time_s, 6),

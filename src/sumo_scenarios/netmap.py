@@ -91,6 +91,19 @@ class NetMap:
     tl_junctions: set[str] = field(default_factory=set)
     internal_next: dict[str, str] = field(default_factory=dict)  # internal lane -> next lane
     internal_prev: dict[str, str] = field(default_factory=dict)  # internal lane -> lane before it
+    # left-hand traffic (the net's `lefthand` attribute): lane 0 is still the kerb lane, but the kerb
+    # is on the driver's left and higher indices lie to the right
+    lefthand: bool = False
+
+    @property
+    def kerb_sign(self) -> float:
+        """Lateral direction (+1 left of travel, -1 right) from a lane toward the kerb."""
+        return 1.0 if self.lefthand else -1.0
+
+    @property
+    def left_index_step(self) -> int:
+        """How the lane index changes one lane to the driver's left."""
+        return -1 if self.lefthand else 1
 
     # -- derived geometry --------------------------------------------------------------
     def lane_polygon(self, lane_id: str, s0: float = 0.0, s1: float | None = None) -> np.ndarray:
@@ -105,17 +118,17 @@ class NetMap:
         return p[0] + lateral * n, float(h[0])
 
     def parking_polygon(self, pa: ParkingArea) -> np.ndarray:
-        """Footprint of the parking bays: a strip along the lane's right edge."""
+        """Footprint of the parking bays: a strip along the lane's kerb-side edge."""
         ln = self.lanes[pa.lane]
         centre = geo.sub_polyline(ln.shape, pa.start_m, pa.end_m)
-        inner = ln.width_m / 2
-        return np.vstack([geo.offset(centre, -inner), geo.offset(centre, -(inner + pa.width_m))[::-1]])
+        inner, k = ln.width_m / 2, self.kerb_sign
+        return np.vstack([geo.offset(centre, k * inner), geo.offset(centre, k * (inner + pa.width_m))[::-1]])
 
     def parking_lots(self, pa: ParkingArea) -> list[tuple[np.ndarray, float]]:
         """Centre and heading of every lot, rear to front."""
         ln = self.lanes[pa.lane]
         lot = (pa.end_m - pa.start_m) / max(pa.capacity, 1)
-        lat = -(ln.width_m / 2 + pa.width_m / 2)
+        lat = self.kerb_sign * (ln.width_m / 2 + pa.width_m / 2)
         return [self.point_on_lane(pa.lane, pa.start_m + (i + 0.5) * lot, lat) for i in range(pa.capacity)]
 
     def bus_stop_polygon(self, bs: BusStop) -> np.ndarray:
@@ -224,7 +237,8 @@ def load_netmap(town: Town) -> NetMap:
                                           _shape(j.get("shape")), j.get("type", ""))
     tl_junctions = {t.get("id") for t in root.iter("tlLogic")}
     nm = NetMap(lanes, links, junctions, edges_lanes, edge_to, tl_junctions=tl_junctions,
-                internal_next=internal_next, internal_prev=internal_prev)
+                internal_next=internal_next, internal_prev=internal_prev,
+                lefthand=root.get("lefthand", "false").lower() in ("true", "1"))
     for add in town.additional_files:
         _load_additional(nm, add)
     return nm

@@ -125,3 +125,66 @@ def test_an_osm_extract_imports_byte_identically_and_drives(tmp_path, monkeypatc
     capsys.readouterr()
     assert main(["towns", "import-osm", str(osm), "--name", "grid"]) == 2
     assert "built-in town" in capsys.readouterr().err
+
+
+def test_left_hand_traffic(tmp_path):
+    """The grid converted to left-hand traffic: lane 0 is the kerb lane on the driver's left, so "the
+    left lane" is a lower index, parking lies left of its lane, and the oracle still drives it."""
+    import subprocess
+
+    import numpy as np
+
+    from scenario_suite.suite import Suite
+    from sumo_scenarios import geometry as geo
+    from sumo_scenarios.netmap import load_netmap
+    from sumo_scenarios.towns import resolve_town
+
+    grid = resolve_town("grid", None, ())
+    lh = tmp_path / "grid-lh.net.xml"
+    subprocess.run([str(Path(sumo.SUMO_HOME) / "bin" / "netconvert"), "-s", str(grid.net_file), "--lefthand", "true",
+                    "-o", str(lh), "--no-warnings"], check=True, capture_output=True)
+    adds = tuple(str(a) for a in grid.additional_files)
+    nm = load_netmap(resolve_town(None, str(lh), adds))
+    assert nm.lefthand and nm.left_index_step == -1 and not load_netmap(grid).lefthand
+    pa = next(iter(nm.parking_areas.values()))
+    ln = nm.lanes[pa.lane]
+    _, d = geo.project(ln.shape, nm.parking_polygon(pa))
+    assert (d > 0).all()  # the bays lie left of their lane
+    suite = Suite(name="lh", towns=[], commands=["Switch to the left lane", "Switch to the right lane",
+                                                 "Park in the parking area", "Turn left at the next intersection"],
+                  seeds=[0, 1], nets=[{"file": str(lh), "name": "grid-lh", "additional": list(adds)}])
+    results = run_suite(suite, tmp_path / "run", workers=2, progress=False)
+    assert all(r["success"] for r in results), [(r["command"], r["termination"], r["error"]) for r in results]
+    for r in results:
+        if r["command_kind"] in ("lane_left", "lane_right"):
+            spawn, goal = nm.lanes[r["spawn"]["lane"]], nm.lanes[r["goal"]["lane"]]
+            step = -1 if r["command_kind"] == "lane_left" else 1
+            assert goal.index - spawn.index == step
+            _, d = geo.project(spawn.shape, [(r["goal"]["x_m"], r["goal"]["y_m"])])
+            assert (d[0] > 0) == (r["command_kind"] == "lane_left")
+
+
+def test_elevation_is_read_and_dropped(tmp_path):
+    """A net with z in every shape and junction (none in the wheel has elevation) maps to the same
+    plane geometry as the flat one."""
+    import re
+
+    import numpy as np
+
+    from sumo_scenarios.netmap import load_netmap
+    from sumo_scenarios.towns import resolve_town
+
+    grid = resolve_town("grid", None, ())
+
+    def with_z(m):
+        return 'shape="' + " ".join(f"{p},{0.02 * float(p.split(',')[0]):.2f}" for p in m.group(1).split()) + '"'
+
+    text = re.sub(r'shape="([^"]*)"', with_z, Path(grid.net_file).read_text())
+    elev = tmp_path / "grid-z.net.xml"
+    elev.write_text(re.sub(r'(<junction [^>]*?y="[-0-9.]+")', r'\1 z="3.00"', text))
+    flat, hilly = load_netmap(grid), load_netmap(resolve_town(None, str(elev), ()))
+    assert flat.lanes.keys() == hilly.lanes.keys()
+    assert all(np.allclose(flat.lanes[k].shape, hilly.lanes[k].shape) for k in flat.lanes)
+    r = run_episode(EpisodeConfig(net=str(elev), additional=tuple(map(str, grid.additional_files)),
+                                  command="Switch to the left lane", seed=1), InProcTransport(make_agent("oracle")))
+    assert r["success"], (r["termination"], r["error"])
