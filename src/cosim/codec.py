@@ -20,7 +20,7 @@ from cosim.camera import CameraModel
 
 MAX_PAYLOAD_BYTES = 32 * 1024 * 1024
 MAX_LIST_LEN = 4096
-MESSAGE_TYPES = {cls.__name__: cls for cls in (m.Observation, m.Plan, m.EpisodeEvent, m.Status)}
+MESSAGE_TYPES = {cls.__name__: cls for cls in (m.Observation, m.Plan, m.EpisodeEvent, m.Status, m.Progress)}
 ALLOWED_DTYPES = {"float64", "float32", "int64", "int32", "uint8", "bool"}
 
 

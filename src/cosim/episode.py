@@ -19,9 +19,10 @@ import numpy as np
 from cosim.annotate import SLOW_SUCCESS_MPS, EgoOnMap, Goal, ground
 from cosim.camera import CameraModel
 from cosim.commands import PAPER_TYPE, AtomicCommand, CommandError, parse_step_spec, parse_steps, step_spec
+from cosim.infractions import BLOCKED_AFTER_S, BlockedClock, Infractions, driving_score, route_completion
 from cosim.controller import TrackingController, WorldPlan, bicycle_step
 from cosim.messages import TURNS, EpisodeEvent, GoalHint, Observation, Plan
-from cosim.render import Renderer
+from cosim.render import RenderCache, Renderer
 from cosim.route import route_with_turn
 from cosim.scenario import plan_steps
 from cosim.scene import StaticScene, build_scene
@@ -35,7 +36,9 @@ from sumo_scenarios.towns import Town, resolve_town
 SEED_STREAMS = ("scenario", "demand", "sumo", "render")
 # result fields that measure the machine, not the episode: excluded when results are compared
 TIMING_KEYS = ("wall_seconds", "loop_wall_seconds", "mean_plan_ms", "plan_ms_p50", "plan_ms_p99")
-TERMINATIONS = ("goal_reached", "timeout", "collision", "agent_timeout", "refused", "step_ungroundable", "error")
+# "blocked": no progress for infractions.BLOCKED_AFTER_S; "crash": the suite's worker or agent died
+TERMINATIONS = ("goal_reached", "timeout", "collision", "blocked", "agent_timeout", "refused", "step_ungroundable",
+                "error", "crash")
 SUCCESS_RADIUS_M = 3.0
 STOPPED_MPS = 0.1
 STOPPED_FOR_S = 1.0
@@ -70,6 +73,38 @@ class EpisodeConfig:
     strip_frames: int = 6
     strip_every_s: float = 2.0  # how often a frame is kept for the strip when the agent reads none
 
+    def validate(self) -> "EpisodeConfig":
+        """Raise ConfigError naming the first field out of range (before anything starts)."""
+        from cosim.looks import LOOK_NAMES
+        from cosim.transport import TransportError, check_run_id
+        from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
+
+        def need(ok: bool, name: str, expected: str) -> None:
+            if not ok:
+                raise ConfigError(f"{name} = {getattr(self, name)!r}: expected {expected}")
+
+        try:
+            check_run_id(self.run_id)
+        except TransportError as e:
+            raise ConfigError(f"run_id: {e}") from None
+        for name in ("max_sim_s", "agent_timeout_s", "replan_every_s"):
+            v = getattr(self, name)
+            need(isinstance(v, (int, float)) and math.isfinite(v) and v > 0, name, "a number of seconds > 0")
+        need(math.isfinite(self.plan_latency_s) and self.plan_latency_s >= 0, "plan_latency_s", "seconds >= 0")
+        need(math.isfinite(self.warmup_s) and self.warmup_s >= 0, "warmup_s", "seconds >= 0")
+        need(isinstance(self.seed, int) and 0 <= self.seed < 2**63, "seed", "an integer >= 0")
+        need(16 <= self.width_px <= 8192 and 16 <= self.height_px <= 8192, "width_px", "16..8192 pixels (and height)")
+        need(self.traffic in DENSITIES_VEH_PER_LANE_KM, "traffic", f"one of {', '.join(DENSITIES_VEH_PER_LANE_KM)}")
+        need(self.weather in LOOK_NAMES, "weather", f"one of {', '.join(LOOK_NAMES)}")
+        need(self.image_encoding in ("jpeg", "raw"), "image_encoding", "jpeg or raw")
+        need(1 <= self.jpeg_quality <= 100, "jpeg_quality", "1..100")
+        need(bool(self.command.strip()), "command", "some text")
+        return self
+
+
+class ConfigError(ValueError):
+    pass
+
 
 @dataclass
 class TownAssets:
@@ -78,6 +113,11 @@ class TownAssets:
     town: Town
     netmap: NetMap
     scene: StaticScene
+    render_cache: RenderCache | None = None  # the renderers' shared geometry and backgrounds
+
+    def __post_init__(self):
+        if self.render_cache is None:
+            self.render_cache = RenderCache(self.scene)
 
     @staticmethod
     def load(name: str | None = None, net: str | None = None, additional=()) -> "TownAssets":
@@ -103,6 +143,7 @@ class EpisodeTrace:
     frames: list = field(default_factory=list)  # (step, image, ego pose): masks are drawn when needed
     plans: list = field(default_factory=list)  # world xy of each plan
     predicted: dict = field(default_factory=dict)  # observation step -> (goal mask PNG, goal x, y in its ego frame)
+    vehicles: list = field(default_factory=list)  # the other vehicles at the end
 
 
 def _encode_image(img: np.ndarray, encoding: str, quality: int) -> bytes:
@@ -144,11 +185,14 @@ def _metrics(trace: EpisodeTrace, goal: Goal | None = None) -> dict:
 
 def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets | None = None,
                 out_dir: Path | None = None, on_observation=None, agent_name: str = "",
-                transport_name: str = "", on_step=None) -> dict:
+                transport_name: str = "", on_step=None, pictures: str = "all", video: bool = False) -> dict:
     """Run one episode and return its result (also written to `out_dir`/result.json).
 
     `on_step(world, renderer, goal)`, if given, is called after every simulation step: the
-    dataset recorder reads the world there (the agent never sees it).
+    dataset recorder and live monitors read the world there (the agent never sees it).
+    `pictures`: "all" writes result, config and pictures to `out_dir`; "failed" only for an
+    episode that did not succeed (a suite's choice); "none" only result.json and config.json.
+    `video`: also `out_dir`/episode.mp4 (cosim.video), one frame per simulation step.
     """
     wall0 = time.perf_counter()
     place = cfg.town if cfg.net is None else (cfg.net_name or Path(cfg.net).name)
@@ -161,6 +205,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     world = None
     goal = None
     renderer = None
+    vid = None
     try:
         steps = episode_steps(cfg)
         cmd = steps[0]
@@ -168,23 +213,23 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
         result.update(command_kind=cmd.kind, paper_type="III" if composite else PAPER_TYPE[cmd.kind], mode=cmd.mode,
                       steps=[step_spec(c) for c in steps], steps_completed=0)
         assets = assets or TownAssets.load(cfg.town if cfg.net is None else None, cfg.net, cfg.additional)
-        rng = seed_streams(cfg.seed)
-        scen = plan_steps(assets.scene, steps, rng["scenario"])
-        trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], cfg.warmup_s + cfg.max_sim_s + 10.0)
-        world = World(assets.town, assets.scene, workdir=out_dir)
-        world.start(routes_xml(assets.netmap, trips, scen.parked), int(rng["sumo"].integers(2**31 - 1)))
-        world.warmup(cfg.warmup_s)
-        world.spawn_ego(scen.spawn_lane, scen.spawn_pos_m, scen.spawn_speed_mps, scen.route)
-        goal = _ground_with_room(cmd, assets.scene, world)
-        if cfg.goal_hint:  # an agent without the hint chooses its own way at junctions (Plan.turn)
-            world.route = goal.route
-        result["spawn"] = {"lane": scen.spawn_lane, "pos_m": round(scen.spawn_pos_m, 3)}
+        st = start_episode(cfg, assets, steps, out_dir)
+        world, goal, camera, renderer = st.world, st.goal, st.camera, st.renderer
+        result["spawn"] = {"lane": st.spawn_lane, "pos_m": round(st.spawn_pos_m, 3)}
         result["goal"] = {"x_m": round(float(goal.point[0]), 3), "y_m": round(float(goal.point[1]), 3),
                           "lane": goal.lane_id, "landmark": goal.landmark_id}
-        camera = CameraModel.front(cfg.width_px, cfg.height_px)
-        renderer = Renderer(assets.scene, camera, cfg.weather, seed=int(rng["render"].integers(2**31 - 1)))
+        stepped = on_step
+        if video and out_dir is not None:
+            from cosim.video import EpisodeVideo
+
+            vid = EpisodeVideo(Path(out_dir) / "episode.mp4", assets.netmap, world.ego_centre(), goal.region)
+
+            def stepped(w, r, g):
+                if on_step is not None:
+                    on_step(w, r, g)
+                vid.add(w, r, g, trace.plans[-1] if trace.plans else None)
         loop0 = time.perf_counter()
-        _loop(cfg, world, goal, camera, renderer, transport, trace, result, on_observation, on_step, steps,
+        _loop(cfg, world, goal, camera, renderer, transport, trace, result, on_observation, stepped, steps,
               assets.scene)
         result["loop_wall_seconds"] = round(time.perf_counter() - loop0, 4)
     except CommandError as e:
@@ -193,15 +238,59 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
         result["termination"], result["error"] = "error", f"{type(e).__name__}: {e}"
         result["traceback"] = traceback.format_exc(limit=-4)
     finally:
+        if vid is not None:
+            vid.close()
+            result["video_frames"] = vid.frames
         if world is not None:
+            try:
+                trace.vehicles = list(world.vehicles())  # where the traffic was at the end, for the top-down
+            except Exception:
+                pass
             world.close()
     result.update(_metrics(trace, goal))
     result["rejected_messages"] = transport.decoder.rejected_total
     result["rejected_reasons"] = dict(sorted(transport.decoder.rejected.items()))
     result["wall_seconds"] = round(time.perf_counter() - wall0, 3)
-    if out_dir is not None:
-        write_artefacts(Path(out_dir), cfg, result, trace, goal, assets, renderer)
+    if out_dir is not None and not (pictures == "failed" and result["success"]):
+        write_artefacts(Path(out_dir), cfg, result, trace, goal, assets, renderer if pictures != "none" else None,
+                        pictures != "none")
     return result
+
+
+@dataclass
+class EpisodeStart:
+    """A world with the ego spawned and its first goal grounded, ready for the loop."""
+
+    world: World
+    goal: Goal
+    camera: CameraModel
+    renderer: Renderer
+    spawn_lane: str
+    spawn_pos_m: float
+
+
+def start_episode(cfg: EpisodeConfig, assets: TownAssets, steps: list[AtomicCommand],
+                  workdir: Path | None = None) -> EpisodeStart:
+    """Seeded scenario, traffic, warm-up, spawn and the first goal (shared by `run_episode` and the
+    Gymnasium env). The caller closes the world; it is closed here if starting fails."""
+    rng = seed_streams(cfg.seed)
+    scen = plan_steps(assets.scene, steps, rng["scenario"])
+    trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], cfg.warmup_s + cfg.max_sim_s + 10.0)
+    world = World(assets.town, assets.scene, workdir=workdir)
+    try:
+        world.start(routes_xml(assets.netmap, trips, scen.parked), int(rng["sumo"].integers(2**31 - 1)))
+        world.warmup(cfg.warmup_s)
+        world.spawn_ego(scen.spawn_lane, scen.spawn_pos_m, scen.spawn_speed_mps, scen.route)
+        goal = _ground_with_room(steps[0], assets.scene, world)
+    except BaseException:
+        world.close()
+        raise
+    if cfg.goal_hint:  # an agent without the hint chooses its own way at junctions (Plan.turn)
+        world.route = goal.route
+    camera = CameraModel.front(cfg.width_px, cfg.height_px)
+    renderer = Renderer(assets.scene, camera, cfg.weather, seed=int(rng["render"].integers(2**31 - 1)),
+                        cache=assets.render_cache)
+    return EpisodeStart(world, goal, camera, renderer, scen.spawn_lane, scen.spawn_pos_m)
 
 
 def episode_steps(cfg: EpisodeConfig) -> list[AtomicCommand]:
@@ -237,6 +326,10 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     step_i = 0
     prev_lane = world.ego_lane
     result["red_light_runs"] = 0
+    inf = Infractions()
+    blocked = BlockedClock()
+    start_dist = float(np.hypot(*(world.ego_centre() - goal.point)))
+    dist = start_dist
     n_plans, plan_ms = 0, []
     min_obstacle = math.inf
     t_start = world.sim_time_s
@@ -319,6 +412,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
         world.set_ego(EgoPose(x, y, yaw, v, (v - e.speed_mps) / STEP_S, steer))
         world.step()
         c = world.ego_centre()
+        moved = float(np.hypot(*(c - trace.xy[-1]))) if trace.xy else 0.0
         trace.t_s.append(world.sim_time_s)
         trace.xy.append(c)
         trace.yaw.append(yaw)
@@ -329,20 +423,40 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             ran = world.red_light_crossed(prev_lane, world.ego_lane)
             if ran:
                 result["red_light_runs"] += 1
+                inf.red_light_runs += 1
                 transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "red_light",
                                                      ran))
             prev_lane = world.ego_lane
+        inf.driven_m += moved
         hits = world.ego_collisions()
-        if hits:
-            result["collisions"] = len(hits)
-            result["collided_with"] = hits
+        static_hits = world.ego_static_hits()
+        if hits or static_hits:
+            parked = {veh.id for veh in world.vehicles() if veh.parked}
+            inf.collisions_parked += sum(h in parked for h in hits)
+            inf.collisions_vehicle += sum(h not in parked for h in hits)
+            inf.collisions_static += len(static_hits)
+            result["collisions"] = len(hits) + len(static_hits)
+            result["collided_with"] = hits + static_hits
             transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "collision",
-                                                 ",".join(hits)))
+                                                 ",".join(hits + static_hits)))
             termination = "collision"
             break
-        if not result["offroad"] and world.ego_offroad():
-            result["offroad"] = True
-            transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "offroad", ""))
+        if world.ego_offroad():
+            inf.offroad_s += STEP_S
+            inf.offroad_m += moved
+            if not result["offroad"]:
+                result["offroad"] = True
+                transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "offroad", ""))
+        if world.ego_wrong_way():
+            if inf.wrong_way_s == 0.0:
+                transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "wrong_way", ""))
+            inf.wrong_way_s += STEP_S
+            inf.wrong_way_m += moved
+        if blocked.update(c, STEP_S, world.ego_facing_red()) >= BLOCKED_AFTER_S:
+            inf.blocked = 1
+            termination = "blocked"
+            transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "blocked", ""))
+            break
         dist = float(np.hypot(*(c - goal.point)))
         along = float((c - goal.point) @ gh)
         done = False
@@ -398,8 +512,13 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
                  "lane": goal.lane_id, "landmark": goal.landmark_id})
             gh = np.array([math.cos(goal.heading_rad), math.sin(goal.heading_rad)])
             stopped_steps, passed, zone_vmax = 0, False, 0.0
-            result["final_goal_distance_m"] = float(np.hypot(*(c - goal.point)))
+            result["final_goal_distance_m"] = start_dist = float(np.hypot(*(c - goal.point)))
     result["termination"] = termination
+    completion = route_completion(result["steps_completed"], len(steps), start_dist, result["final_goal_distance_m"],
+                                  result["success"])
+    result["infractions"] = inf.to_dict()
+    result["route_completion"] = round(completion, 4)
+    result["driving_score"] = round(driving_score(inf, completion), 4)
     result["sim_seconds"] = round(world.sim_time_s - t_start, 3)
     result["n_plans"] = n_plans
     result["agent_reads_frames"] = bool(transport.wants_frames)
@@ -423,13 +542,13 @@ def tl_states(world: World) -> dict:
 
 
 def write_artefacts(out: Path, cfg: EpisodeConfig, result: dict, trace: EpisodeTrace, goal: Goal | None,
-                    assets: TownAssets | None, renderer: Renderer | None = None) -> None:
+                    assets: TownAssets | None, renderer: Renderer | None = None, pictures: bool = True) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
     (out / "result.json").write_text(json.dumps(result, indent=2, sort_keys=True))
     if trace.frames and renderer is not None and goal is not None:
         cv2.imwrite(str(out / "camera_strip.png"), camera_strip(trace, cfg.strip_frames, renderer, goal))
-    if assets is not None and trace.xy:
+    if pictures and assets is not None and trace.xy:
         cv2.imwrite(str(out / "topdown.png"), topdown(assets, trace, goal))
 
 
@@ -475,4 +594,10 @@ def topdown(assets: TownAssets, trace: EpisodeTrace, goal: Goal | None, margin_m
         canvas.line(plan, (200, 160, 60), 1)
     canvas.line(xy, (200, 40, 20), 2)
     canvas.dot(xy[0], (0, 160, 0), 5)
+    from cosim.video import draw_legend, draw_traffic
+
+    draw_traffic(canvas, trace.vehicles)
+    draw_legend(canvas.image, [("driven path", (200, 40, 20)), ("start", (0, 160, 0)), ("goal", (80, 80, 230)),
+                               ("plans", (200, 160, 60)), ("car (at the end)", (170, 90, 40)),
+                               ("parked", (150, 150, 150))])
     return canvas.image

@@ -76,3 +76,21 @@ class Status:
     state: str  # "ready", "running", "done"
     detail: str = ""
     wants_frames: bool = True  # an agent that plans without the camera lets the simulator skip rendering
+
+
+@dataclass
+class Progress:
+    """How a run (one episode or a suite) is going, at most twice a second, for live monitors."""
+
+    run_id: str
+    episode_id: str = ""  # the episode under way ("" for a suite-level update)
+    sim_time_s: float = 0.0
+    speed_mps: float = 0.0
+    goal_distance_m: float = -1.0  # -1: no goal yet
+    replans: int = 0
+    real_time_factor: float = 0.0  # sim seconds per wall second in this episode so far
+    state: str = "running"  # "running", "finished" (an episode ended), "done" (the run ended)
+    termination: str = ""
+    episodes_done: int = 0
+    episodes_total: int = 0
+    successes: int = 0

@@ -9,7 +9,7 @@ atmosphere; rain streaks are drawn from the seed and the frame index, so frames 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -84,7 +84,6 @@ class Frame:
 class _Layer:
     colour: tuple
     label: int
-    polys: list = field(default_factory=list)
     aa: bool = False
     convex: bool = False  # every polygon is convex (marking quads): the faster fill applies
 
@@ -214,51 +213,101 @@ def _static_objects(scene: StaticScene) -> list[list[Box]]:
     return objs
 
 
+def static_obstacles(scene: StaticScene) -> tuple[list[str], np.ndarray]:
+    """What a car can hit of the static scene: the names (bus_shelter, traffic_light, cafe, ...) and
+    ground-level footprints (M, 4, 2) of the solid parts the renderer draws (a gas station's canopy
+    is driven under; its pillars are not)."""
+    names, corners = [], []
+    for obj in _static_objects(scene):
+        for b in obj:
+            if b.z0 < 0.5 and b.height >= 0.5:
+                names.append(L.NAMES.get(b.label, "static"))
+                corners.append(geo.box_corners(b.centre[0], b.centre[1], b.yaw, b.length, b.width))
+    return names, np.array(corners).reshape(-1, 4, 2)
+
+
+class RenderCache:
+    """What every Renderer of one scene shares: the look-independent geometry (road, markings,
+    bays, static objects, packed for culling) and the background of each (look, camera). Built on
+    first use and kept with the town's assets, so an episode's renderer costs almost nothing to
+    make: the geometry was 0.12 s and the background 0.05 s of each episode's start on the grid."""
+
+    def __init__(self, scene: StaticScene):
+        self.scene = scene
+        self._packs: dict | None = None
+        self._static: list | None = None
+        self._backgrounds: dict = {}
+
+    def packs(self) -> dict:
+        if self._packs is None:
+            road, side = _lane_polys(self.scene)
+            white, yellow, zebra = _markings(self.scene)
+            nm = self.scene.netmap
+            self._packs = {"side": _pack(side), "road": _pack(road),
+                           "bays": _pack([nm.parking_polygon(pa) for pa in nm.parking_areas.values()]),
+                           "stops": _pack([nm.bus_stop_polygon(bs) for bs in nm.bus_stops.values()]),
+                           "white": _pack(white, MARKING_FAR_M), "yellow": _pack(yellow, MARKING_FAR_M),
+                           "zebra": _pack(zebra, MARKING_FAR_M)}
+        return self._packs
+
+    def static_objects(self) -> list:
+        if self._static is None:
+            self._static = _static_objects(self.scene)
+        return self._static
+
+    def background(self, renderer: "Renderer"):
+        cam = renderer.cam
+        key = (renderer.look.name, cam.width_px, cam.height_px, cam.K.tobytes(), cam.T_cam_from_ego.tobytes())
+        if key not in self._backgrounds:
+            self._backgrounds[key] = renderer._precompute()
+        return self._backgrounds[key]
+
+
+def _pack(polys: list, far_m: float = FAR_M) -> dict:
+    polys = [np.asarray(p, float) for p in polys if len(p) >= 3]
+    if polys:
+        verts = np.vstack(polys)
+        offs = np.cumsum([0] + [len(p) for p in polys])
+        centres = np.array([p.mean(0) for p in polys])
+        radii = np.array([np.max(np.hypot(*(p - p.mean(0)).T)) for p in polys])
+    else:
+        verts, offs, centres, radii = np.zeros((0, 2)), np.zeros(1, int), np.zeros((0, 2)), np.zeros(0)
+    lens = np.diff(offs)
+    return {"verts": np.column_stack([verts, np.zeros(len(verts))]), "offs": offs,
+            "lens": lens, "poly_of": np.repeat(np.arange(len(lens)), lens), "centres": centres, "radii": radii,
+            "far": far_m}
+
+
 class Renderer:
-    def __init__(self, scene: StaticScene, camera: CameraModel, look: str = "day", seed: int = 0):
+    def __init__(self, scene: StaticScene, camera: CameraModel, look: str = "day", seed: int = 0,
+                 cache: RenderCache | None = None):
+        """`cache`: the town's shared RenderCache (a private one if not given)."""
         self.scene = scene
         self.cam = camera
         self.look: Look = get_look(look)
         self.seed = seed
         lk = self.look
-        road, side = _lane_polys(scene)
-        white, yellow, zebra = _markings(scene)
-        bays = [scene.netmap.parking_polygon(pa) for pa in scene.netmap.parking_areas.values()]
-        stops = [scene.netmap.bus_stop_polygon(bs) for bs in scene.netmap.bus_stops.values()]
+        cache = cache if cache is not None and cache.scene is scene else RenderCache(scene)
+        packs = cache.packs()
         road_c = np.array(lk.road)
         self._layers = [
-            self._pack(_Layer(self._surface(tuple(road_c * 1.35)), L.SIDEWALK, side)),
-            self._pack(_Layer(self._surface(lk.road), L.ROAD, road)),
-            self._pack(_Layer(self._surface(tuple(road_c * 0.8)), L.PARKING, bays)),
-            self._pack(_Layer(self._surface(tuple(road_c * 0.92 + np.array([0, 8, 14]))), L.BUS_STOP, stops)),
-            self._pack(_Layer(self._surface((235, 235, 235)), L.MARKING, white, aa=True, convex=True), MARKING_FAR_M),
-            self._pack(_Layer(self._surface((30, 200, 235)), L.MARKING, yellow, aa=True, convex=True), MARKING_FAR_M),
-            self._pack(_Layer(self._surface((240, 240, 240)), L.CROSSING, zebra, aa=True, convex=True), MARKING_FAR_M),
+            (_Layer(self._surface(tuple(road_c * 1.35)), L.SIDEWALK), packs["side"]),
+            (_Layer(self._surface(lk.road), L.ROAD), packs["road"]),
+            (_Layer(self._surface(tuple(road_c * 0.8)), L.PARKING), packs["bays"]),
+            (_Layer(self._surface(tuple(road_c * 0.92 + np.array([0, 8, 14]))), L.BUS_STOP), packs["stops"]),
+            (_Layer(self._surface((235, 235, 235)), L.MARKING, aa=True, convex=True), packs["white"]),
+            (_Layer(self._surface((30, 200, 235)), L.MARKING, aa=True, convex=True), packs["yellow"]),
+            (_Layer(self._surface((240, 240, 240)), L.CROSSING, aa=True, convex=True), packs["zebra"]),
         ]
-        self._static = _static_objects(scene)
+        self._static = cache.static_objects()
         self._static_centres = np.array([o[0].centre for o in self._static]) if self._static else np.zeros((0, 2))
-        self._background, self._bg_labels, self._fog_w, self._light = self._precompute()
+        self._background, self._bg_labels, self._fog_w, self._light = cache.background(self)
 
     # -- setup ----------------------------------------------------------------------------
     def _surface(self, colour) -> tuple:
         lk = self.look
         c = np.array(colour, float) * (lk.ambient + 0.5 * lk.diffuse) / 0.925 * np.array(lk.tint)
         return tuple(float(x) for x in np.clip(c, 0, 255))
-
-    @staticmethod
-    def _pack(layer: _Layer, far_m: float = FAR_M) -> dict:
-        polys = [np.asarray(p, float) for p in layer.polys if len(p) >= 3]
-        if polys:
-            verts = np.vstack(polys)
-            offs = np.cumsum([0] + [len(p) for p in polys])
-            centres = np.array([p.mean(0) for p in polys])
-            radii = np.array([np.max(np.hypot(*(p - p.mean(0)).T)) for p in polys])
-        else:
-            verts, offs, centres, radii = np.zeros((0, 2)), np.zeros(1, int), np.zeros((0, 2)), np.zeros(0)
-        lens = np.diff(offs)
-        return {"layer": layer, "verts": np.column_stack([verts, np.zeros(len(verts))]), "offs": offs,
-                "lens": lens, "poly_of": np.repeat(np.arange(len(lens)), lens), "centres": centres, "radii": radii,
-                "far": far_m}
 
     def _precompute(self):
         cam, lk = self.cam, self.look
@@ -421,8 +470,7 @@ class Renderer:
         lab = self._bg_labels.copy() if with_labels else None
         M, t, cam_pos = self._world_to_cam(pose)
         cam_xy = cam_pos[:2]
-        for packed in self._layers:
-            layer = packed["layer"]
+        for layer, packed in self._layers:
             polys = self._project_polys(packed, M, t, cam_xy)
             # one fill per polygon: a multi-polygon fillPoly uses the even-odd rule, so the
             # overlapping lanes of a junction would cancel each other out

@@ -5,7 +5,7 @@ and waits (with a timeout) for the Plan that answers that step. Key expressions:
 
     legodrive/<run>/sim/observation   legodrive/<run>/agent/plan
     legodrive/<run>/sim/status        legodrive/<run>/agent/status
-    legodrive/<run>/episode/events
+    legodrive/<run>/episode/events    legodrive/<run>/sim/progress (<= 2 Hz, for monitors)
 
 Over zenoh the simulator's session is a router that only the run's own clients can join
 (`cosim.access`: fresh credentials, access rules, signed plans, optional TLS).
@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Callable, Protocol
 
 from cosim import access, codec
-from cosim.messages import EpisodeEvent, Observation, Plan, Status
+from cosim.messages import EpisodeEvent, Observation, Plan, Progress, Status
 
 DEFAULT_AGENT_TIMEOUT_S = 5.0
 _RUN_ID = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
@@ -43,7 +43,7 @@ def keys(run_id: str) -> dict[str, str]:
     base = f"legodrive/{check_run_id(run_id)}"
     return {"observation": f"{base}/sim/observation", "plan": f"{base}/agent/plan",
             "sim_status": f"{base}/sim/status", "agent_status": f"{base}/agent/status",
-            "events": f"{base}/episode/events"}
+            "events": f"{base}/episode/events", "progress": f"{base}/sim/progress"}
 
 
 class SimTransport(Protocol):
@@ -154,6 +154,7 @@ class ZenohSimTransport:
         self._pub_obs = self.session.declare_publisher(self.k["observation"], express=True)
         self._pub_status = self.session.declare_publisher(self.k["sim_status"], express=True)
         self._pub_events = self.session.declare_publisher(self.k["events"], express=True)
+        self._pub_progress = self.session.declare_publisher(self.k["progress"], express=True)
         self._sub_plan = self.session.declare_subscriber(self.k["plan"], self._on_plan)
         self._sub_status = self.session.declare_subscriber(self.k["agent_status"], self._on_status)
         self.stale_plans = 0
@@ -223,6 +224,9 @@ class ZenohSimTransport:
 
     def publish_event(self, event: EpisodeEvent) -> None:
         self._pub_events.put(codec.encode(event))
+
+    def publish_progress(self, progress: Progress) -> None:
+        self._pub_progress.put(codec.encode(progress))
 
     def close(self, detail: str = "") -> None:
         try:
@@ -306,7 +310,7 @@ class ZenohMonitor:
         self.config, self.session = _join(grant.endpoint, grant, tls, f"run {grant.run_id} at {grant.endpoint}")
         kinds = {self.k["observation"]: ("observation", Observation), self.k["plan"]: ("plan", Plan),
                  self.k["sim_status"]: ("sim_status", Status), self.k["agent_status"]: ("agent_status", Status),
-                 self.k["events"]: ("event", EpisodeEvent)}
+                 self.k["events"]: ("event", EpisodeEvent), self.k["progress"]: ("progress", Progress)}
         self._subs = [self.session.declare_subscriber(key, self._handler(name, typ))
                       for key, (name, typ) in kinds.items()]
 

@@ -95,6 +95,7 @@ class World:
         self.route: list[str] = []
         self._lane = ""
         self._lane_pos = 0.0
+        self._static = None  # (names, footprints, centres) of the static obstacles, built on first use
         self._vehicles: list[VehicleState] | None = None
         self._started = False
         self._tmp: tempfile.TemporaryDirectory | None = None
@@ -338,6 +339,43 @@ class World:
                 if geo.points_in_polygon(j.shape, [c])[0]:
                     return False
         return True
+
+    def ego_static_hits(self) -> list[str]:
+        """What of the static scene the ego's body overlaps (buildings, kiosks, shelters, signal masts),
+        as `static:<kind>`."""
+        if self._static is None:
+            from cosim.render import static_obstacles
+
+            names, corners = static_obstacles(self.scene)
+            self._static = (names, corners, corners.mean(1) if len(corners) else np.zeros((0, 2)))
+        names, corners, centres = self._static
+        if not names:
+            return []
+        c = self.ego_centre()
+        near = np.flatnonzero(np.hypot(*(centres - c).T) < 15.0)
+        if not len(near):
+            return []
+        mine = self.ego_corners()
+        return [f"static:{names[i]}" for i in near if geo.boxes_overlap(mine, corners[i])]
+
+    def ego_wrong_way(self) -> bool:
+        """On a normal lane (as SUMO maps the ego) but heading against it, at more than walking pace."""
+        if self.ego.speed_mps < 1.0:
+            return False
+        lane = self.sumo.vehicle.getLaneID(EGO_ID)
+        ln = self.nm.lanes.get(lane)
+        if ln is None or ln.function != "normal" or len(ln.shape) < 2:
+            return False
+        _, h = geo.interpolate(ln.shape, [self.sumo.vehicle.getLanePosition(EGO_ID)])
+        return abs(geo.wrap_angle(self.ego.yaw_rad - float(h[0]))) > math.pi / 2
+
+    def ego_facing_red(self) -> bool:
+        """On a lane whose signal ahead shows red (or yellow) for the ego's way on."""
+        lane = self._lane
+        if lane.startswith(":"):
+            return False
+        links = [lk for lk in self.nm.links.get(lane, ()) if lk.tl_id]
+        return any(self.tl_state(lk.tl_id, lk.tl_index) != "g" for lk in links)
 
     def red_light_crossed(self, from_lane: str, to_lane: str) -> str:
         """The traffic light whose red the ego ran by moving from `from_lane` into `to_lane` ("" if none)."""

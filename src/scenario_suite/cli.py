@@ -140,11 +140,28 @@ def cmd_run(args) -> int:
 
     if not args.run_id:
         args.run_id = new_run_id()
-    cfg = _episode_config(args)
+    cfg = _episode_config(args).validate()
     out = Path(args.out) if args.out else None
+    if args.video and out is None:
+        raise ValueError("--video writes episode.mp4 into the run folder: give --out DIR")
+    options = _agent_options(args)
+    recorder = None
+    if args.record:
+        from lego_drive.agents import LEARNED_AGENTS
+        from scenario_suite.record import McapRecorder
+
+        if args.agent not in LEARNED_AGENTS:  # the hint-driven agents skip frames unless asked
+            options["wants_frames"] = True
+        recorder = McapRecorder(args.record)
     # a bad checkpoint or text encoder ends run_single while it builds the agent, before any simulation
-    result = run_single(cfg, args.agent, args.transport, out, agent_options=_agent_options(args),
-                        zenoh=_zenoh_options(args), on_sim_ready=lambda sim: _announce(sim, out, args.remote_agent))
+    try:
+        result = run_single(cfg, args.agent, args.transport, out, agent_options=options,
+                            zenoh=_zenoh_options(args), on_sim_ready=lambda sim: _announce(sim, out, args.remote_agent),
+                            recorder=recorder, video=args.video)
+    finally:
+        if recorder is not None:
+            counts = recorder.close()
+            print(f"recorded {sum(counts.values())} messages to {args.record} (lego-drive replay {args.record})")
     if result["termination"] == "refused":
         print(f"refused: {result['refusal']}", file=sys.stderr)
         return 2
@@ -158,7 +175,8 @@ def cmd_run(args) -> int:
     if result.get("error"):
         print(f"error: {result['error']}", file=sys.stderr)
     if out:
-        print(f"artefacts in {out}/ (result.json, config.json, camera_strip.png, topdown.png)")
+        print(f"artefacts in {out}/ (result.json, config.json, camera_strip.png, topdown.png"
+              f"{', episode.mp4' if args.video else ''})")
     return 0 if result["termination"] != "error" else 2
 
 
@@ -235,44 +253,56 @@ def cmd_agent(args) -> int:
 
 
 def cmd_monitor(args) -> int:
-    import queue
+    from scenario_suite.monitor import find_grant, watch
+
+    grant = Path(args.join) if args.join else find_grant(args.run, Path(args.runs))
+    return watch(grant, args.tls_ca, args.for_s, args.json)
+
+
+def cmd_record(args) -> int:
+    """Join a live run as a monitor and record it until it ends."""
     import time
 
     from cosim.access import Grant, TlsFiles
     from cosim.transport import ZenohMonitor
+    from scenario_suite.monitor import find_grant
+    from scenario_suite.record import McapRecorder
 
-    grant = Grant.from_json(Path(args.join).read_text())
-    tls = TlsFiles(ca=args.tls_ca) if args.tls_ca else None
-    mon = ZenohMonitor(grant, tls)
-    print(f"watching run {grant.run_id} at {grant.endpoint} (read-only)", file=sys.stderr, flush=True)
+    grant_path = Path(args.join) if args.join else find_grant(args.run, Path(args.runs))
+    grant = Grant.from_json(grant_path.read_text())
+    rec = McapRecorder(args.out)
+    done = []
+    mon = ZenohMonitor(grant, TlsFiles(ca=args.tls_ca) if args.tls_ca else None,
+                       on_message=lambda name, msg: (rec.on_message(name, msg),
+                                                     done.append(1) if name == "sim_status" and msg.state == "done"
+                                                     else None))
+    print(f"recording run {grant.run_id} to {args.out} (Ctrl-C to stop)", file=sys.stderr, flush=True)
     t_end = time.monotonic() + args.for_s if args.for_s > 0 else None
     try:
-        while t_end is None or time.monotonic() < t_end:
-            try:
-                name, msg = mon.messages.get(timeout=0.5)
-            except queue.Empty:
-                continue
-            line = _monitor_line(name, msg)
-            print(json.dumps(line) if args.json else " ".join(f"{k}={v}" for k, v in line.items()), flush=True)
-            if name == "sim_status" and getattr(msg, "state", "") == "done":
-                break
+        while not done and (t_end is None or time.monotonic() < t_end):
+            time.sleep(0.1)
     except KeyboardInterrupt:
         pass
     finally:
         mon.close()
+        counts = rec.close()
+    print(json.dumps({"file": args.out, "messages": counts}))
     return 0
 
 
-def _monitor_line(name: str, msg) -> dict:
-    if name == "observation":
-        e = msg.snapshot.ego
-        return {"msg": name, "step": msg.step, "t_s": round(msg.sim_time_s, 2), "speed_mps": round(e.speed_mps, 2),
-                "x_m": round(e.x_m, 2), "y_m": round(e.y_m, 2)}
-    if name == "plan":
-        return {"msg": name, "step": msg.step, "agent": msg.agent, "compute_ms": round(msg.compute_ms, 2)}
-    if name == "event":
-        return {"msg": name, **{k: v for k, v in msg.__dict__.items() if isinstance(v, (str, int, float, bool))}}
-    return {"msg": name, "sender": msg.sender, "state": msg.state, "detail": msg.detail}
+def cmd_replay(args) -> int:
+    from scenario_suite.record import summarise_mcap
+
+    s = summarise_mcap(args.file)
+    if args.json:
+        print(json.dumps(s))
+        return 0
+    print(f"{s['file']}: {s['messages']} messages, t = {s['start_s']:.1f} .. {s['end_s']:.1f} s")
+    for topic, c in s["channels"].items():
+        print(f"  {topic:<12} {c['schema']:<26} {c['messages']:>6}")
+    if s["events"]:
+        print("  events: " + ", ".join(f"{k} {v}" for k, v in sorted(s["events"].items())))
+    return 0
 
 
 def cmd_gallery(args) -> int:
@@ -284,11 +314,53 @@ def cmd_gallery(args) -> int:
 
 
 def cmd_suite(args) -> int:
-    from scenario_suite.suite import check_thresholds, load_suite, robustness_summary, run_suite, summarise, variant_of
+    if args.action == "list":
+        return _suite_list(args)
+    if args.action == "compare":
+        from scenario_suite.regression import compare_runs, format_table
+
+        if len(args.file) != 2:
+            raise ValueError("suite compare needs two arguments: RUN BASELINE")
+        rep = compare_runs(args.file[0], args.file[1], baselines_dir=Path(args.baselines))
+        print(format_table(rep))
+        if args.json:
+            print(json.dumps(rep))
+        return 1 if rep["regressions"] else 0
+    if args.action == "baseline":
+        from scenario_suite.regression import store_baseline
+
+        if len(args.file) != 1 or not args.name:
+            raise ValueError("suite baseline needs RUN and --name NAME")
+        print(f"baseline {args.name}: {store_baseline(args.file[0], args.name, Path(args.baselines))}")
+        return 0
+    if args.action == "report":
+        from scenario_suite.report import write_report
+
+        if len(args.file) != 1:
+            raise ValueError("suite report needs the run folder")
+        print(f"wrote {write_report(Path(args.file[0]), Path(args.out) if args.out else None)}")
+        return 0
+    return _suite_run(args)
+
+
+def _suite_list(args) -> int:
+    from scenario_suite.suite import library_suites, load_suite
+
+    for name, path in library_suites().items():
+        s = load_suite(path)
+        print(f"{name:<12} {len(s.episodes()):>5} episodes  {s.description}")
+    return 0
+
+
+def _suite_run(args) -> int:
+    from scenario_suite.batch import run_suite
+    from scenario_suite.suite import check_thresholds, load_suite, robustness_summary, summarise, variant_of
 
     from dataclasses import replace
 
-    suite = load_suite(args.file)
+    if len(args.file) != 1:
+        raise ValueError("suite run takes one suite file (or a library name: smoke, regression, full)")
+    suite = load_suite(args.file[0])
     if args.seeds:
         try:
             suite = replace(suite, seeds=[int(x) for x in args.seeds.split(",") if x.strip()])
@@ -300,8 +372,12 @@ def cmd_suite(args) -> int:
         if args.agent not in AGENTS:
             raise ValueError(f"unknown agent {args.agent!r}; agents: {', '.join(sorted(AGENTS))}")
         suite = replace(suite, agent=args.agent)
+    if args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: expected 1 or more")
     out = Path(args.out or f"runs/{suite.name}")
-    results = run_suite(suite, out, workers=args.workers, progress=not args.quiet)
+    results = run_suite(suite, out, workers=args.workers, progress=not args.quiet, resume=args.resume,
+                        force=args.force, executor=args.executor, address=args.address,
+                        monitor=not args.no_monitor)
     originals = [r for r in results if not variant_of(r["episode_id"])[1]]
     summary = summarise(originals)
     if suite.robustness:
@@ -502,6 +578,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--transport", default="zenoh", choices=["zenoh", "inproc"])
     e.add_argument("--out", help="output folder (result.json and pictures)")
     e.add_argument("--run-id")
+    e.add_argument("--record", metavar="FILE.mcap", help="record the episode as MCAP for Foxglove (docs/recording.md)")
+    e.add_argument("--video", action="store_true", help="write episode.mp4 (camera beside a top-down view) to --out")
     e.add_argument("--max-sim-s", type=float, default=60.0)
     e.add_argument("--agent-timeout-s", type=float, default=5.0)
     z = e.add_argument_group("zenoh (see README, Security)")
@@ -533,18 +611,45 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--options", help='agent constructor options as JSON, e.g. \'{"wants_frames": true}\'')
     a.set_defaults(fn=cmd_agent)
 
-    mo = sub.add_parser("monitor", help="watch a run over zenoh, read-only (`run` prints the command)")
-    mo.add_argument("--join", metavar="FILE", required=True, help="the monitor grant the run wrote")
+    mo = sub.add_parser("monitor", help="watch a run or a suite live over zenoh, read-only")
+    mo.add_argument("--run", metavar="ID", help="the run id or run folder name under --runs (default: the newest)")
+    mo.add_argument("--runs", default="runs", help="where run folders are (default runs/)")
+    mo.add_argument("--join", metavar="FILE", help="the monitor grant the run wrote (instead of --run)")
     mo.add_argument("--tls-ca", help="PEM CA to check the simulator's certificate against (default: the grant's)")
     mo.add_argument("--for-s", type=float, default=0.0, help="stop after this many seconds (default: when the run ends)")
     mo.add_argument("--json", action="store_true", help="one JSON line per message")
     mo.set_defaults(fn=cmd_monitor)
 
+    rc = sub.add_parser("record", help="record a live run as MCAP (Foxglove) by joining it as a monitor")
+    rc.add_argument("--run", metavar="ID", help="the run id or run folder name under --runs (default: the newest)")
+    rc.add_argument("--runs", default="runs")
+    rc.add_argument("--join", metavar="FILE", help="the monitor grant the run wrote (instead of --run)")
+    rc.add_argument("--out", required=True, metavar="FILE.mcap")
+    rc.add_argument("--tls-ca")
+    rc.add_argument("--for-s", type=float, default=0.0, help="stop after this many seconds (default: when the run ends)")
+    rc.set_defaults(fn=cmd_record)
+
+    rp = sub.add_parser("replay", help="what an MCAP recording holds: channels, counts, time span, events")
+    rp.add_argument("file")
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(fn=cmd_replay)
+
     su = sub.add_parser("suite", help="run a suite of episodes from a TOML file")
-    su.add_argument("action", choices=["run"])
-    su.add_argument("file")
-    su.add_argument("--out", help="output folder (default runs/<suite name>)")
+    su.add_argument("action", choices=["run", "list", "compare", "baseline", "report"],
+                    help="run FILE|NAME; list (the shipped library); compare RUN BASELINE; baseline RUN --name N; "
+                         "report RUN")
+    su.add_argument("file", nargs="*", help="run: a suite file or a library name; compare: RUN BASELINE; "
+                                            "baseline/report: RUN")
+    su.add_argument("--out", help="run: output folder (default runs/<suite name>); report: the report's folder")
     su.add_argument("--workers", type=int, default=1, help="parallel episode processes")
+    su.add_argument("--resume", action="store_true", help="finish the run in --out (only the missing episodes)")
+    su.add_argument("--force", action="store_true", help="with --resume: even if the suite file or the code changed")
+    su.add_argument("--executor", default="pool", choices=["pool", "ray"], help="where episodes run")
+    su.add_argument("--address", help="ray: the cluster's address (default: a local cluster of --workers CPUs)")
+    su.add_argument("--no-monitor", action="store_true", help="serve no live progress over zenoh")
+    su.add_argument("--name", help="baseline: its name")
+    su.add_argument("--baselines", default="runs/baselines", help="where baselines are stored")
+    su.add_argument("--json", action="store_true", help="compare: also print the comparison as JSON")
     su.add_argument("--seeds", help="comma-separated seeds instead of the suite file's, e.g. 0,1,2")
     su.add_argument("--agent", help="run the suite with this agent instead of the file's")
     su.add_argument("--quiet", action="store_true")

@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 from cosim.commands import CommandError, parse_steps, step_spec
 from cosim.episode import EpisodeConfig, TownAssets, run_episode
+from cosim.progress import ProgressTap
 from cosim.access import Grant, TlsFiles, dump
 from cosim.transport import InProcTransport, ZenohSimTransport
 from lego_drive.agents import LEARNED_AGENTS, make_agent
@@ -90,11 +91,15 @@ def prepare(cfg: EpisodeConfig, agent: str, understand=None) -> tuple[EpisodeCon
     return replace(cfg, steps=tuple(steps)), ""
 
 
-def refused_result(cfg: EpisodeConfig, agent: str, transport: str, reason: str) -> dict:
+def refused_result(cfg: EpisodeConfig, agent: str, transport: str, reason: str,
+                   termination: str = "refused") -> dict:
+    """The result of an episode that never drove: refused, or (termination "crash") one whose
+    worker or agent died; `reason` says why."""
     return {"town": cfg.town if cfg.net is None else Path(cfg.net).name, "command": cfg.command,
             "traffic": cfg.traffic, "weather": cfg.weather, "seed": cfg.seed, "agent": agent, "transport": transport,
             "success": False, "success_2m": False, "final_goal_distance_m": None, "collisions": 0, "offroad": False,
-            "termination": "refused", "refusal": reason, "sim_seconds": 0.0, "wall_seconds": 0.0, "error": "",
+            "termination": termination, "refusal": reason if termination == "refused" else "", "sim_seconds": 0.0,
+            "wall_seconds": 0.0, "error": reason if termination != "refused" else "",
             "steps": list(cfg.steps), "steps_completed": 0}
 
 
@@ -113,16 +118,22 @@ class ZenohOptions:
 def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zenoh", out_dir: Path | None = None,
                assets: TownAssets | None = None, on_observation=None, on_agent_started=None,
                agent_options: dict | None = None, understand=None, zenoh: ZenohOptions = ZenohOptions(),
-               on_sim_ready=None) -> dict:
+               on_sim_ready=None, on_progress=None, episode_id: str = "", pictures: str = "all",
+               recorder=None, video: bool = False) -> dict:
     """One episode; with zenoh the agent runs as a child process that this function starts and stops.
 
     `agent_options` are keyword arguments for the agent's constructor (JSON-serialisable). A
     refused command gives a result with termination "refused" (and result.json in `out_dir`).
     `on_sim_ready(sim)` is called once the simulator's zenoh session is open (the CLI prints how a
     monitor joins there); the session's config, secrets redacted, goes to `out_dir`/zenoh.json5.
+    `on_progress(Progress)` gets the episode's progress at <= 2 Hz (a suite forwards it to its
+    monitors); over zenoh without it, the simulator publishes it on `sim/progress` itself.
+    `recorder` (a `record.McapRecorder`) gets every observation, plan and event: over zenoh it
+    listens as a monitor does; in-process it sits between the loop and the agent.
     """
     if transport not in TRANSPORTS:
         raise RunError(f"unknown transport {transport!r}; use one of {', '.join(TRANSPORTS)}")
+    cfg.validate()
     # built here for both transports: it drives an in-process episode; over zenoh it fails fast on a
     # bad agent before any process starts. Either way its language understanding reads the command.
     local = make_agent(agent, **(agent_options or {}))
@@ -133,16 +144,39 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
             Path(out_dir).mkdir(parents=True, exist_ok=True)
             (Path(out_dir) / "result.json").write_text(json.dumps(result, indent=2, sort_keys=True))
         return result
+    def hooks(emit):
+        if emit is None:
+            return on_observation, None
+        tap = ProgressTap(cfg.run_id, episode_id or cfg.run_id, emit)
+
+        def observed(obs):
+            tap.observation(obs)
+            if on_observation is not None:
+                on_observation(obs)
+        return observed, tap.step
+
     if transport == "inproc":
-        return run_episode(cfg, InProcTransport(local), assets, out_dir, on_observation, agent_name=agent,
-                           transport_name="inproc")
+        seen, stepped = hooks(on_progress)
+        t = InProcTransport(_Recorded(local, recorder) if recorder is not None else local)
+        result = run_episode(cfg, t, assets, out_dir, seen, agent_name=agent, transport_name="inproc",
+                             on_step=stepped, pictures=pictures, video=video)
+        for ev in t.events if recorder is not None else ():
+            recorder.event(ev)
+        return result
     sim = ZenohSimTransport(cfg.run_id, zenoh.listen, secure=zenoh.secure, tls=zenoh.tls, insecure=zenoh.insecure)
-    proc = None
+    proc = listener = None
     try:
         if out_dir is not None:
             dump(sim.config, Path(out_dir) / "zenoh.json5")
         if on_sim_ready is not None:
             on_sim_ready(sim)
+        if recorder is not None:
+            from cosim.transport import ZenohMonitor
+
+            if sim.secrets is None:
+                raise RunError("recording over zenoh joins as a monitor: it needs the secure loop")
+            listener = ZenohMonitor(sim.grant("monitor"), TlsFiles(ca=zenoh.tls.ca) if zenoh.tls else None,
+                                    on_message=recorder.on_message)
         if not zenoh.remote_agent:
             proc = start_agent_process(cfg.run_id, sim.endpoint, agent, agent_options, sim.grant("agent"))
         t0 = time.monotonic()
@@ -155,9 +189,15 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
                 raise RunError(f"{who} within {zenoh.agent_wait_s:.0f} s")
         if on_agent_started is not None and proc is not None:
             on_agent_started(proc)
-        result = run_episode(cfg, sim, assets, out_dir, on_observation, agent_name=agent, transport_name="zenoh")
+        seen, stepped = hooks(on_progress or sim.publish_progress)
+        result = run_episode(cfg, sim, assets, out_dir, seen, agent_name=agent, transport_name="zenoh",
+                             on_step=stepped, pictures=pictures, video=video)
     finally:
+        if listener is not None:
+            time.sleep(0.3)  # the last plan and events are on their way to it
         sim.close()
+        if listener is not None:
+            listener.close()
         if proc is not None:
             stop_process(proc)
     # plans checked on arrival after the last step was read (a forger answering the final frame) count too
@@ -167,3 +207,19 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
         if out_dir is not None:
             (Path(out_dir) / "result.json").write_text(json.dumps(result, indent=2, sort_keys=True))
     return result
+
+
+class _Recorded:
+    """An in-process agent with a recorder listening: it sees every frame (so the recording has
+    the camera) and every plan."""
+
+    def __init__(self, agent, recorder):
+        self.agent, self.recorder = agent, recorder
+        self.wants_frames = True
+        self.understand = getattr(agent, "understand", None)
+
+    def __call__(self, obs):
+        self.recorder.observation(obs)
+        plan = self.agent(obs)
+        self.recorder.plan(plan)
+        return plan

@@ -1,17 +1,13 @@
-"""Suites: a TOML grid of towns x traffic x weather x commands x seeds, run as a batch.
+"""Suites: a TOML grid of towns x traffic x weather x commands x seeds, with thresholds.
 
-Results are appended to `results.jsonl` one episode per line as they finish, so a killed
-run resumes where it stopped: episodes whose id is already in the file are skipped.
+This module reads and checks suite files and says what their episodes are; `batch` runs them.
 """
 from __future__ import annotations
 
 import itertools
 import json
 import tomllib
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
-from multiprocessing import get_context
 from pathlib import Path
 
 from cosim.episode import EpisodeConfig
@@ -24,8 +20,21 @@ class SuiteError(ValueError):
 
 _KEYS = {"name": str, "description": str, "agent": str, "transport": str, "towns": list, "commands": list,
          "traffic": list, "weather": list, "seeds": list, "max_sim_s": (int, float), "thresholds": dict,
-         "robustness": list, "nets": list}
+         "tolerances": dict, "robustness": list, "nets": list}
 _NET_KEYS = {"file": str, "name": str, "additional": list, "commands": list}
+_EXPECTED = {str: "a string", list: "a list", dict: "a table", (int, float): "a number"}
+# thresholds: a suite fails (exit 1) when a summary figure is below a minimum or above a maximum
+THRESHOLD_MIN = ("success_rate", "success_2m_rate", "driving_score")
+THRESHOLD_MAX = ("collisions", "errors", "crashes", "red_light_runs", "offroad")
+# tolerances of `suite compare`: how much worse than the baseline a figure may get (see regression.py)
+TOLERANCE_KEYS = ("success_rate", "success_2m_rate", "collisions", "offroad", "final_goal_distance_m",
+                  "mean_abs_jerk_mps3", "sim_seconds", "driving_score", "min_slice_episodes")
+LIBRARY = Path(__file__).parent / "library"
+
+
+def library_suites() -> dict[str, Path]:
+    """The suites shipped with the package, by name (`lego-drive suite run smoke`)."""
+    return {f.stem: f for f in sorted(LIBRARY.glob("*.toml"))}
 
 
 @dataclass
@@ -41,6 +50,7 @@ class Suite:
     max_sim_s: float = 60.0
     description: str = ""
     thresholds: dict = field(default_factory=dict)
+    tolerances: dict = field(default_factory=dict)
     # instruction robustness: each episode also runs under a variant of its command of each of
     # these families (lego_drive.language.variants), same seed, judged against the original steps
     robustness: list[str] = field(default_factory=list)
@@ -111,17 +121,30 @@ def load_suite(path: str | Path) -> Suite:
     from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
 
     path = Path(path)
+    lib = library_suites()
+    if not path.exists() and str(path) in lib:
+        path = lib[str(path)]
     try:
         raw = tomllib.loads(path.read_text())
     except FileNotFoundError:
-        raise SuiteError(f"suite file not found: {path}") from None
+        raise SuiteError(f"suite file not found: {path} (the library has: {', '.join(lib)})") from None
     except tomllib.TOMLDecodeError as e:
         raise SuiteError(f"{path}: not valid TOML: {e}") from None
     for k, v in raw.items():
         if k not in _KEYS:
             raise SuiteError(f"{path}: unknown key {k!r}; known keys: {', '.join(_KEYS)}")
-        if not isinstance(v, _KEYS[k]):
-            raise SuiteError(f"{path}: {k} has the wrong type ({type(v).__name__})")
+        if not isinstance(v, _KEYS[k]) or isinstance(v, bool):
+            raise SuiteError(f"{path}: {k} = {v!r}: expected {_EXPECTED[_KEYS[k]]}")
+    for k in ("towns", "commands", "traffic", "weather", "robustness"):
+        for i, v in enumerate(raw.get(k, [])):
+            if not isinstance(v, str):
+                raise SuiteError(f"{path}: {k}[{i}] = {v!r}: expected a string")
+    for table, known in (("thresholds", THRESHOLD_MIN + THRESHOLD_MAX), ("tolerances", TOLERANCE_KEYS)):
+        for k, v in raw.get(table, {}).items():
+            if k not in known:
+                raise SuiteError(f"{path}: {table}.{k}: unknown; known: {', '.join(known)}")
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
+                raise SuiteError(f"{path}: {table}.{k} = {v!r}: expected a number >= 0")
     for k in ("name", "commands"):
         if k not in raw:
             raise SuiteError(f"{path}: missing required key {k!r}")
@@ -137,8 +160,21 @@ def load_suite(path: str | Path) -> Suite:
     check_names(suite.towns, list_town_names(), "town", SuiteError, f"{path}: ")
     check_names(suite.traffic, DENSITIES_VEH_PER_LANE_KM, "traffic", SuiteError, f"{path}: ")
     check_names(suite.weather, LOOK_NAMES, "weather", SuiteError, f"{path}: ")
-    if not all(isinstance(s, int) for s in suite.seeds):
-        raise SuiteError(f"{path}: seeds must be integers")
+    for i, sd in enumerate(suite.seeds):
+        if not isinstance(sd, int) or isinstance(sd, bool) or sd < 0:
+            raise SuiteError(f"{path}: seeds[{i}] = {sd!r}: expected an integer >= 0")
+    if suite.transport not in ("inproc", "zenoh"):
+        raise SuiteError(f"{path}: transport = {suite.transport!r}: expected inproc or zenoh")
+    from lego_drive.agents import AGENTS
+
+    if suite.agent not in AGENTS:
+        raise SuiteError(f"{path}: agent = {suite.agent!r}: expected one of {', '.join(sorted(AGENTS))}")
+    from cosim.episode import ConfigError
+
+    try:
+        EpisodeConfig(max_sim_s=suite.max_sim_s).validate()
+    except ConfigError as e:
+        raise SuiteError(f"{path}: {e}") from None
     from cosim.commands import parse_steps
 
     for c in suite.commands + [c for n in suite.nets for c in n.get("commands", [])]:
@@ -181,67 +217,13 @@ def _net_entry(path: Path, i: int, n) -> dict:
     return out
 
 
-@lru_cache(maxsize=8)
-def _assets(town: str, net: str | None = None, additional: tuple[str, ...] = ()):
-    """Town (or net) assets of this worker process (each pool worker loads one once)."""
-    from cosim.episode import TownAssets
-
-    return TownAssets.load(None if net else town, net, additional)
-
-
-def _run_one(eid: str, cfg: EpisodeConfig, agent: str, transport: str) -> dict:
-    from scenario_suite.runner import run_single
-
-    result = run_single(cfg, agent, transport, assets=_assets(cfg.town, cfg.net, tuple(cfg.additional)))
-    result["episode_id"] = eid
-    return result
-
-
-def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = True) -> list[dict]:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    results_path = out_dir / "results.jsonl"
-    done: dict[str, dict] = {}
-    if results_path.exists():
-        for line in results_path.read_text().splitlines():
-            try:
-                r = json.loads(line)
-                done[r["episode_id"]] = r
-            except (json.JSONDecodeError, KeyError):
-                continue  # a line cut short by a kill: that episode runs again
-    todo = [(eid, cfg) for eid, cfg in suite.episodes() if eid not in done]
-    (out_dir / "suite.json").write_text(json.dumps({"name": suite.name, "episodes": len(suite.episodes())}))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(todo), desc=suite.name, unit="episode")
-    with open(results_path, "a") as fh:
-        if workers <= 1:
-            for eid, cfg in todo:
-                r = _run_one(eid, cfg, suite.agent, suite.transport)
-                fh.write(json.dumps(r, sort_keys=True) + "\n")
-                fh.flush()
-                done[eid] = r
-                if bar:
-                    bar.update()
-        else:
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-                futs = [pool.submit(_run_one, eid, cfg, suite.agent, suite.transport) for eid, cfg in todo]
-                for f in as_completed(futs):
-                    r = f.result()
-                    fh.write(json.dumps(r, sort_keys=True) + "\n")
-                    fh.flush()
-                    done[r["episode_id"]] = r
-                    if bar:
-                        bar.update()
-    if bar:
-        bar.close()
-    order = [eid for eid, _ in suite.episodes()]
-    return [done[e] for e in order]
-
-
 def summarise(results: list[dict]) -> dict:
     n = len(results)
+
+    def mean(key):
+        vals = [r[key] for r in results if isinstance(r.get(key), (int, float))]
+        return round(sum(vals) / len(vals), 4) if vals else None
+
     ok = sum(bool(r["success"]) for r in results)
     by_kind: dict[str, list[int]] = {}
     for r in results:
@@ -249,11 +231,19 @@ def summarise(results: list[dict]) -> dict:
         by_kind.setdefault(k, [0, 0])
         by_kind[k][0] += bool(r["success"])
         by_kind[k][1] += 1
+    infractions: dict[str, float] = {}
+    for r in results:
+        for k, v in (r.get("infractions") or {}).items():
+            infractions[k] = round(infractions.get(k, 0) + v, 3)
     return {"episodes": n, "success_rate": ok / n if n else 0.0,
             "success_2m_rate": sum(bool(r.get("success_2m")) for r in results) / n if n else 0.0,
             "collisions": sum(int(r.get("collisions", 0)) for r in results),
             "red_light_runs": sum(int(r.get("red_light_runs", 0)) for r in results),
+            "offroad": sum(bool(r.get("offroad")) for r in results),
             "errors": sum(r["termination"] == "error" for r in results),
+            "crashes": sum(r["termination"] == "crash" for r in results),
+            "driving_score": mean("driving_score"), "route_completion": mean("route_completion"),
+            "infractions": infractions,
             "by_kind": {k: {"success": a, "episodes": b} for k, (a, b) in sorted(by_kind.items())}}
 
 
@@ -284,8 +274,12 @@ def robustness_summary(results: list[dict]) -> dict:
 
 def check_thresholds(summary: dict, thresholds: dict) -> list[str]:
     fails = []
-    if "success_rate" in thresholds and summary["success_rate"] < thresholds["success_rate"]:
-        fails.append(f"success rate {summary['success_rate']:.3f} < {thresholds['success_rate']}")
-    if "collisions" in thresholds and summary["collisions"] > thresholds["collisions"]:
-        fails.append(f"{summary['collisions']} collisions > {thresholds['collisions']}")
+    for k, limit in sorted(thresholds.items()):
+        v = summary.get(k)
+        if v is None:
+            continue
+        if k in THRESHOLD_MIN and v < limit:
+            fails.append(f"{k} {v:.3f} < {limit}")
+        elif k in THRESHOLD_MAX and v > limit:
+            fails.append(f"{k} {v} > {limit}")
     return fails

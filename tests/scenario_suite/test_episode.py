@@ -6,7 +6,8 @@ from cosim.episode import TIMING_KEYS, EpisodeConfig, run_episode
 from cosim.transport import InProcTransport
 from lego_drive.agents import make_agent
 from scenario_suite.runner import run_single
-from scenario_suite.suite import load_suite, run_suite, summarise
+from scenario_suite.batch import run_suite
+from scenario_suite.suite import load_suite, summarise
 
 
 def comparable(r: dict) -> dict:
@@ -83,7 +84,7 @@ def test_oracle_succeeds_on_the_backbone_set(oracle_run):
     assert not stopped_hits
     # resuming finds every episode done and runs nothing new
     lines = (tmp_path / "results.jsonl").read_text().splitlines()
-    run_suite(suite, tmp_path, workers=1, progress=False)
+    run_suite(suite, tmp_path, workers=1, progress=False, resume=True)
     assert (tmp_path / "results.jsonl").read_text().splitlines() == lines
 
 

@@ -9,7 +9,8 @@ from cosim.episode import EpisodeConfig, run_episode
 from cosim.transport import InProcTransport
 from lego_drive.agents import make_agent
 from scenario_suite.cli import main
-from scenario_suite.suite import SuiteError, load_suite, run_suite, summarise
+from scenario_suite.batch import run_suite
+from scenario_suite.suite import SuiteError, load_suite, summarise
 
 GAME = Path(sumo.SUMO_HOME) / "tools" / "game"
 NETS = {"ingolstadt": GAME / "fkk_in" / "ingolstadt.net.xml.gz", "braunschweig": GAME / "fokr_bs_demo" / "fokr_bs.net.xml.gz",

@@ -2,7 +2,8 @@
 import pytest
 
 from cosim.commands import parse_steps
-from scenario_suite.suite import SuiteError, command_variants, load_suite, robustness_summary, run_suite
+from scenario_suite.batch import run_suite
+from scenario_suite.suite import SuiteError, command_variants, load_suite, robustness_summary
 
 
 def test_variants_are_deterministic_and_keep_the_original_steps(tmp_path):

@@ -7,9 +7,9 @@
     <parkingArea id="pa_c2b2" lane="C2B2_0" startPos="80" endPos="140" roadsideCapacity="6"/>
     <parkingArea id="pa_c0c1" lane="C0C1_0" startPos="80" endPos="140" roadsideCapacity="6"/>
     <poi id="food_a0a1" type="food_stall" lane="A0A1_0" pos="120" posLat="-8"/>
-    <poi id="food_c1d1" type="food_stall" lane="C1D1_0" pos="110" posLat="8"/>
+    <poi id="food_c1d1" type="food_stall" lane="C1D1_0" pos="110" posLat="13"/>
     <poi id="gas_c1c2" type="gas_station" lane="C1C2_0" pos="110" posLat="-14"/>
-    <poi id="gas_b3a3" type="gas_station" lane="B3A3_0" pos="110" posLat="14"/>
+    <poi id="gas_b3a3" type="gas_station" lane="B3A3_0" pos="110" posLat="22"/>
     <poi id="cafe_b2c2" type="cafe" lane="B2C2_0" pos="120" posLat="-9"/>
-    <poi id="cafe_d1d2" type="cafe" lane="D1D2_0" pos="110" posLat="9"/>
+    <poi id="cafe_d1d2" type="cafe" lane="D1D2_0" pos="110" posLat="16"/>
 </additional>

@@ -8,7 +8,7 @@
     <poi id="food_green" type="food_stall" lane="V0_T1_0" pos="280" posLat="-8"/>
     <poi id="food_north" type="food_stall" lane="TN2_T2_0" pos="150" posLat="8"/>
     <poi id="gas_bridge" type="gas_station" lane="V3_T2_0" pos="250" posLat="-14"/>
-    <poi id="gas_south" type="gas_station" lane="T1_TS1_0" pos="160" posLat="12"/>
-    <poi id="cafe_high" type="cafe" lane="T1_T2_0" pos="280" posLat="9"/>
+    <poi id="gas_south" type="gas_station" lane="T1_TS1_0" pos="160" posLat="19"/>
+    <poi id="cafe_high" type="cafe" lane="T1_T2_0" pos="280" posLat="10"/>
     <poi id="cafe_church" type="cafe" lane="T2_T1_0" pos="260" posLat="-9"/>
 </additional>

@@ -1,0 +1,197 @@
+"""A Gymnasium env over the same world, renderer and controller as the closed loop.
+
+    import gymnasium, cosim.gym_env  # registers LegoDrive-v0
+    env = gymnasium.make("LegoDrive-v0", town="grid", command="Stop at the bus stop")
+    # or, importing for you: gymnasium.make("cosim.gym_env:LegoDrive-v0", ...)
+
+One env step is one replan interval (0.5 s, five simulation steps). The observation is the
+front camera and a state vector; the action is a goal point in the ego frame and a speed
+(`action="goal"`: the env draws a smooth path there, as a planner would) or a trajectory of
+12 ego-frame waypoints over 6 s (`action="trajectory"`). The goal hint goes into the state
+only with `privileged=True`.
+
+Reward per step: metres of progress toward the goal x 0.1, minus 0.05 per second off the road,
+and on termination +10 for success, -10 for a collision.
+"""
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from cosim.commands import parse_steps
+from cosim.controller import TrackingController, WorldPlan, bicycle_step
+from cosim.episode import (SUCCESS_RADIUS_M, STOPPED_MPS, EpisodeConfig, TownAssets, start_episode, tl_states)
+from cosim.world import STEP_S, EgoPose
+from sumo_scenarios import geometry as geo
+
+# libsumo runs one simulation per process: the env that resets last holds it, and an env it displaced
+# says so when stepped (run several envs with gymnasium's AsyncVectorEnv: one process each)
+_holder: list = []
+
+N_OBSTACLES = 5
+OBSTACLE_FEATURES = 6  # x, y, vx, vy (ego frame), length, width; zeros where none
+STATE_SIZE = 4 + N_OBSTACLES * OBSTACLE_FEATURES + 3  # speed, accel, steer, lateral offset | obstacles | goal
+WAYPOINTS = 12
+HORIZON_S = 6.0
+
+
+class LegoDriveEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+
+    def __init__(self, town: str = "grid", command: str = "Stop at the bus stop", traffic: str = "light",
+                 weather: str = "day", net: str | None = None, additional: tuple = (), width_px: int = 160,
+                 height_px: int = 120, action: str = "goal", privileged: bool = False, max_sim_s: float = 60.0,
+                 replan_every_s: float = 0.5, render_mode: str | None = None):
+        if action not in ("goal", "trajectory"):
+            raise ValueError(f"action={action!r}: expected 'goal' or 'trajectory'")
+        steps = parse_steps(command)
+        if len(steps) != 1:
+            raise ValueError(f"LegoDrive-v0 takes one atomic command, not {len(steps)} steps: {command!r}")
+        self.command, self.cmd = command, steps[0]
+        self.cfg = EpisodeConfig(town=town, net=net, additional=tuple(additional), command=command, traffic=traffic,
+                                 weather=weather, width_px=width_px, height_px=height_px, max_sim_s=max_sim_s,
+                                 replan_every_s=replan_every_s, run_id="gym").validate()
+        self.assets = TownAssets.load(None if net else town, net, tuple(additional))
+        self.action_kind, self.privileged, self.render_mode = action, privileged, render_mode
+        self.observation_space = spaces.Dict({
+            "camera": spaces.Box(0, 255, (height_px, width_px, 3), np.uint8),
+            "state": spaces.Box(-np.inf, np.inf, (STATE_SIZE,), np.float32)})
+        if action == "goal":  # x, y of the goal point (m, ego frame), speed on the way (m/s)
+            self.action_space = spaces.Box(np.array([-5.0, -20.0, 0.0], np.float32),
+                                           np.array([60.0, 20.0, 15.0], np.float32))
+        else:  # (x, y) every 0.5 s for 6 s, ego frame
+            self.action_space = spaces.Box(-60.0, 60.0, (WAYPOINTS, 2), np.float32)
+        self._replan = max(int(round(replan_every_s / STEP_S)), 1)
+        self.world = None
+        self._frame = None
+
+    # -- gymnasium API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.close()
+        for other in list(_holder):
+            if other is not self:
+                other.close()
+                other._displaced = True
+        _holder[:] = [self]
+        self._displaced = False
+        ep_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
+        cfg = EpisodeConfig(**{**self.cfg.__dict__, "seed": ep_seed})
+        st = start_episode(cfg, self.assets, [self.cmd])
+        self.world, self.goal, self.renderer = st.world, st.goal, st.renderer
+        p = self.world.ego_params
+        self.ctrl = TrackingController(p.wheelbase_m, p.max_steer_rad, p.max_steer_rate_radps, p.max_accel_mps2,
+                                       p.max_decel_mps2)
+        self.plan = None
+        self.t0 = self.world.sim_time_s
+        self.stopped_s = 0.0
+        self.dist = self._goal_distance()
+        return self._observe(), {"goal_distance_m": self.dist, "seed": ep_seed}
+
+    def step(self, action):
+        if self.world is None:
+            if getattr(self, "_displaced", False):
+                raise RuntimeError("another LegoDrive env reset in this process and took its libsumo simulation "
+                                   "(one per process): reset this one again, or use gymnasium.vector.AsyncVectorEnv")
+            raise RuntimeError("call reset() first")
+        e = self.world.ego
+        self.plan = self._to_world_plan(np.asarray(action, np.float64), e)
+        reward, terminated, info = 0.0, False, {}
+        for _ in range(self._replan):
+            e = self.world.ego
+            a, steer = self.ctrl.command(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, e.steer_rad, self.plan,
+                                         self.world.sim_time_s, STEP_S)
+            p = self.world.ego_params
+            x, y, yaw, v = bicycle_step(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, a, steer, p.wheelbase_m, STEP_S,
+                                        p.max_speed_mps)
+            self.world.set_ego(EgoPose(x, y, yaw, v, (v - e.speed_mps) / STEP_S, steer))
+            self.world.step()
+            d = self._goal_distance()
+            reward += 0.1 * (self.dist - d)
+            self.dist = d
+            if self.world.ego_offroad():
+                reward -= 0.05 * STEP_S
+            if self.world.ego_collisions() or self.world.ego_static_hits():
+                reward -= 10.0
+                terminated, info["termination"] = True, "collision"
+                break
+            if self._succeeded(v, d):
+                reward += 10.0
+                terminated, info["termination"] = True, "goal_reached"
+                break
+        truncated = not terminated and self.world.sim_time_s - self.t0 >= self.cfg.max_sim_s - 1e-9
+        info["goal_distance_m"] = self.dist
+        info["success"] = info.get("termination") == "goal_reached"
+        return self._observe(), float(reward), terminated, truncated, info
+
+    def render(self):
+        if self.render_mode == "rgb_array" and self._frame is not None:
+            return self._frame[..., ::-1].copy()  # BGR -> RGB
+        return None
+
+    def close(self):
+        if self.world is not None:
+            self.world.close()
+            self.world = None
+        if self in _holder:
+            _holder.remove(self)
+
+    # -- internals -----------------------------------------------------------------------------------
+    def _goal_distance(self) -> float:
+        return float(np.hypot(*(self.world.ego_centre() - self.goal.point)))
+
+    def _succeeded(self, v: float, d: float) -> bool:
+        if self.goal.mode == "stop":
+            self.stopped_s = self.stopped_s + STEP_S if (v < STOPPED_MPS and d <= SUCCESS_RADIUS_M) else 0.0
+            return self.stopped_s >= 1.0
+        gh = np.array([math.cos(self.goal.heading_rad), math.sin(self.goal.heading_rad)])
+        along = float((self.world.ego_centre() - self.goal.point) @ gh)
+        return along >= 0.0 and d <= SUCCESS_RADIUS_M and self.world.ego_lane in self.goal.target_lanes
+
+    def _observe(self) -> dict:
+        w, e = self.world, self.world.ego
+        pose = (e.x_m, e.y_m, e.yaw_rad)
+        frame = self.renderer.render(pose, w.vehicles(), tl_states(w), frame_index=w.step_index, with_labels=False)
+        self._frame = frame.image
+        snap = w.snapshot()
+        state = np.zeros(STATE_SIZE, np.float32)
+        line = snap.ego_lane
+        _, d = geo.project(line.centre, [(0.0, 0.0)]) if len(line.centre) >= 2 else (None, [0.0])
+        state[:4] = (e.speed_mps, e.accel_mps2, e.steer_rad, float(d[0]))
+        for i, ob in enumerate(snap.obstacles[:N_OBSTACLES]):
+            k = 4 + i * OBSTACLE_FEATURES
+            state[k:k + OBSTACLE_FEATURES] = (ob.x_m, ob.y_m, ob.vx_mps, ob.vy_mps, ob.length_m, ob.width_m)
+        if self.privileged:
+            g = geo.world_to_local([self.goal.point], pose)[0]
+            state[-3:] = (g[0], g[1], geo.wrap_angle(self.goal.heading_rad - e.yaw_rad))
+        return {"camera": np.ascontiguousarray(frame.image[..., ::-1]), "state": state}
+
+    def _to_world_plan(self, action: np.ndarray, e) -> WorldPlan:
+        t = np.linspace(0.0, HORIZON_S, 31)
+        if self.action_kind == "goal":
+            gx, gy, speed = float(action[0]), float(action[1]), float(action[2])
+            d = max(math.hypot(gx, gy), 1e-3)
+            # a cubic Bezier leaving along the ego's heading and arriving parallel to it (a lane change's shape)
+            u = np.linspace(0.0, 1.0, 31)[:, None]
+            P = np.array([[0.0, 0.0], [d / 3, 0.0], [gx - d / 3, gy], [gx, gy]])
+            path = ((1 - u) ** 3 * P[0] + 3 * (1 - u) ** 2 * u * P[1] + 3 * (1 - u) * u ** 2 * P[2] + u ** 3 * P[3])
+            stops = speed < 0.5
+            seg = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path, axis=0).T))]
+            s_t = np.minimum(max(speed, 0.0) * t, seg[-1])
+            local = np.column_stack([np.interp(s_t, seg, path[:, 0]), np.interp(s_t, seg, path[:, 1])])
+            v = np.full_like(t, max(speed, 0.0))
+            v[s_t >= seg[-1] - 1e-6] = 0.0
+        else:
+            tw = np.linspace(0.0, HORIZON_S, WAYPOINTS + 1)
+            pts = np.vstack([[0.0, 0.0], action.reshape(WAYPOINTS, 2)])
+            local = np.column_stack([np.interp(t, tw, pts[:, 0]), np.interp(t, tw, pts[:, 1])])
+            v = np.r_[np.hypot(*np.diff(local, axis=0).T) / np.diff(t), 0.0]
+            stops = v[-2] < 0.3
+        xy = geo.local_to_world(local, (e.x_m, e.y_m, e.yaw_rad))
+        return WorldPlan(self.world.sim_time_s + t, xy, v, stops)
+
+
+gym.register(id="LegoDrive-v0", entry_point="cosim.gym_env:LegoDriveEnv", max_episode_steps=240)

@@ -1,0 +1,38 @@
+"""LegoDrive-v0: the closed loop as a Gymnasium env."""
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import cosim.gym_env  # noqa: F401  (registers LegoDrive-v0)
+
+
+@pytest.mark.parametrize("action", ["goal", "trajectory"])
+def test_the_env_passes_the_checker(action):
+    env = gymnasium.make("LegoDrive-v0", town="grid", command="Stop at the bus stop", action=action,
+                         render_mode="rgb_array")
+    check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+def test_driving_to_the_goal_is_rewarded_and_succeeds():
+    env = gymnasium.make("LegoDrive-v0", town="grid", command="Keep the lane", traffic="empty", privileged=True)
+    obs, info = env.reset(seed=0)
+    assert obs["camera"].shape == (120, 160, 3) and obs["camera"].dtype == np.uint8
+    total, done, steps = 0.0, False, 0
+    while not done and steps < 100:
+        gx, gy = obs["state"][-3:-1]  # the privileged goal, ego frame
+        obs, r, terminated, truncated, info = env.step(np.array([gx, gy, 8.0], np.float32))
+        total += r
+        done = terminated or truncated
+        steps += 1
+    assert info["success"] and total > 5.0
+    again, _ = env.reset(seed=0)
+    first, _ = env.reset(seed=0)
+    assert np.array_equal(again["camera"], first["camera"]) and np.array_equal(again["state"], first["state"])
+    env.close()
+
+
+def test_composite_commands_are_refused_clearly():
+    with pytest.raises(ValueError, match="one atomic command"):
+        gymnasium.make("LegoDrive-v0", command="Switch to the left lane, then keep the lane")

@@ -1,0 +1,203 @@
+"""Suites at scale: the shipped library, crash-safe resume, validation, compare, monitors, Ray."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from cosim.episode import TIMING_KEYS, EpisodeConfig
+from scenario_suite.batch import Task, run_suite, run_task
+from scenario_suite.cli import main
+from scenario_suite.suite import SuiteError, library_suites, load_suite, summarise
+
+ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2] / "src")}
+
+
+def _same(a: list[dict], b: list[dict]) -> bool:
+    strip = lambda rs: [{k: v for k, v in r.items() if k not in TIMING_KEYS} for r in rs]
+    return strip(a) == strip(b)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke")
+    assert main(["suite", "run", "smoke", "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    order = {eid: i for i, (eid, _) in enumerate(load_suite("smoke").episodes())}
+    lines = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    return out, sorted(lines, key=lambda r: order[r["episode_id"]])  # in suite order
+
+
+def test_the_library_ships_smoke_regression_and_full(capsys):
+    assert {"smoke", "regression", "full"} <= set(library_suites())
+    assert main(["suite", "list"]) == 0
+    assert "regression" in capsys.readouterr().out
+    reg = load_suite("regression")
+    assert len(reg.towns) == 6 and len(reg.traffic) == 4 and len(reg.weather) == 5 and len(reg.seeds) >= 2
+
+
+def test_the_smoke_suite_runs_end_to_end(smoke_run):
+    out, results = smoke_run
+    s = json.loads((out / "summary.json").read_text())
+    assert s["episodes"] == len(load_suite("smoke").episodes()) == len(results)
+    assert s["success_rate"] >= 0.85 and s["errors"] == 0 and s["crashes"] == 0
+    assert all("infractions" in r and 0.0 <= r["driving_score"] <= 1.0 for r in results)
+    meta = json.loads((out / "suite.json").read_text())
+    assert meta["code_hash"] and meta["suite_hash"] and meta["tolerances"]
+
+
+def test_resume_after_sigkill_equals_an_uninterrupted_run(smoke_run, tmp_path):
+    _, whole = smoke_run
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "scenario_suite.cli", "suite", "run", "smoke", "--out", str(out), "--workers", "2",
+           "--quiet"]
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    results = out / "results.jsonl"
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 120:
+        if results.exists() and len(results.read_bytes().splitlines()) >= 4:
+            break
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)  # the runner and its workers, mid-run
+    proc.wait()
+    n_before = len(results.read_bytes().splitlines())
+    assert 4 <= n_before < len(whole)
+    with pytest.raises(SuiteError, match="--resume"):
+        run_suite(load_suite("smoke"), out, progress=False, monitor=False)
+    assert main(["suite", "run", "smoke", "--out", str(out), "--workers", "2", "--quiet", "--resume"]) == 0
+    lines = [json.loads(x) for x in results.read_text().splitlines()]
+    ids = [r["episode_id"] for r in lines]
+    assert len(ids) == len(set(ids)) == len(whole)
+    order = {r["episode_id"]: i for i, r in enumerate(whole)}
+    assert _same(sorted(lines, key=lambda r: order[r["episode_id"]]), whole)
+    assert summarise(lines) == summarise(whole)
+
+
+def test_a_resume_refuses_a_changed_suite_or_code(smoke_run, tmp_path):
+    src, _ = smoke_run
+    out = tmp_path / "copy"
+    out.mkdir()
+    for f in ("results.jsonl", "suite.json"):
+        (out / f).write_bytes((src / f).read_bytes())
+    meta = json.loads((out / "suite.json").read_text())
+    (out / "suite.json").write_text(json.dumps({**meta, "code_hash": "0" * 16}))
+    with pytest.raises(SuiteError, match="the code changed"):
+        run_suite(load_suite("smoke"), out, progress=False, resume=True, monitor=False)
+    changed = load_suite("smoke")
+    changed.seeds = [0, 1, 2]
+    (out / "suite.json").write_text(json.dumps(meta))
+    with pytest.raises(SuiteError, match="the suite file changed"):
+        run_suite(changed, out, progress=False, resume=True, monitor=False)
+    rs = run_suite(changed, out, progress=False, resume=True, force=True, monitor=False)
+    assert len(rs) == len(changed.episodes()) and json.loads((out / "suite.json").read_text())["mixed_with"]
+
+
+def test_a_cut_line_is_dropped_and_rerun(smoke_run, tmp_path):
+    src, whole = smoke_run
+    out = tmp_path / "cut"
+    out.mkdir()
+    lines = (src / "results.jsonl").read_bytes().splitlines(keepends=True)
+    (out / "results.jsonl").write_bytes(b"".join(lines[:5]) + lines[5][:40])  # killed mid-write
+    (out / "suite.json").write_bytes((src / "suite.json").read_bytes())
+    rs = run_suite(load_suite("smoke"), out, progress=False, resume=True, monitor=False)
+    assert _same(rs, whole)
+    assert all(json.loads(x) for x in (out / "results.jsonl").read_text().splitlines())
+
+
+@pytest.mark.parametrize("body,msg", [
+    ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\nseeds = [0, -1]\n', "seeds[1] = -1: expected an integer >= 0"),
+    ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\nworkers = 3\n', "unknown key 'workers'"),
+    ('name = "x"\ncommands = "Keep the lane"\ntowns = ["grid"]\n', "commands = 'Keep the lane': expected a list"),
+    ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\nmax_sim_s = -3\n', "max_sim_s = -3"),
+    ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\n[thresholds]\nsucess_rate = 0.9\n',
+     "thresholds.sucess_rate: unknown"),
+    ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\nagent = "pilot"\n', "agent = 'pilot': expected one of"),
+    ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\n[tolerances]\ncollisions = "one"\n',
+     "tolerances.collisions = 'one': expected a number"),
+])
+def test_a_broken_suite_file_names_the_field(tmp_path, capsys, body, msg):
+    f = tmp_path / "broken.toml"
+    f.write_text(body)
+    assert main(["suite", "run", str(f), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and str(f) in err
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["--run-id", "../../x"], "run_id"), (["--max-sim-s", "-3"], "max_sim_s = -3.0: expected"),
+    (["--agent-timeout-s", "0"], "agent_timeout_s = 0.0: expected"), (["--seed", "-2"], "seed = -2")])
+def test_run_checks_its_arguments_before_anything_starts(tmp_path, capsys, argv, msg):
+    out = tmp_path / "never"
+    assert main(["run", "--town", "grid", "--transport", "inproc", "--out", str(out), *argv]) == 2
+    assert msg in capsys.readouterr().err and not out.exists()
+
+
+def test_compare_exits_1_on_an_injected_regression_and_0_on_a_clean_run(smoke_run, tmp_path, capsys):
+    src, whole = smoke_run
+    assert main(["suite", "compare", str(src), str(src)]) == 0
+    assert "no regressions" in capsys.readouterr().out
+    assert main(["suite", "baseline", str(src), "--name", "smoke-1", "--baselines", str(tmp_path / "b")]) == 0
+    worse = tmp_path / "worse"
+    worse.mkdir()
+    (worse / "suite.json").write_bytes((src / "suite.json").read_bytes())
+    broken = [dict(r) for r in whole]
+    broken[0].update(success=False, success_2m=False, termination="collision", collisions=1)
+    (worse / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in broken))
+    assert main(["suite", "compare", str(worse), "smoke-1", "--baselines", str(tmp_path / "b")]) == 1
+    out = capsys.readouterr().out
+    assert "success_rate" in out and "collisions" in out and broken[0]["episode_id"] in out
+
+
+def test_the_report_has_tables_and_plots(smoke_run, tmp_path):
+    src, _ = smoke_run
+    assert main(["suite", "report", str(src), "--out", str(tmp_path / "rep")]) == 0
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "## By town" in md and "## By command kind" in md
+    for png in ("success_by_slice.png", "final_distance.png", "time_per_episode.png"):
+        assert (tmp_path / "rep" / png).stat().st_size > 5000 and f"({png})" in md
+
+
+def test_a_crashing_agent_is_recorded_and_the_suite_goes_on():
+    r = run_task(Task("x|1", EpisodeConfig(town="grid", command="Keep the lane"), "pilot", "inproc", ""))
+    assert r["termination"] == "crash" and "unknown agent 'pilot'" in r["error"] and r["episode_id"] == "x|1"
+
+
+def test_a_monitor_started_mid_run_sees_the_later_episodes(tmp_path):
+    from cosim.access import Grant
+    from cosim.transport import ZenohMonitor
+
+    suite = load_suite("smoke")
+    suite.towns = ["grid"]
+    out = tmp_path / "watched"
+    box = {}
+    th = threading.Thread(target=lambda: box.setdefault("r", run_suite(suite, out, progress=False)))
+    th.start()
+    grant, results = out / "monitor.grant.json", out / "results.jsonl"
+    while th.is_alive() and not (results.exists() and len(results.read_bytes().splitlines()) >= 2):
+        time.sleep(0.01)
+    mon = ZenohMonitor(Grant.from_json(grant.read_text()))
+    joined_after = len(results.read_bytes().splitlines())
+    th.join(timeout=120)
+    time.sleep(0.5)
+    mon.close()
+    seen = []
+    while not mon.messages.empty():
+        seen.append(mon.messages.get()[1])
+    finished = [m.episode_id for m in seen if getattr(m, "state", "") == "finished"]
+    order = [r["episode_id"] for r in [json.loads(x) for x in results.read_text().splitlines()]]
+    assert finished and set(finished) <= set(order[joined_after - 1:])  # later episodes, not earlier ones
+    assert finished[-1] == order[-1]
+    assert any(getattr(m, "state", "") == "running" and m.real_time_factor > 0 for m in seen)
+    assert any(getattr(m, "state", "") == "done" for m in seen)
+
+
+def test_ray_on_a_local_2_cpu_cluster_equals_the_pool(smoke_run, tmp_path):
+    pytest.importorskip("ray")
+    _, whole = smoke_run
+    suite = load_suite("smoke")
+    rs = run_suite(suite, tmp_path / "ray", workers=2, progress=False, executor="ray", monitor=False)
+    assert _same(rs, whole)
