@@ -31,6 +31,7 @@ bench: setup
 	$(BIN)/python bench/planner.py
 	$(BIN)/python bench/dataset.py
 	$(BIN)/python bench/goalnet.py
+	$(BIN)/python bench/suite.py
 
 gallery: setup
 	$(BIN)/lego-drive gallery --out docs/gallery.png
