@@ -371,12 +371,14 @@ class LeGoDriveAgent:
 
     def _advance(self, obs: Observation, ep: _Episode, mode: str) -> None:
         """The agent's own judgement of whether the current step is done."""
+        ego = obs.snapshot.ego
+        # remembered from the step's first observation on, before its goal is confirmed too: a turn
+        # whose junction is crossed while the goal is still being found has still been made
+        ep.through_junction = ep.through_junction or ego.lane_id.startswith(":")
         if ep.track.point is None or ep.step_i >= len(ep.steps) or (mode != "pass" and not ep.track.confirmed):
             return
-        ego = obs.snapshot.ego
         g = geo.world_to_local([ep.track.point], _pose(ego))[0]
         c_off = ego.centre_offset_m
-        ep.through_junction = ep.through_junction or ego.lane_id.startswith(":")
         done = False
         if mode == "stop":
             near = math.hypot(g[0] - c_off, g[1]) <= self.cfg.stop_radius_m
