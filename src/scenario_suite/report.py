@@ -20,6 +20,11 @@ def _cell(v) -> str:
     return f"{v:.3f}" if isinstance(v, float) else str(v)
 
 
+def _eid(episode_id: str) -> str:
+    """An episode id as a table cell: its fields joined by " / " (a "|" would split the cell)."""
+    return episode_id.replace("|", " / ")
+
+
 def _plots(results: list[dict], slices: dict, out: Path) -> list[str]:
     import matplotlib
 
@@ -107,7 +112,7 @@ def write_report(run_dir: Path, out: Path | None = None) -> Path:
         md += ["| episode | termination | final distance (m) | error |", "|---|---|---|---|"]
         for r in failed[:100]:
             err = (r.get("error") or r.get("refusal") or "").replace("|", "/").replace("\n", " ")[:120]
-            md.append(f"| {r['episode_id']} | {r['termination']} | {_cell(r.get('final_goal_distance_m'))} | {err} |")
+            md.append(f"| {_eid(r['episode_id'])} | {r['termination']} | {_cell(r.get('final_goal_distance_m'))} | {err} |")
         md.append("")
         shown = [r for r in failed if r.get("media") and (run_dir / r["media"]).is_dir()][:MAX_FAILURES_SHOWN]
         if shown:
@@ -116,7 +121,7 @@ def write_report(run_dir: Path, out: Path | None = None) -> Path:
         for r in shown:
             src = run_dir / r["media"]
             tag = Path(r["media"]).name
-            md.append(f"### {r['episode_id']} ({r['termination']})")
+            md.append(f"### {_eid(r['episode_id'])} ({r['termination']})")
             for pic in ("camera_strip.png", "topdown.png"):
                 if (src / pic).exists():
                     shutil.copyfile(src / pic, out / "failures" / f"{tag}_{pic}")
