@@ -175,8 +175,11 @@ def summarise_mcap(path: str | Path) -> dict:
     from mcap.reader import make_reader
 
     with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        summary = reader.get_summary()
+        try:
+            reader = make_reader(fh)
+            summary = reader.get_summary()
+        except Exception as e:  # the mcap package raises struct and its own errors on foreign bytes
+            raise ValueError(f"{path}: not an MCAP file ({type(e).__name__}: {e})") from None
         if summary is None or summary.statistics is None:
             raise ValueError(f"{path}: not a finished MCAP file (no summary section)")
         stats = summary.statistics

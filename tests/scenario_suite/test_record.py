@@ -55,6 +55,13 @@ def test_record_joins_a_live_run_and_reads_back(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["messages"] == s["messages"]
 
 
+def test_replay_of_a_file_that_is_not_mcap_is_a_clear_error(tmp_path, capsys):
+    bad = tmp_path / "x.mcap"
+    bad.write_bytes(b"hello")
+    assert main(["replay", str(bad)]) == 2
+    assert "not an MCAP file" in capsys.readouterr().err
+
+
 def test_run_record_inproc(tmp_path):
     out = tmp_path / "ep.mcap"
     assert main(["run", "--town", "village", "--command", "Keep the lane", "--transport", "inproc",
