@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 from cosim.episode import EpisodeConfig
+from cosim.messages import Progress
 from scenario_suite.suite import Suite, SuiteError
 
 EXECUTORS = ("pool", "ray")
@@ -346,8 +347,6 @@ def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = Tr
             done += 1
             ok += bool(r.get("success"))
             if hub:
-                from cosim.messages import Progress
-
                 hub.publish(Progress(hub.run_id, r["episode_id"], float(r.get("sim_seconds") or 0.0),
                                      state="finished", termination=r["termination"], episodes_done=done,
                                      episodes_total=len(episodes), successes=ok))
@@ -359,8 +358,6 @@ def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = Tr
         if bar:
             bar.close()
         if hub:
-            from cosim.messages import Progress
-
             hub.publish(Progress(hub.run_id, state="done", episodes_done=done, episodes_total=len(episodes),
                                  successes=ok))
             hub.close()
