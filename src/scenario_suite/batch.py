@@ -232,7 +232,20 @@ def run_pool(tasks: list[Task], workers: int, emit) -> Iterator[dict]:
                 yield crashed(pending.pop(eid), "worker process died while running this episode")
 
 
-def run_ray(tasks: list[Task], workers: int, address: str | None) -> Iterator[dict]:
+def _ray_task(task: Task, progress_queue) -> dict:
+    """A Ray worker's episode: progress goes to the driver through a Ray queue (an actor)."""
+    emit = None
+    if progress_queue is not None:
+        def emit(msg):
+            if msg[0] == "progress":
+                try:
+                    progress_queue.put_nowait(msg[1])
+                except Exception:
+                    pass  # a full or gone queue never stops an episode
+    return run_task(task, emit)
+
+
+def run_ray(tasks: list[Task], workers: int, address: str | None, emit=None) -> Iterator[dict]:
     """On a Ray cluster: a local one of `workers` CPUs by default, or the one at `address`."""
     try:
         import ray
@@ -245,9 +258,26 @@ def run_ray(tasks: list[Task], workers: int, address: str | None) -> Iterator[di
         else:
             ray.init(num_cpus=max(workers, 1), include_dashboard=False, log_to_driver=False,
                      runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
-    remote = ray.remote(num_cpus=1, max_retries=1)(run_task)
+    remote = ray.remote(num_cpus=1, max_retries=1)(_ray_task)
+    q, stop, th = None, threading.Event(), None
+    if emit is not None:
+        from ray.util.queue import Empty, Queue
+
+        q = Queue(maxsize=1000, actor_options={"num_cpus": 0})
+
+        def drain():
+            while not stop.is_set():
+                try:
+                    emit(q.get(timeout=0.2))
+                except Empty:
+                    continue
+                except Exception:
+                    return
+
+        th = threading.Thread(target=drain, daemon=True)
+        th.start()
     try:
-        refs = {remote.remote(t): t for t in tasks}
+        refs = {remote.remote(t, q): t for t in tasks}
         left = list(refs)
         while left:
             ready, left = ray.wait(left, num_returns=1)
@@ -257,6 +287,9 @@ def run_ray(tasks: list[Task], workers: int, address: str | None) -> Iterator[di
             except Exception as e:  # the worker died twice (Ray retried once)
                 yield crashed(t, f"{type(e).__name__}: {str(e)[:500]}")
     finally:
+        stop.set()
+        if th is not None:
+            th.join(timeout=2)
         if started_here:
             ray.shutdown()
 
@@ -337,7 +370,7 @@ def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = Tr
             bar.write(f"monitor live: lego-drive monitor --join {hub.grant_path}")
     try:
         if executor == "ray":
-            stream = run_ray(tasks, workers, address)
+            stream = run_ray(tasks, workers, address, emit)
         elif workers <= 1:
             stream = run_inline(tasks, emit)
         else:

@@ -197,7 +197,24 @@ def test_a_monitor_started_mid_run_sees_the_later_episodes(tmp_path):
 
 def test_ray_on_a_local_2_cpu_cluster_equals_the_pool(smoke_run, tmp_path):
     pytest.importorskip("ray")
+    from cosim.access import Grant
+    from cosim.transport import ZenohMonitor
+
     _, whole = smoke_run
-    suite = load_suite("smoke")
-    rs = run_suite(suite, tmp_path / "ray", workers=2, progress=False, executor="ray", monitor=False)
+    out, box = tmp_path / "ray", {}
+
+    def watch():  # Ray workers' progress reaches the suite's monitors too
+        g = out / "monitor.grant.json"
+        while not g.exists():
+            time.sleep(0.01)
+        box["mon"] = ZenohMonitor(Grant.from_json(g.read_text()))
+
+    th = threading.Thread(target=watch)
+    th.start()
+    rs = run_suite(load_suite("smoke"), out, workers=2, progress=False, executor="ray")
+    th.join(timeout=30)
+    time.sleep(0.3)
+    box["mon"].close()
     assert _same(rs, whole)
+    states = [m.state for _, m in list(box["mon"].messages.queue) if hasattr(m, "state")]
+    assert states.count("finished") >= 1 and "running" in states
