@@ -225,8 +225,7 @@ def run_pool(tasks: list[Task], workers: int, emit) -> Iterator[dict]:
             th.join(timeout=5)
         if not broken:
             break
-        time.sleep(0.2)  # let the queue's last "started" arrive
-        for eid in sorted(started & set(pending)):
+        for eid in sorted(started & set(pending)):  # the drain thread read the queue to the end
             charges[eid] = charges.get(eid, 0) + 1
             if charges[eid] >= CRASH_CHARGES:
                 yield crashed(pending.pop(eid), "worker process died while running this episode")

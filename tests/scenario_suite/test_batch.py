@@ -218,3 +218,39 @@ def test_ray_on_a_local_2_cpu_cluster_equals_the_pool(smoke_run, tmp_path):
     assert _same(rs, whole)
     states = [m.state for _, m in list(box["mon"].messages.queue) if hasattr(m, "state")]
     assert states.count("finished") >= 1 and "running" in states
+
+
+def _pool_workers() -> list[int]:
+    """Pids of this process's spawn workers (children running multiprocessing's spawn_main)."""
+    me, out = os.getpid(), []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == me and b"spawn_main" in cmd and b"resource_tracker" not in cmd:
+            out.append(int(d.name))
+    return out
+
+
+def test_a_worker_killed_mid_suite_is_replaced_and_nothing_is_lost(smoke_run, tmp_path):
+    _, whole = smoke_run
+    out = tmp_path / "killed-worker"
+    box = {}
+    th = threading.Thread(target=lambda: box.setdefault("r", run_suite(load_suite("smoke"), out, workers=2,
+                                                                           progress=False, monitor=False)))
+    th.start()
+    results = out / "results.jsonl"
+    while th.is_alive() and not (results.exists() and len(results.read_bytes().splitlines()) >= 3):
+        time.sleep(0.01)
+    victims = _pool_workers()
+    assert victims
+    os.kill(victims[0], signal.SIGKILL)  # the OOM killer, say
+    th.join(timeout=180)
+    rs = box["r"]
+    ids = [json.loads(x)["episode_id"] for x in results.read_text().splitlines()]
+    assert len(ids) == len(set(ids)) == len(whole)
+    assert _same(rs, whole)  # the episode it was running ran again in a new pool, to the same result
