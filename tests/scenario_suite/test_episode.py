@@ -156,3 +156,12 @@ def test_a_red_light_run_is_counted_and_the_oracle_runs_none():
                         traffic="empty")
     assert run_episode(cfg, InProcTransport(cruise))["red_light_runs"] == 1
     assert run_single(cfg, "oracle", "inproc")["red_light_runs"] == 0
+
+
+@pytest.mark.parametrize("town", ["grid", "highway"])
+def test_a_lane_change_due_before_the_horizon_is_done_by_its_goal(town, town_assets):
+    """A lane change as the second step, grounded ~35 m ahead at cruise speed: the planner agent's
+    optimizer ends the move at the goal (then follows the lane) instead of spreading it over 6 s."""
+    cfg = EpisodeConfig(town=town, command="Keep the lane, then switch to the right lane", seed=0)
+    r = run_episode(cfg, InProcTransport(make_agent("planner")), town_assets(town))
+    assert r["success"] and r["steps_completed"] == 2 and r["passed_on_target_lane"], r["termination"]

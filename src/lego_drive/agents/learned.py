@@ -314,7 +314,8 @@ class LeGoDriveAgent:
                   and math.hypot(goal_ego[0] - ego.centre_offset_m, goal_ego[1]) <= self.cfg.settle_radius_m):
                 plan = self._hold(obs)  # there: come to rest
             else:
-                plan = self._plan(obs, goal_ego, mode, speed)
+                kind = ep.steps[ep.step_i].kind if ep.step_i < len(ep.steps) else ""
+                plan = self._plan(obs, goal_ego, mode, speed, kind)
             if ep.step_i < len(ep.steps):  # the simulator routes the car the way it says at the junction
                 plan.turn = TURN_OF_KIND.get(ep.steps[ep.step_i].kind, "")
             last = self.last_prediction
@@ -397,14 +398,17 @@ class LeGoDriveAgent:
         elif done:
             ep.step_i = len(ep.steps)
 
-    def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str, slow_mps: float = SLOW_SPEED_MPS) -> Plan:
+    def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str, slow_mps: float = SLOW_SPEED_MPS,
+              kind: str = "") -> Plan:
+        """Plan to `goal_ego` with the planner agent; `kind` is the step under way, as the planner
+        agent would read it from a hint-driven observation (it plans lane changes differently)."""
         line = obs.snapshot.ego_lane
         fr = FrenetFrame(line.centre, float(line.s_m[0]))
         (sg,), _ = fr.to_frenet([tuple(goal_ego)])
         heading = float(fr.heading([sg])[0])
         hint = GoalHint(float(goal_ego[0]), float(goal_ego[1]), heading, mode,
                         slow_mps if mode == "slow" else 0.0, np.zeros((0, 2)))
-        return self.planner(replace(obs, goal_hint=hint))
+        return self.planner(replace(obs, goal_hint=hint, atomic_command=kind))
 
     @staticmethod
     def _lane_ahead(obs: Observation, ahead_m: float) -> np.ndarray:

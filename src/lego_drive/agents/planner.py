@@ -30,9 +30,53 @@ class PlannerAgent:
         NeuralPlanner); it must plan for at most `max_obstacles` obstacles like the optimizer."""
         self.oracle = OracleAgent(oracle)
         self.opt = TrajectoryOptimizer(OptimizerConfig(iterations=iterations))
+        self.iterations = iterations
+        self._short: dict[float, TrajectoryOptimizer] = {}  # optimizers of shorter horizons, by seconds
         self.planner = planner
         self.wants_frames = wants_frames
         self.last_violation = 0.0
+
+    def _lane_change_due(self, obs: Observation, fr: FrenetFrame, ref: Plan, s0: float, d0: float,
+                         sf: float) -> tuple[float, float, float, float] | None:
+        """(seconds, s, d, speed) at the goal of a lane change that this plan reaches well before
+        its horizon, else None. The optimizer's lateral move is minimum-jerk over its whole
+        horizon: at cruise speed a change due 35 m ahead is half done when the car passes its goal."""
+        g = obs.goal_hint
+        if g is None or g.mode != "pass" or obs.atomic_command.split(":")[0] not in ("lane_left", "lane_right"):
+            return None
+        (sg,), (dg,) = fr.to_frenet([(g.x_m, g.y_m)])
+        if not (1.5 <= abs(dg - d0) <= 4.5) or not (s0 < sg < sf):
+            return None
+        sr, _ = fr.to_frenet(np.column_stack([ref.x_m, ref.y_m]))
+        t_g = float(np.interp(sg, np.maximum.accumulate(sr), ref.t_s))
+        t_g = round(t_g * 2) / 2  # horizons in half seconds, each optimizer built once
+        if t_g < 2.0 or t_g > 4.5:
+            return None
+        v_g = float(np.interp(t_g, ref.t_s, ref.speed_mps))
+        return t_g, float(sg), float(dg), v_g
+
+    def _two_piece(self, obs, fr, init, obst, mask, lane, v0, due) -> Plan:
+        """The lane change optimized to end at its goal, then the goal's lane followed to 6 s."""
+        t_g, sg, dg, vg = due
+        opt = self._short.get(t_g)
+        if opt is None:
+            opt = self._short[t_g] = TrajectoryOptimizer(OptimizerConfig(iterations=self.iterations, horizon_s=t_g))
+        T = lambda a: torch.as_tensor(np.asarray(a, float)[None], dtype=torch.float64)  # noqa: E731
+        prob = PlanningProblem(T(init), T([sg, dg, vg, 0.0, 0.0, 0.0]), T(obst), T(mask), T(lane),
+                               T([max(V_MAX_MPS, v0 + 1.0), A_MAX_MPS2, KAPPA_MAX]))
+        with torch.no_grad():
+            sol = opt(prob)
+        self.last_violation = float(sol.max_violation[0])
+        t1 = sol.t.double().numpy()
+        s1, d1 = sol.x[0].double().numpy(), sol.y[0].double().numpy()
+        v1 = np.maximum(sol.speed[0].double().numpy(), 0.0)
+        t2 = np.linspace(t_g, 6.0, int(round((6.0 - t_g) / 0.1)) + 1)[1:]
+        s2 = s1[-1] + vg * (t2 - t_g)
+        t = np.concatenate([t1, t2])
+        xy, _ = fr.to_cartesian(np.concatenate([s1, s2]), np.concatenate([d1, np.full_like(s2, dg)]))
+        speed = np.concatenate([v1, np.full_like(t2, vg)])
+        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(obs.goal_hint.x_m),
+                    float(obs.goal_hint.y_m), False, agent=self.name)
 
     def __call__(self, obs: Observation) -> Plan:
         if obs.goal_hint is None:
@@ -64,6 +108,9 @@ class PlannerAgent:
         T = lambda a: torch.as_tensor(np.asarray(a, float)[None], dtype=torch.float64)  # noqa: E731
         prob = PlanningProblem(T(init), T(term), T(obst), T(mask), T(lane),
                                T([max(V_MAX_MPS, v0 + 1.0), A_MAX_MPS2, KAPPA_MAX]))
+        early = self._lane_change_due(obs, fr, ref, s0, d0, sf)
+        if early is not None:
+            return self._two_piece(obs, fr, init, obst, mask, lane, v0, early)
         with torch.no_grad():
             sol = (self.planner or self.opt)(prob)
         self.last_violation = float(sol.max_violation[0])
