@@ -252,8 +252,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     result["rejected_reasons"] = dict(sorted(transport.decoder.rejected.items()))
     result["wall_seconds"] = round(time.perf_counter() - wall0, 3)
     if out_dir is not None and not (pictures == "failed" and result["success"]):
-        write_artefacts(Path(out_dir), cfg, result, trace, goal, assets, renderer if pictures != "none" else None,
-                        pictures != "none")
+        write_artefacts(Path(out_dir), cfg, result, trace, goal, assets, renderer, pictures != "none")
     return result
 
 
@@ -276,7 +275,7 @@ def start_episode(cfg: EpisodeConfig, assets: TownAssets, steps: list[AtomicComm
     rng = seed_streams(cfg.seed)
     scen = plan_steps(assets.scene, steps, rng["scenario"])
     trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], cfg.warmup_s + cfg.max_sim_s + 10.0)
-    world = World(assets.town, assets.scene, workdir=workdir)
+    world = World(assets.town, assets.scene, workdir=workdir, obstacles=assets.render_cache.obstacles())
     try:
         world.start(routes_xml(assets.netmap, trips, scen.parked), int(rng["sumo"].integers(2**31 - 1)))
         world.warmup(cfg.warmup_s)
@@ -309,11 +308,29 @@ def _ground_with_room(cmd: AtomicCommand, scene: StaticScene, world: World) -> G
     return goal
 
 
+def ego_controller(world: World) -> TrackingController:
+    """The default controller, with the ego's own limits."""
+    p = world.ego_params
+    return TrackingController(p.wheelbase_m, p.max_steer_rad, p.max_steer_rate_radps, p.max_accel_mps2,
+                              p.max_decel_mps2)
+
+
+def drive_step(world: World, ctrl: TrackingController, plan: WorldPlan | None) -> tuple[float, float]:
+    """Track `plan` for one simulation step on the kinematic bicycle and step the world; the new
+    (yaw, speed) of the ego."""
+    e, p = world.ego, world.ego_params
+    a, steer = ctrl.command(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, e.steer_rad, plan, world.sim_time_s, STEP_S)
+    x, y, yaw, v = bicycle_step(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, a, steer, p.wheelbase_m, STEP_S,
+                                p.max_speed_mps)
+    world.set_ego(EgoPose(x, y, yaw, v, (v - e.speed_mps) / STEP_S, steer))
+    world.step()
+    return yaw, v
+
+
 def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, trace, result, on_observation,
           on_step=None, steps: list[AtomicCommand] | None = None, scene: StaticScene | None = None):
     p = world.ego_params
-    ctrl = TrackingController(p.wheelbase_m, p.max_steer_rad, p.max_steer_rate_radps, p.max_accel_mps2,
-                              p.max_decel_mps2)
+    ctrl = ego_controller(world)
     replan = max(int(round(cfg.replan_every_s / STEP_S)), 1)
     strip_every = replan * max(int(round(cfg.strip_every_s / cfg.replan_every_s)), 1)
     n_steps = int(round(cfg.max_sim_s / STEP_S))
@@ -329,7 +346,6 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     inf = Infractions()
     blocked = BlockedClock()
     start_dist = float(np.hypot(*(world.ego_centre() - goal.point)))
-    dist = start_dist
     n_plans, plan_ms = 0, []
     min_obstacle = math.inf
     t_start = world.sim_time_s
@@ -406,11 +422,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
                 trace.frames.append((world.step_index, frame.image, pose))
             for ob in snap.obstacles:  # centre to centre
                 min_obstacle = min(min_obstacle, math.hypot(ob.x_m - p.centre_m, ob.y_m))
-        a, steer = ctrl.command(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, e.steer_rad, plan_w, world.sim_time_s, STEP_S)
-        x, y, yaw, v = bicycle_step(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, a, steer, p.wheelbase_m, STEP_S,
-                                    p.max_speed_mps)
-        world.set_ego(EgoPose(x, y, yaw, v, (v - e.speed_mps) / STEP_S, steer))
-        world.step()
+        yaw, v = drive_step(world, ctrl, plan_w)
         c = world.ego_centre()
         moved = float(np.hypot(*(c - trace.xy[-1]))) if trace.xy else 0.0
         trace.t_s.append(world.sim_time_s)
@@ -546,10 +558,17 @@ def write_artefacts(out: Path, cfg: EpisodeConfig, result: dict, trace: EpisodeT
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
     (out / "result.json").write_text(json.dumps(result, indent=2, sort_keys=True))
-    if trace.frames and renderer is not None and goal is not None:
+    if pictures and trace.frames and renderer is not None and goal is not None:
         cv2.imwrite(str(out / "camera_strip.png"), camera_strip(trace, cfg.strip_frames, renderer, goal))
     if pictures and assets is not None and trace.xy:
         cv2.imwrite(str(out / "topdown.png"), topdown(assets, trace, goal))
+
+
+def shade_goal(img: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """A copy of `img` with the goal region `mask` shaded green (the strip's and the video's look)."""
+    over = img.copy()
+    over[mask > 0] = (0.5 * over[mask > 0] + np.array([0, 110, 0])).astype(np.uint8)
+    return over
 
 
 def camera_strip(trace: EpisodeTrace, n: int, renderer: Renderer, goal: Goal, width: int = 320) -> np.ndarray:
@@ -559,9 +578,7 @@ def camera_strip(trace: EpisodeTrace, n: int, renderer: Renderer, goal: Goal, wi
     tiles = []
     for i in idx:
         step, img, pose = trace.frames[i]
-        mask = renderer.goal_mask(pose, goal.region)
-        over = img.copy()
-        over[mask > 0] = (0.5 * over[mask > 0] + np.array([0, 110, 0])).astype(np.uint8)
+        over = shade_goal(img, renderer.goal_mask(pose, goal.region))
         if step in trace.predicted:
             png, gx, gy = trace.predicted[step]
             pm = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE)
@@ -580,6 +597,7 @@ def camera_strip(trace: EpisodeTrace, n: int, renderer: Renderer, goal: Goal, wi
 
 
 def topdown(assets: TownAssets, trace: EpisodeTrace, goal: Goal | None, margin_m: float = 40.0) -> np.ndarray:
+    from cosim.video import GOAL_BGR, PARKED_BGR, VEHICLE_BGR, draw_legend, draw_traffic
     from sumo_scenarios.topdown import Canvas, draw_net
 
     xy = np.asarray(trace.xy)
@@ -588,16 +606,14 @@ def topdown(assets: TownAssets, trace: EpisodeTrace, goal: Goal | None, margin_m
     canvas = Canvas.fit(allp.min(0), allp.max(0), max_px=900, margin_m=margin_m)
     draw_net(assets.netmap, canvas, labels=True)
     if goal is not None:
-        canvas.fill(goal.region, (80, 80, 230))
+        canvas.fill(goal.region, GOAL_BGR)
         canvas.dot(goal.point, (0, 0, 200), 5)
     for plan in trace.plans[:: max(len(trace.plans) // 12, 1)]:
         canvas.line(plan, (200, 160, 60), 1)
     canvas.line(xy, (200, 40, 20), 2)
     canvas.dot(xy[0], (0, 160, 0), 5)
-    from cosim.video import draw_legend, draw_traffic
-
     draw_traffic(canvas, trace.vehicles)
-    draw_legend(canvas.image, [("driven path", (200, 40, 20)), ("start", (0, 160, 0)), ("goal", (80, 80, 230)),
-                               ("plans", (200, 160, 60)), ("car (at the end)", (170, 90, 40)),
-                               ("parked", (150, 150, 150))])
+    draw_legend(canvas.image, [("driven path", (200, 40, 20)), ("start", (0, 160, 0)), ("goal", GOAL_BGR),
+                               ("plans", (200, 160, 60)), ("car (at the end)", VEHICLE_BGR["car"]),
+                               ("parked", PARKED_BGR)])
     return canvas.image

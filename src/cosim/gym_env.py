@@ -22,9 +22,10 @@ import numpy as np
 from gymnasium import spaces
 
 from cosim.commands import parse_steps
-from cosim.controller import TrackingController, WorldPlan, bicycle_step
-from cosim.episode import (SUCCESS_RADIUS_M, STOPPED_MPS, EpisodeConfig, TownAssets, start_episode, tl_states)
-from cosim.world import STEP_S, EgoPose
+from cosim.controller import WorldPlan
+from cosim.episode import (SUCCESS_RADIUS_M, STOPPED_MPS, EpisodeConfig, TownAssets, drive_step, ego_controller,
+                           start_episode, tl_states)
+from cosim.world import STEP_S
 from sumo_scenarios import geometry as geo
 
 # libsumo runs one simulation per process: the env that resets last holds it, and an env it displaced
@@ -82,9 +83,7 @@ class LegoDriveEnv(gym.Env):
         cfg = EpisodeConfig(**{**self.cfg.__dict__, "seed": ep_seed})
         st = start_episode(cfg, self.assets, [self.cmd])
         self.world, self.goal, self.renderer = st.world, st.goal, st.renderer
-        p = self.world.ego_params
-        self.ctrl = TrackingController(p.wheelbase_m, p.max_steer_rad, p.max_steer_rate_radps, p.max_accel_mps2,
-                                       p.max_decel_mps2)
+        self.ctrl = ego_controller(self.world)
         self.plan = None
         self.t0 = self.world.sim_time_s
         self.stopped_s = 0.0
@@ -101,14 +100,7 @@ class LegoDriveEnv(gym.Env):
         self.plan = self._to_world_plan(np.asarray(action, np.float64), e)
         reward, terminated, info = 0.0, False, {}
         for _ in range(self._replan):
-            e = self.world.ego
-            a, steer = self.ctrl.command(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, e.steer_rad, self.plan,
-                                         self.world.sim_time_s, STEP_S)
-            p = self.world.ego_params
-            x, y, yaw, v = bicycle_step(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, a, steer, p.wheelbase_m, STEP_S,
-                                        p.max_speed_mps)
-            self.world.set_ego(EgoPose(x, y, yaw, v, (v - e.speed_mps) / STEP_S, steer))
-            self.world.step()
+            _, v = drive_step(self.world, self.ctrl, self.plan)
             d = self._goal_distance()
             reward += 0.1 * (self.dist - d)
             self.dist = d

@@ -213,12 +213,12 @@ def _static_objects(scene: StaticScene) -> list[list[Box]]:
     return objs
 
 
-def static_obstacles(scene: StaticScene) -> tuple[list[str], np.ndarray]:
-    """What a car can hit of the static scene: the names (bus_shelter, traffic_light, cafe, ...) and
-    ground-level footprints (M, 4, 2) of the solid parts the renderer draws (a gas station's canopy
-    is driven under; its pillars are not)."""
+def static_obstacles(objects: list[list[Box]]) -> tuple[list[str], np.ndarray]:
+    """What a car can hit of the static scene's `objects`: the names (bus_shelter, traffic_light,
+    cafe, ...) and ground-level footprints (M, 4, 2) of the solid parts the renderer draws (a gas
+    station's canopy is driven under; its pillars are not)."""
     names, corners = [], []
-    for obj in _static_objects(scene):
+    for obj in objects:
         for b in obj:
             if b.z0 < 0.5 and b.height >= 0.5:
                 names.append(L.NAMES.get(b.label, "static"))
@@ -236,6 +236,7 @@ class RenderCache:
         self.scene = scene
         self._packs: dict | None = None
         self._static: list | None = None
+        self._obstacles: tuple | None = None
         self._backgrounds: dict = {}
 
     def packs(self) -> dict:
@@ -254,6 +255,13 @@ class RenderCache:
         if self._static is None:
             self._static = _static_objects(self.scene)
         return self._static
+
+    def obstacles(self) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """(names, footprints, centres) of `static_obstacles`: the world's static collision test."""
+        if self._obstacles is None:
+            names, corners = static_obstacles(self.static_objects())
+            self._obstacles = (names, corners, corners.mean(1) if len(corners) else np.zeros((0, 2)))
+        return self._obstacles
 
     def background(self, renderer: "Renderer"):
         cam = renderer.cam

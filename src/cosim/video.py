@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from cosim.episode import shade_goal, tl_states
 from sumo_scenarios import geometry as geo
 from sumo_scenarios.topdown import Canvas, draw_net
 
@@ -51,12 +52,8 @@ class EpisodeVideo:
         e = world.ego
         pose = (e.x_m, e.y_m, e.yaw_rad)
         vehicles = world.vehicles()
-        from cosim.episode import tl_states
-
         cam = renderer.render(pose, vehicles, tl_states(world), frame_index=world.step_index, with_labels=False).image
-        mask = renderer.goal_mask(pose, goal.region)
-        cam = cam.copy()
-        cam[mask > 0] = (0.5 * cam[mask > 0] + np.array([0, 110, 0])).astype(np.uint8)
+        cam = shade_goal(cam, renderer.goal_mask(pose, goal.region))
         if plan_xy is not None and len(plan_xy) >= 2:
             local = geo.world_to_local(plan_xy, pose)
             uv, ok = renderer.cam.project(np.column_stack([local, np.zeros(len(local))]))

@@ -81,7 +81,7 @@ class EgoPose:
 
 class World:
     def __init__(self, town: Town, scene: StaticScene, ego: EgoParams = EgoParams(),
-                 workdir: Path | None = None):
+                 workdir: Path | None = None, obstacles: tuple | None = None):
         import libsumo
 
         self.sumo = libsumo
@@ -95,7 +95,9 @@ class World:
         self.route: list[str] = []
         self._lane = ""
         self._lane_pos = 0.0
-        self._static = None  # (names, footprints, centres) of the static obstacles, built on first use
+        # (names, footprints, centres) of what the ego can hit of the static scene: the town's shared
+        # ones (cosim.render.RenderCache.obstacles), or built on first use
+        self._static = obstacles
         self._vehicles: list[VehicleState] | None = None
         self._started = False
         self._tmp: tempfile.TemporaryDirectory | None = None
@@ -344,10 +346,9 @@ class World:
         """What of the static scene the ego's body overlaps (buildings, kiosks, shelters, signal masts),
         as `static:<kind>`."""
         if self._static is None:
-            from cosim.render import static_obstacles
+            from cosim.render import RenderCache
 
-            names, corners = static_obstacles(self.scene)
-            self._static = (names, corners, corners.mean(1) if len(corners) else np.zeros((0, 2)))
+            self._static = RenderCache(self.scene).obstacles()
         names, corners, centres = self._static
         if not names:
             return []

@@ -141,22 +141,19 @@ def _assets(town: str, net: str | None = None, additional: tuple[str, ...] = ())
     return TownAssets.load(None if net else town, net, additional)
 
 
-def run_task(task: Task, emit: Callable | None = None) -> dict:
-    """One episode; whatever goes wrong is recorded in the result, never raised."""
-    from scenario_suite.runner import refused_result, run_single
+def run_task(task: Task, on_progress: Callable | None = None) -> dict:
+    """One episode; whatever goes wrong is recorded in the result, never raised. `on_progress`
+    gets its `Progress` at <= 2 Hz."""
+    from scenario_suite.runner import run_single
 
-    emit = emit or (_worker_progress.put if _worker_progress is not None else None)
-    if emit is not None:
-        emit(("started", task.episode_id))
     cfg = task.cfg
     media = Path(task.media_dir) if task.media_dir else None
     try:
         assets = _assets(cfg.town, cfg.net, tuple(cfg.additional))
-        progress = (lambda p: emit(("progress", p))) if emit is not None else None
-        result = run_single(cfg, task.agent, task.transport, out_dir=media, assets=assets, on_progress=progress,
+        result = run_single(cfg, task.agent, task.transport, out_dir=media, assets=assets, on_progress=on_progress,
                             episode_id=task.episode_id, pictures="failed")
     except Exception as e:  # an agent that would not start, a transport that broke: the suite goes on
-        result = refused_result(cfg, task.agent, task.transport, f"{type(e).__name__}: {e}", termination="crash")
+        result = crashed(task, f"{type(e).__name__}: {e}")
         result["traceback"] = traceback.format_exc(limit=-4)
     if media is not None and media.exists():
         if result.get("success"):
@@ -165,6 +162,13 @@ def run_task(task: Task, emit: Callable | None = None) -> dict:
             result["media"] = f"episodes/{media.name}"
     result["episode_id"] = task.episode_id
     return result
+
+
+def _pool_task(task: Task) -> dict:
+    """A pool worker's episode: it says it started and sends its progress down the pool's queue."""
+    q = _worker_progress
+    q.put(("started", task.episode_id))
+    return run_task(task, lambda p: q.put(("progress", p)))
 
 
 def crashed(task: Task, reason: str) -> dict:
@@ -177,9 +181,8 @@ def crashed(task: Task, reason: str) -> dict:
 
 # -- executors -------------------------------------------------------------------------------------
 def run_inline(tasks: list[Task], emit) -> Iterator[dict]:
-    forward = (lambda msg: emit(msg[1]) if msg[0] == "progress" else None) if emit is not None else None
     for t in tasks:
-        yield run_task(t, forward)
+        yield run_task(t, emit)
 
 
 def run_pool(tasks: list[Task], workers: int, emit) -> Iterator[dict]:
@@ -208,7 +211,7 @@ def run_pool(tasks: list[Task], workers: int, emit) -> Iterator[dict]:
         broken = False
         try:
             with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(q,)) as pool:
-                futs = {pool.submit(run_task, t): t for t in pending.values()}
+                futs = {pool.submit(_pool_task, t): t for t in pending.values()}
                 for f in as_completed(futs):
                     t = futs[f]
                     try:
@@ -235,12 +238,11 @@ def _ray_task(task: Task, progress_queue) -> dict:
     """A Ray worker's episode: progress goes to the driver through a Ray queue (an actor)."""
     emit = None
     if progress_queue is not None:
-        def emit(msg):
-            if msg[0] == "progress":
-                try:
-                    progress_queue.put_nowait(msg[1])
-                except Exception:
-                    pass  # a full or gone queue never stops an episode
+        def emit(progress):
+            try:
+                progress_queue.put_nowait(progress)
+            except Exception:
+                pass  # a full or gone queue never stops an episode
     return run_task(task, emit)
 
 

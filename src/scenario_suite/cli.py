@@ -261,31 +261,11 @@ def cmd_monitor(args) -> int:
 
 def cmd_record(args) -> int:
     """Join a live run as a monitor and record it until it ends."""
-    import time
-
-    from cosim.access import Grant, TlsFiles
-    from cosim.transport import ZenohMonitor
     from scenario_suite.monitor import find_grant
-    from scenario_suite.record import McapRecorder
+    from scenario_suite.record import record_live
 
-    grant_path = Path(args.join) if args.join else find_grant(args.run, Path(args.runs))
-    grant = Grant.from_json(grant_path.read_text())
-    rec = McapRecorder(args.out)
-    done = []
-    mon = ZenohMonitor(grant, TlsFiles(ca=args.tls_ca) if args.tls_ca else None,
-                       on_message=lambda name, msg: (rec.on_message(name, msg),
-                                                     done.append(1) if name == "sim_status" and msg.state == "done"
-                                                     else None))
-    print(f"recording run {grant.run_id} to {args.out} (Ctrl-C to stop)", file=sys.stderr, flush=True)
-    t_end = time.monotonic() + args.for_s if args.for_s > 0 else None
-    try:
-        while not done and (t_end is None or time.monotonic() < t_end):
-            time.sleep(0.1)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        mon.close()
-        counts = rec.close()
+    grant = Path(args.join) if args.join else find_grant(args.run, Path(args.runs))
+    counts = record_live(grant, args.out, args.tls_ca, args.for_s)
     print(json.dumps({"file": args.out, "messages": counts}))
     return 0
 

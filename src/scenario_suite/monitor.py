@@ -38,6 +38,11 @@ def find_grant(run: str | None, runs_dir: Path = Path("runs")) -> Path:
     raise FileNotFoundError(f"no run {run!r} under {runs_dir}/ (looked for {GRANT_NAME} in its folders)")
 
 
+def run_ended(name: str, msg) -> bool:
+    """The message that says a run (or a suite) is over."""
+    return (name == "sim_status" or name == "progress") and msg.state == "done"
+
+
 def view_line(name: str, msg) -> dict:
     """One message as a flat dict: what the terminal view and `--json` print."""
     if name == "progress":
@@ -100,7 +105,7 @@ def watch(grant_path: Path, tls_ca: str | None = None, for_s: float = 0.0, as_js
                     live = d["msg"] == "progress" and d["state"] == "running"
                     print(("\r\033[K" + text) if tty else text, end="" if (tty and live) else "\n", file=out,
                           flush=True)
-            if (name == "sim_status" and msg.state == "done") or (name == "progress" and msg.state == "done"):
+            if run_ended(name, msg):
                 break
     except KeyboardInterrupt:
         pass

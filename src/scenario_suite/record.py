@@ -18,6 +18,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import sys
 import threading
 from pathlib import Path
 
@@ -112,16 +113,13 @@ class McapRecorder:
                 self._event(msg)
 
     def observation(self, obs: Observation) -> None:
-        with self._lock:
-            self._observation(obs)
+        self.on_message("observation", obs)
 
     def plan(self, plan: Plan) -> None:
-        with self._lock:
-            self._plan(plan)
+        self.on_message("plan", plan)
 
     def event(self, ev: EpisodeEvent) -> None:
-        with self._lock:
-            self._event(ev)
+        self.on_message("event", ev)
 
     def _observation(self, obs: Observation) -> None:
         if self._closed:
@@ -168,6 +166,33 @@ class McapRecorder:
                 self._w.finish()
                 self._fh.close()
         return dict(self.counts)
+
+
+def record_live(grant_path: Path, out: str | Path, tls_ca: str | None = None, for_s: float = 0.0) -> dict:
+    """Join a live run with its monitor grant and record it to `out` until it ends (or `for_s`
+    seconds pass, or Ctrl-C); the message count per topic."""
+    from cosim.access import Grant, TlsFiles
+    from cosim.transport import ZenohMonitor
+    from scenario_suite.monitor import run_ended
+
+    grant = Grant.from_json(Path(grant_path).read_text())
+    rec = McapRecorder(out)
+    ended = threading.Event()
+
+    def on_message(name, msg):
+        rec.on_message(name, msg)
+        if run_ended(name, msg):
+            ended.set()
+
+    mon = ZenohMonitor(grant, TlsFiles(ca=tls_ca) if tls_ca else None, on_message=on_message)
+    print(f"recording run {grant.run_id} to {out} (Ctrl-C to stop)", file=sys.stderr, flush=True)
+    try:
+        ended.wait(for_s if for_s > 0 else None)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        mon.close()
+    return rec.close()
 
 
 def summarise_mcap(path: str | Path) -> dict:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from cosim.episode import EpisodeConfig
 from scenario_suite.names import check_names
+from scenario_suite.regression import METRICS
 
 
 class SuiteError(ValueError):
@@ -26,9 +27,8 @@ _EXPECTED = {str: "a string", list: "a list", dict: "a table", (int, float): "a 
 # thresholds: a suite fails (exit 1) when a summary figure is below a minimum or above a maximum
 THRESHOLD_MIN = ("success_rate", "success_2m_rate", "driving_score")
 THRESHOLD_MAX = ("collisions", "errors", "crashes", "red_light_runs", "offroad")
-# tolerances of `suite compare`: how much worse than the baseline a figure may get (see regression.py)
-TOLERANCE_KEYS = ("success_rate", "success_2m_rate", "collisions", "offroad", "final_goal_distance_m",
-                  "mean_abs_jerk_mps3", "sim_seconds", "driving_score", "min_slice_episodes")
+# tolerances of `suite compare`: how much worse than the baseline each of its metrics may get
+TOLERANCE_KEYS = (*METRICS, "min_slice_episodes")
 LIBRARY = Path(__file__).parent / "library"
 
 
@@ -163,8 +163,10 @@ def load_suite(path: str | Path) -> Suite:
     for i, sd in enumerate(suite.seeds):
         if not isinstance(sd, int) or isinstance(sd, bool) or sd < 0:
             raise SuiteError(f"{path}: seeds[{i}] = {sd!r}: expected an integer >= 0")
-    if suite.transport not in ("inproc", "zenoh"):
-        raise SuiteError(f"{path}: transport = {suite.transport!r}: expected inproc or zenoh")
+    from scenario_suite.runner import TRANSPORTS
+
+    if suite.transport not in TRANSPORTS:
+        raise SuiteError(f"{path}: transport = {suite.transport!r}: expected {' or '.join(TRANSPORTS)}")
     from lego_drive.agents import AGENTS
 
     if suite.agent not in AGENTS:

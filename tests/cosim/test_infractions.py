@@ -5,7 +5,7 @@ import pytest
 from cosim.episode import EpisodeConfig, run_episode
 from cosim.infractions import PENALTY_FACTORS, BlockedClock, Infractions, driving_score, route_completion
 from cosim.messages import Plan
-from cosim.render import static_obstacles
+from cosim.render import RenderCache
 from cosim.scene import DrivableArea
 from cosim.transport import InProcTransport
 
@@ -53,7 +53,7 @@ def test_no_town_puts_a_solid_object_on_the_road(town_assets):
     for town in ("grid", "arterial", "highway", "suburb", "village", "downtown"):
         scene = town_assets(town).scene
         area = DrivableArea(scene, margin_m=0.0)
-        names, corners = static_obstacles(scene)
+        names, corners, _ = RenderCache(scene).obstacles()
         assert len(names) > 0
         on_road = [n for n, c in zip(names, corners) if any(area.contains(p) for p in [*c, c.mean(0)])]
         assert not on_road, (town, on_road)
