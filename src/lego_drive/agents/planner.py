@@ -55,22 +55,26 @@ class PlannerAgent:
         v_g = float(np.interp(t_g, ref.t_s, ref.speed_mps))
         return t_g, float(sg), float(dg), v_g
 
+    def _solve(self, opt, init, term, obst, mask, lane, v0: float):
+        """(t, s, d, speed) of `opt`'s trajectory from `init` to `term` (Frenet), one problem."""
+        T = lambda a: torch.as_tensor(np.asarray(a, float)[None], dtype=torch.float64)  # noqa: E731
+        prob = PlanningProblem(T(init), T(term), T(obst), T(mask), T(lane),
+                               T([max(V_MAX_MPS, v0 + 1.0), A_MAX_MPS2, KAPPA_MAX]))
+        with torch.no_grad():
+            sol = opt(prob)
+        self.last_violation = float(sol.max_violation[0])
+        return (sol.t.double().numpy(), sol.x[0].double().numpy(), sol.y[0].double().numpy(),
+                np.maximum(sol.speed[0].double().numpy(), 0.0))
+
     def _two_piece(self, obs, fr, init, obst, mask, lane, v0, due) -> Plan:
         """The lane change optimized to end at its goal, then the goal's lane followed to 6 s."""
         t_g, sg, dg, vg = due
         opt = self._short.get(t_g)
         if opt is None:
             opt = self._short[t_g] = TrajectoryOptimizer(OptimizerConfig(iterations=self.iterations, horizon_s=t_g))
-        T = lambda a: torch.as_tensor(np.asarray(a, float)[None], dtype=torch.float64)  # noqa: E731
-        prob = PlanningProblem(T(init), T([sg, dg, vg, 0.0, 0.0, 0.0]), T(obst), T(mask), T(lane),
-                               T([max(V_MAX_MPS, v0 + 1.0), A_MAX_MPS2, KAPPA_MAX]))
-        with torch.no_grad():
-            sol = opt(prob)
-        self.last_violation = float(sol.max_violation[0])
-        t1 = sol.t.double().numpy()
-        s1, d1 = sol.x[0].double().numpy(), sol.y[0].double().numpy()
-        v1 = np.maximum(sol.speed[0].double().numpy(), 0.0)
-        t2 = np.linspace(t_g, 6.0, int(round((6.0 - t_g) / 0.1)) + 1)[1:]
+        t1, s1, d1, v1 = self._solve(opt, init, [sg, dg, vg, 0.0, 0.0, 0.0], obst, mask, lane, v0)
+        horizon = self.opt.cfg.horizon_s
+        t2 = np.linspace(t_g, horizon, int(round((horizon - t_g) / 0.1)) + 1)[1:]
         s2 = s1[-1] + vg * (t2 - t_g)
         t = np.concatenate([t1, t2])
         xy, _ = fr.to_cartesian(np.concatenate([s1, s2]), np.concatenate([d1, np.full_like(s2, dg)]))
@@ -105,18 +109,10 @@ class PlannerAgent:
             mask[k] = 1.0
         half_w = snap.ego.width_m / 2 + 0.3
         lane = [min(snap.road_right_m, d0 - half_w, df - half_w), max(snap.road_left_m, d0 + half_w, df + half_w)]
-        T = lambda a: torch.as_tensor(np.asarray(a, float)[None], dtype=torch.float64)  # noqa: E731
-        prob = PlanningProblem(T(init), T(term), T(obst), T(mask), T(lane),
-                               T([max(V_MAX_MPS, v0 + 1.0), A_MAX_MPS2, KAPPA_MAX]))
         early = self._lane_change_due(obs, fr, ref, s0, d0, sf)
         if early is not None:
             return self._two_piece(obs, fr, init, obst, mask, lane, v0, early)
-        with torch.no_grad():
-            sol = (self.planner or self.opt)(prob)
-        self.last_violation = float(sol.max_violation[0])
-        s, d = sol.x[0].double().numpy(), sol.y[0].double().numpy()
+        t, s, d, speed = self._solve(self.planner or self.opt, init, term, obst, mask, lane, v0)
         xy, _ = fr.to_cartesian(s, d)
-        t = sol.t.double().numpy()
-        speed = np.maximum(sol.speed[0].double().numpy(), 0.0)
         return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(obs.goal_hint.x_m),
                     float(obs.goal_hint.y_m), bool(ref.stops), agent=self.name)
