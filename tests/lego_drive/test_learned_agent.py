@@ -77,14 +77,16 @@ def test_goal_track_weights_near_predictions_and_freezes():
 
 def test_a_stop_goal_is_confirmed_only_where_successive_predictions_agree_while_the_car_moves():
     cfg = LearnedAgentConfig()
-    still, moving, parked_car = GoalTrack(), GoalTrack(), GoalTrack()
+    still, moving, creeping, parked_car = GoalTrack(), GoalTrack(), GoalTrack(), GoalTrack()
     for k in range(3):
         ego = np.array([4.0 * k, 0.0])
         still.observe(np.array([50.0 + 0.5 * k, -3.0]), 1.0, ego, cfg)  # a bus stop: stays put
         moving.observe(ego + [25.0, 0.0], 1.0, ego, cfg)  # the network's prior range: moves with the car
+        # the same, the car slower: the points lie within the radius, but travel as far as the car
+        creeping.observe(ego / 2 + [15.0, 0.0], 1.0, ego / 2, cfg)
         parked_car.observe(np.array([50.0, -3.0]), 1.0, np.zeros(2), cfg)  # the car stood still: says nothing
     assert still.confirmed and abs(still.point[0] - 50.5) < 0.01
-    assert not moving.confirmed and not parked_car.confirmed
+    assert not moving.confirmed and not creeping.confirmed and not parked_car.confirmed
 
 
 def test_predictions_that_contradict_the_words_are_dropped():
@@ -114,7 +116,9 @@ def test_park_behind_moves_the_predicted_point_behind_the_named_vehicle():
 
 @pytest.mark.parametrize("town, command", [("grid", "Could you drop me off at the bus stop?"),
                                            ("village", "Park behind the bike in front"),
-                                           ("downtown", "Find a spot in the parking area")])
+                                           ("downtown", "Find a spot in the parking area"),
+                                           # the cafe 60 m on, a point 15 m ahead that moves with the car
+                                           ("suburb", "Stop at the cafe")])
 def test_the_learned_agent_stops_where_it_was_told(agent, town, command):
     """The chain end to end: words and frames in, a stop at the right place out (seed 0, light traffic)."""
     opts = {"text_encoder": agent.encoder, "understand": agent.understand}

@@ -72,6 +72,9 @@ class LearnedAgentConfig:
     confirm_predictions: int = 3
     confirm_radius_m: float = 3.0
     confirm_travel_m: float = 2.0
+    # ... and only if they moved less than this share of the car's travel: a point that travels with
+    # the car (the prior range, 15 m ahead with confidence 1.0 while the cafe is 60 m on) is no goal
+    confirm_still_share: float = 0.5
     # "park behind the bike": the network finds the parking row, the observation's obstacle list
     # the vehicle. The predicted point moves to the space behind the parked vehicle of the named
     # class nearest to it, if one is within this many metres (0: the network's point as it is)
@@ -154,7 +157,8 @@ class GoalTrack:
 
     def observe(self, p: np.ndarray, w: float, ego_xy: np.ndarray, cfg: "LearnedAgentConfig") -> None:
         """Update, and confirm once `confirm_predictions` in a row lie within `confirm_radius_m` of
-        their mean while the ego moved `confirm_travel_m`: then the track restarts from those."""
+        their mean while the ego moved `confirm_travel_m`, the first and last less than
+        `confirm_still_share` of that apart: then the track restarts from those."""
         if self.frozen or w <= 0:
             return
         self.recent = (self.recent + [(np.asarray(p, float), w, np.asarray(ego_xy, float))])[-cfg.confirm_predictions:]
@@ -166,7 +170,9 @@ class GoalTrack:
             ws = np.array([x for _, x, _ in self.recent])
             mean = (ws[:, None] * pts).sum(0) / ws.sum()
             moved = float(np.hypot(*(self.recent[-1][2] - self.recent[0][2])))
-            if np.hypot(*(pts - mean).T).max() <= cfg.confirm_radius_m and moved >= cfg.confirm_travel_m:
+            drift = float(np.hypot(*(pts[-1] - pts[0])))
+            if (np.hypot(*(pts - mean).T).max() <= cfg.confirm_radius_m and moved >= cfg.confirm_travel_m
+                    and drift <= cfg.confirm_still_share * moved):
                 self.confirmed = True
                 self.point, self.weight, self.updates = mean, float(ws.sum()), len(self.recent)
                 return
@@ -355,6 +361,8 @@ class LeGoDriveAgent:
             goal = behind if behind is not None else goal
         rng = float(np.hypot(*goal))
         weight = conf * (10.0 / max(rng, self.cfg.range_floor_m)) ** 4 if seen else 0.0
+        if weight > 0 and rng < self.cfg.freeze_within_m and track.point is not None and (mode == "pass" or track.confirmed):
+            track.frozen, weight = True, 0.0  # nearer, the prediction is pulled forward: keep the goal found from further off
         if weight > 0 and plausible(step.kind, goal):
             world = geo.local_to_world([goal], _pose(ego))[0]
             if mode == "pass":
