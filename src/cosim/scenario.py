@@ -33,8 +33,21 @@ class ScenarioPlan:
     target_id: str = ""
 
 
-def upstream(nm: NetMap, lane: str, pos: float, back_m: float) -> tuple[str, float, list[str]] | None:
-    """The lane position `back_m` before (lane, pos) along straight predecessors, and the edges between."""
+MIN_TURN_RUN_UP_M = 25.0  # the shortest run-up to a turn's junction when an earlier one offers the same turn
+
+
+def _offers_turn(nm: NetMap, lane: str, dirs: tuple[str, ...]) -> bool:
+    """Whether a turn of `dirs` would be grounded at the end of `lane` (as `annotate` grounds it)."""
+    links = nm.successors(lane)
+    return any(lk.direction in dirs for lk in links) and len({lk.direction for lk in links}) > 1
+
+
+def upstream(nm: NetMap, lane: str, pos: float, back_m: float,
+             turn_dirs: tuple[str, ...] = ()) -> tuple[str, float, list[str]] | None:
+    """The lane position `back_m` before (lane, pos) along straight predecessors, and the edges between.
+    With `turn_dirs`, the walk does not cross a junction that offers that turn (the turn would be
+    grounded there, not at `lane`'s end): it starts at the beginning of the lane after it instead,
+    if that leaves `MIN_TURN_RUN_UP_M`."""
     edges = [nm.lanes[lane].edge_id]
     for _ in range(20):
         if pos - back_m >= 5.0:
@@ -44,6 +57,8 @@ def upstream(nm: NetMap, lane: str, pos: float, back_m: float) -> tuple[str, flo
         if not preds:
             return None
         straight = [p for p in preds if any(lk.to_lane == lane and lk.direction == "s" for lk in nm.links[p])]
+        if turn_dirs and _offers_turn(nm, (straight or preds)[0], turn_dirs):
+            return (lane, 5.0, edges) if pos - 5.0 >= MIN_TURN_RUN_UP_M else None
         lane = (straight or preds)[0]
         pos = nm.lanes[lane].length_m
         edges.insert(0, nm.lanes[lane].edge_id)
@@ -86,9 +101,10 @@ def offered(nm: NetMap) -> dict[str, int]:
 
 def _spawn_before(nm, lane, pos, rng, kind) -> tuple[str, float, list[str]]:
     back = float(rng.uniform(*SPAWN_BACK_M))
-    up = upstream(nm, lane, pos, back)
+    dirs = TURN_DIRS.get(kind, ()) if kind != "straight" else ()
+    up = upstream(nm, lane, pos, back, dirs)
     if up is None:  # a dead end or the net's edge behind: the shortest run-up there is
-        up = upstream(nm, lane, pos, SPAWN_BACK_M[0])
+        up = upstream(nm, lane, pos, SPAWN_BACK_M[0], dirs)
     if up is None:
         raise CommandError(f"no room to start {SPAWN_BACK_M[0]:.0f} m before the target of {kind}")
     return up
@@ -138,8 +154,16 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
         cands = start_lanes(nm, kind, lanes)
         if not cands:
             raise CommandError(f"no junction in this town allows {kind.replace('_', ' ')}")
-        approach = cands[rng.integers(len(cands))]
-        lane, pos, edges = _spawn_before(nm, approach, nm.lanes[approach].length_m, rng, kind)
+        first = int(rng.integers(len(cands)))
+        why = None
+        for approach in (cands[(first + k) % len(cands)] for k in range(len(cands))):
+            try:  # the drawn approach, or the next (in id order) with room for a run-up to its junction
+                lane, pos, edges = _spawn_before(nm, approach, nm.lanes[approach].length_m, rng, kind)
+                break
+            except CommandError as e:
+                why = why or e
+        else:
+            raise why
         route = edges
     elif kind == "stop_bus_stop":
         if not nm.bus_stops:
