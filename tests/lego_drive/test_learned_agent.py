@@ -7,6 +7,7 @@ import pytest
 from cosim.commands import AtomicCommand
 from cosim.episode import EpisodeConfig
 from lego_drive.agents.learned import (AgentError, GoalTrack, LearnedAgentConfig, LeGoDriveAgent, behind_named_vehicle,
+                                      snap_to_lane,
                                        plausible, step_text)
 from scenario_suite.cli import main
 from scenario_suite.runner import prepare, run_single
@@ -94,6 +95,36 @@ def test_predictions_that_contradict_the_words_are_dropped():
     assert plausible("turn_left", np.array([20.0, 8.0])) and not plausible("turn_left", np.array([20.0, -8.0]))
     assert plausible("lane_left", np.array([30.0, 3.2])) and not plausible("lane_left", np.array([30.0, -3.2]))
     assert plausible("stop_bus_stop", np.array([30.0, -2.0])) and not plausible("keep_lane", np.array([-5.0, 0.0]))
+
+
+def test_lane_and_turn_goals_are_put_on_the_lane_their_words_name():
+    from dataclasses import replace
+
+    from cosim.examples import example_observation
+    from cosim.snapshot import LaneLine
+
+    def line(pts):
+        pts = np.asarray(pts, float)
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]) - 50.0
+        return LaneLine("l", pts, s)
+
+    # the routed ego lane: 50 m behind, a right turn 20 m ahead, then 60 m south
+    arc = [(20 + 10 * np.sin(a), -10 + 10 * np.cos(a)) for a in np.linspace(0, np.pi / 2, 7)]
+    ego_lane = line([(-50, 0), (0, 0)] + arc + [(30, -70)])
+    left = line([(-50, 3.2), (60, 3.2)])
+    obs = example_observation("none", 64, 48)
+    obs = replace(obs, snapshot=replace(obs.snapshot, ego_lane=ego_lane, left_lanes=[left], right_lanes=[]))
+    # a turn's point in the verge goes to the road turned into, not to the approach lane nearer to it
+    assert np.allclose(snap_to_lane(obs, "turn_right", np.array([22.0, -25.0]), 15.0), [30.0, -25.0], atol=0.05)
+    assert np.allclose(snap_to_lane(obs, "keep_lane", np.array([10.0, 1.2]), 15.0), [10.0, 0.0], atol=0.05)
+    assert np.allclose(snap_to_lane(obs, "lane_left", np.array([40.0, 1.9]), 15.0), [40.0, 3.2], atol=0.05)
+    far = np.array([22.0, -45.0])  # 8 m from the road: kept as predicted with a 5 m reach
+    assert np.array_equal(snap_to_lane(obs, "turn_right", far, 5.0), far)
+    stop = np.array([22.0, -4.0])  # stops are not lane goals
+    assert np.array_equal(snap_to_lane(obs, "stop_bus_stop", stop, 15.0), stop)
+    straight = replace(obs, snapshot=replace(obs.snapshot, ego_lane=line([(-50, 0), (80, 0)])))
+    assert np.array_equal(snap_to_lane(straight, "turn_right", np.array([22.0, -8.0]), 15.0), [22.0, -8.0])
+    assert np.allclose(snap_to_lane(straight, "turn_right", np.array([22.0, -1.0]), 15.0, turned=True), [22.0, 0.0])
 
 
 def test_park_behind_moves_the_predicted_point_behind_the_named_vehicle():

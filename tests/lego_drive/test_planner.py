@@ -146,3 +146,24 @@ def test_compiled_iterations_match_eager():
         a, b = eager(prob), compiled(prob)
     assert compiled.compiled and not eager.compiled  # it really compiled, no silent fallback
     assert float((a.coeffs - b.coeffs).abs().max()) < 1e-9
+
+
+def test_the_planner_agent_comes_to_rest_at_a_red_light_instead_of_creeping():
+    """At walking pace a metre or two before a red stop line the optimizer's plan from the current
+    speed crept on at 0.3-0.7 m/s; the planner agent takes the oracle's braking profile there."""
+    from dataclasses import replace
+
+    from cosim.examples import example_observation
+    from cosim.messages import GoalHint
+    from cosim.snapshot import TrafficLightAhead
+    from lego_drive.agents.planner import PlannerAgent
+
+    obs = example_observation("none", 64, 48)
+    snap = obs.snapshot
+    slow = replace(snap.ego, speed_mps=0.6, accel_mps2=0.0)
+    obs = replace(obs, snapshot=replace(snap, ego=slow, obstacles=[], traffic_lights=[TrafficLightAhead("J", 3.5, "r")]),
+                  goal_hint=GoalHint(40.0, 0.0, 0.0, "pass", 0.0, np.zeros((0, 2))))
+    plan = PlannerAgent()(obs)
+    assert plan.stops and plan.speed_mps[30:].max() < 0.01 and plan.x_m[-1] < 3.5
+    green = replace(obs, snapshot=replace(obs.snapshot, traffic_lights=[TrafficLightAhead("J", 3.5, "g")]))
+    assert PlannerAgent()(green).speed_mps[-1] > 3.0  # and drives on when it turns green

@@ -85,6 +85,11 @@ class LearnedAgentConfig:
     settle_radius_m: float = 2.0
     settle_mps: float = 2.0
     lane_goal_updates: int = 4  # a pass-mode goal (lanes, turns) is frozen after this many updates
+    # a lane or turn goal is put on the centre line of the lane its words name (the routed ego lane
+    # for a turn or "keep", the adjacent one for a lane change) if it lies within this many metres of
+    # it: the network's point says how far along; its lateral error (10 m into the verge on a grid
+    # right turn at night) had the car cut the corner across the grass (0: the point as predicted)
+    lane_snap_m: float = 15.0
     stop_hold_s: float = 1.5  # standing still this long beside a stop goal finishes the step
     stop_radius_m: float = 3.0
     stopped_mps: float = 0.2
@@ -114,6 +119,39 @@ SIDE_OF_KIND = {"turn_right": (-math.inf, -2.0), "turn_left": (2.0, math.inf),
 def plausible(kind: str, goal_ego: np.ndarray) -> bool:
     lo, hi = SIDE_OF_KIND.get(kind, (-math.inf, math.inf))
     return bool(goal_ego[0] > 0.5 and lo <= goal_ego[1] <= hi)
+
+
+# the lane a goal of these kinds lies on: the ego lane (routed through the junction for a turn), or the
+# nearest lane on the side of a lane change
+LANE_OF_KIND = {"keep_lane": "ego", "turn_left": "ego", "turn_right": "ego", "straight": "ego",
+                "lane_left": "left", "lane_right": "right"}
+
+
+def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float, turned: bool = False) -> np.ndarray:
+    """`goal_ego` (ego frame, m) moved onto the centre line of the lane a `kind` goal lies on, at the
+    nearest point, if that is within `max_m` inside the snapshot's lane window; else as it is. A turn's
+    goal lies on the road turned into: only the part of the routed lane heading 45 degrees or more
+    away from the car is looked at (nearer, the approach lane would take a point in the verge), or,
+    once the car has `turned` (its lane no longer turns), the lane it is on."""
+    snap = obs.snapshot
+    which = LANE_OF_KIND.get(kind)
+    lines = {"ego": [snap.ego_lane], "left": snap.left_lanes[:1], "right": snap.right_lanes[:1]}.get(which, [])
+    for line in lines:
+        centre = np.asarray(line.centre, float)
+        if kind in ("turn_left", "turn_right"):
+            seg = np.diff(centre, axis=0)
+            bends = np.flatnonzero(np.abs(np.arctan2(seg[:, 1], seg[:, 0])) >= math.pi / 4)
+            if len(bends) and len(centre) - bends[0] >= 2:
+                centre = centre[bends[0]:]
+            elif not turned:
+                return goal_ego  # the routed lane does not turn within its window (yet)
+        fr = FrenetFrame(centre)
+        (s,), (d,) = fr.to_frenet([tuple(goal_ego)])
+        length = float(geo.cumulative_length(fr.centre)[-1])
+        if abs(d) <= max_m and 0.0 < s < length - 1.0:
+            xy, _ = fr.to_cartesian(np.array([s]), np.array([0.0]))
+            return xy[0]
+    return goal_ego
 
 
 def behind_named_vehicle(obs: Observation, target: str, goal_ego: np.ndarray, gate_m: float) -> np.ndarray | None:
@@ -311,7 +349,7 @@ class LeGoDriveAgent:
                 # seen but not yet confirmed: keep to the lane at a speed it can still stop from
                 goal_ego, mode, speed = self._lane_ahead(obs, 14.0), "slow", self.cfg.approach_mps
             else:
-                goal_ego = geo.world_to_local([ep.track.point], _pose(ego))[0]
+                goal_ego = self._track_goal(obs, ep)
                 if mode == "pass" and goal_ego[0] < ego.centre_offset_m + 2.0:
                     goal_ego = self._lane_ahead(obs, 25.0)  # passed, the turn still ahead: follow the lane into it
             if ep.step_i >= len(ep.steps) and ep.steps[-1].mode == "stop":
@@ -386,7 +424,7 @@ class LeGoDriveAgent:
         ep.through_junction = ep.through_junction or ego.lane_id.startswith(":")
         if ep.track.point is None or ep.step_i >= len(ep.steps) or (mode != "pass" and not ep.track.confirmed):
             return
-        g = geo.world_to_local([ep.track.point], _pose(ego))[0]
+        g = self._track_goal(obs, ep)
         c_off = ego.centre_offset_m
         done = False
         if mode == "stop":
@@ -405,6 +443,14 @@ class LeGoDriveAgent:
             ep.through_junction = False
         elif done:
             ep.step_i = len(ep.steps)
+
+    def _track_goal(self, obs: Observation, ep: _Episode) -> np.ndarray:
+        """The current step's goal in the ego frame; a lane or turn goal on the lane its words name."""
+        g = geo.world_to_local([ep.track.point], _pose(obs.snapshot.ego))[0]
+        kind = ep.steps[ep.step_i].kind
+        if self.cfg.lane_snap_m > 0 and MODE_OF_KIND[kind] == "pass":
+            g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.through_junction)
+        return g
 
     def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str, slow_mps: float = SLOW_SPEED_MPS,
               kind: str = "") -> Plan:

@@ -9,6 +9,7 @@ constraints with the 5 nearest obstacles, in the Frenet frame of the ego lane.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -19,6 +20,11 @@ from lego_drive.frenet import FrenetFrame
 from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptimizer
 
 V_MAX_MPS, A_MAX_MPS2, KAPPA_MAX = 16.0, 4.0, 0.25
+# at walking pace this close before a stop (a red light, a queue, a stop goal) the oracle's braking
+# profile is the plan: the optimizer's minimum-jerk plan from the current speed does not reach rest
+# within a replan, and replanned every 0.5 s the car crept over a red stop line at 0.3-0.7 m/s for
+# 12 s while traffic behind it changed lanes into it
+SETTLE_MPS, SETTLE_M = 2.0, 4.0
 
 
 class PlannerAgent:
@@ -87,6 +93,10 @@ class PlannerAgent:
             raise ValueError("the planner agent needs a goal hint in the observation (or a goal network)")
         ref = self.oracle.plan(obs)  # the terminal state comes from here
         snap = obs.snapshot
+        if ref.stops and snap.ego.speed_mps <= SETTLE_MPS and \
+                float(np.hypot(np.diff(ref.x_m), np.diff(ref.y_m)).sum()) <= SETTLE_M:
+            self.last_violation = 0.0
+            return replace(ref, agent=self.name)
         line = snap.ego_lane
         fr = FrenetFrame(line.centre, float(line.s_m[0]))
         # initial state: the rear axle at the ego-frame origin, heading +x
