@@ -16,10 +16,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from cosim.annotate import SLOW_SUCCESS_MPS, EgoOnMap, Goal, ground
+from cosim.annotate import EgoOnMap, Goal, ground
 from cosim.camera import CameraModel
 from cosim.commands import PAPER_TYPE, AtomicCommand, CommandError, parse_step_spec, parse_steps, step_spec
 from cosim.infractions import BLOCKED_AFTER_S, BlockedClock, Infractions, driving_score, route_completion
+from cosim.judge import DONE, REACHED_OFFROAD, StepJudge
 from cosim.controller import TrackingController, WorldPlan, bicycle_step
 from cosim.messages import TURNS, EpisodeEvent, GoalHint, Observation, Plan
 from cosim.render import RenderCache, Renderer
@@ -39,9 +40,6 @@ TIMING_KEYS = ("wall_seconds", "loop_wall_seconds", "mean_plan_ms", "plan_ms_p50
 # "blocked": no progress for infractions.BLOCKED_AFTER_S; "crash": the suite's worker or agent died
 TERMINATIONS = ("goal_reached", "timeout", "collision", "blocked", "agent_timeout", "refused", "step_ungroundable",
                 "error", "crash")
-SUCCESS_RADIUS_M = 3.0
-STOPPED_MPS = 0.1
-STOPPED_FOR_S = 1.0
 
 
 @dataclass
@@ -334,11 +332,10 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
     replan = max(int(round(cfg.replan_every_s / STEP_S)), 1)
     strip_every = replan * max(int(round(cfg.strip_every_s / cfg.replan_every_s)), 1)
     n_steps = int(round(cfg.max_sim_s / STEP_S))
-    gh = np.array([math.cos(goal.heading_rad), math.sin(goal.heading_rad)])
+    judge = StepJudge(goal, world.nm)
     plan_w: WorldPlan | None = None
     latency = int(round(cfg.plan_latency_s / STEP_S))
     pending = None  # (observation step, ego pose then, sim time then, loop index the plan is due)
-    stopped_steps, passed, zone_vmax = 0, False, 0.0
     steps = steps or [goal.command]
     step_i = 0
     prev_lane = world.ego_lane
@@ -469,39 +466,17 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             termination = "blocked"
             transport.publish_event(EpisodeEvent(cfg.run_id, world.step_index, world.sim_time_s, "blocked", ""))
             break
-        dist = float(np.hypot(*(c - goal.point)))
-        along = float((c - goal.point) @ gh)
-        done = False
-        if goal.mode == "stop":
-            stopped_steps = stopped_steps + 1 if (v < STOPPED_MPS and dist <= SUCCESS_RADIUS_M) else 0
-            result["final_goal_distance_m"] = dist
-            if stopped_steps * STEP_S >= STOPPED_FOR_S:
-                if result["offroad"]:
-                    termination = "goal_reached"  # reached, but not without leaving the road
-                    break
-                done = True
-        else:
-            if dist <= SUCCESS_RADIUS_M:
-                zone_vmax = max(zone_vmax, v)
-            if not passed:
-                result["final_goal_distance_m"] = dist
-            if not passed and along >= 0.0:
-                passed = True
-                # on a real net the goal can lie just past a long junction lane: still inside it, the
-                # car is on the lane that junction lane leads into
-                lane_now = world.ego_lane
-                for _ in range(4):
-                    if not lane_now.startswith(":") or lane_now in goal.target_lanes:
-                        break
-                    lane_now = world.nm.internal_next.get(lane_now, "")
-                on_lane = lane_now in goal.target_lanes
-                ok = on_lane and dist <= SUCCESS_RADIUS_M and not result["offroad"]
-                if goal.mode == "slow":
-                    ok = ok and zone_vmax <= SLOW_SUCCESS_MPS
-                    result["speed_near_goal_mps"] = round(zone_vmax, 3)
-                result["passed_on_target_lane"] = on_lane
-                done = ok
-        if done:
+        was_passed = judge.passed
+        verdict = judge.update(c, v, world.ego_lane, result["offroad"])
+        result["final_goal_distance_m"] = dist = judge.distance_m
+        if judge.passed and not was_passed:
+            result["passed_on_target_lane"] = judge.passed_on_target_lane
+            if goal.mode == "slow":
+                result["speed_near_goal_mps"] = round(judge.speed_near_goal_mps, 3)
+        if verdict == REACHED_OFFROAD:
+            termination = "goal_reached"  # reached, but not without leaving the road
+            break
+        if verdict == DONE:
             result["steps_completed"] += 1
             step_i += 1
             if step_i >= len(steps):
@@ -522,8 +497,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             result.setdefault("goals", [dict(result["goal"])]).append(
                 {"x_m": round(float(goal.point[0]), 3), "y_m": round(float(goal.point[1]), 3),
                  "lane": goal.lane_id, "landmark": goal.landmark_id})
-            gh = np.array([math.cos(goal.heading_rad), math.sin(goal.heading_rad)])
-            stopped_steps, passed, zone_vmax = 0, False, 0.0
+            judge = StepJudge(goal, world.nm)
             result["final_goal_distance_m"] = start_dist = float(np.hypot(*(c - goal.point)))
     result["termination"] = termination
     completion = route_completion(result["steps_completed"], len(steps), start_dist, result["final_goal_distance_m"],

@@ -11,7 +11,8 @@ front camera and a state vector; the action is a goal point in the ego frame and
 only with `privileged=True`.
 
 Reward per step: metres of progress toward the goal x 0.1, minus 0.05 per second off the road,
-and on termination +10 for success, -10 for a collision.
+and on termination +10 for success, -10 for a collision. Success is the closed loop's own
+judgement (`cosim.judge`): a stop reached after leaving the road ends as "reached_offroad".
 """
 from __future__ import annotations
 
@@ -23,8 +24,8 @@ from gymnasium import spaces
 
 from cosim.commands import parse_steps
 from cosim.controller import WorldPlan
-from cosim.episode import (SUCCESS_RADIUS_M, STOPPED_MPS, EpisodeConfig, TownAssets, drive_step, ego_controller,
-                           start_episode, tl_states)
+from cosim.episode import EpisodeConfig, TownAssets, drive_step, ego_controller, start_episode, tl_states
+from cosim.judge import DONE, REACHED_OFFROAD, StepJudge
 from cosim.world import STEP_S
 from sumo_scenarios import geometry as geo
 
@@ -86,7 +87,8 @@ class LegoDriveEnv(gym.Env):
         self.ctrl = ego_controller(self.world)
         self.plan = None
         self.t0 = self.world.sim_time_s
-        self.stopped_s = 0.0
+        self.judge = StepJudge(self.goal, self.world.nm)
+        self.offroad = False
         self.dist = self._goal_distance()
         return self._observe(), {"goal_distance_m": self.dist, "seed": ep_seed}
 
@@ -106,13 +108,18 @@ class LegoDriveEnv(gym.Env):
             self.dist = d
             if self.world.ego_offroad():
                 reward -= 0.05 * STEP_S
+                self.offroad = True
             if self.world.ego_collisions() or self.world.ego_static_hits():
                 reward -= 10.0
                 terminated, info["termination"] = True, "collision"
                 break
-            if self._succeeded(v, d):
+            verdict = self.judge.update(self.world.ego_centre(), v, self.world.ego_lane, self.offroad)
+            if verdict == DONE:
                 reward += 10.0
                 terminated, info["termination"] = True, "goal_reached"
+                break
+            if verdict == REACHED_OFFROAD:  # as the closed loop judges it: there, but not without leaving the road
+                terminated, info["termination"] = True, "reached_offroad"
                 break
         truncated = not terminated and self.world.sim_time_s - self.t0 >= self.cfg.max_sim_s - 1e-9
         info["goal_distance_m"] = self.dist
@@ -134,14 +141,6 @@ class LegoDriveEnv(gym.Env):
     # -- internals -----------------------------------------------------------------------------------
     def _goal_distance(self) -> float:
         return float(np.hypot(*(self.world.ego_centre() - self.goal.point)))
-
-    def _succeeded(self, v: float, d: float) -> bool:
-        if self.goal.mode == "stop":
-            self.stopped_s = self.stopped_s + STEP_S if (v < STOPPED_MPS and d <= SUCCESS_RADIUS_M) else 0.0
-            return self.stopped_s >= 1.0
-        gh = np.array([math.cos(self.goal.heading_rad), math.sin(self.goal.heading_rad)])
-        along = float((self.world.ego_centre() - self.goal.point) @ gh)
-        return along >= 0.0 and d <= SUCCESS_RADIUS_M and self.world.ego_lane in self.goal.target_lanes
 
     def _observe(self) -> dict:
         w, e = self.world, self.world.ego

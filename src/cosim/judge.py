@@ -1,0 +1,76 @@
+"""Whether the ego has done its current step: the one judgement the closed loop and the Gymnasium
+env share.
+
+- stop: standing (below `STOPPED_MPS`) within `SUCCESS_RADIUS_M` of the goal for `STOPPED_FOR_S`;
+  reached off the road it ends the episode without success;
+- pass (lanes, turns) and slow: when the body centre crosses the line through the goal across
+  its heading, it must be within the radius, on one of the goal's target lanes (a junction lane
+  counts as the lane it leads into) and never have left the road; a slow-down must also have kept
+  to `SLOW_SUCCESS_MPS` within the radius. A goal passed otherwise is missed for good.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cosim.annotate import SLOW_SUCCESS_MPS, Goal
+from cosim.world import STEP_S
+from sumo_scenarios.netmap import NetMap
+
+SUCCESS_RADIUS_M = 3.0
+STOPPED_MPS = 0.1
+STOPPED_FOR_S = 1.0
+
+DONE, REACHED_OFFROAD, PENDING = "done", "reached_offroad", ""
+
+
+@dataclass
+class StepJudge:
+    goal: Goal
+    netmap: NetMap
+    distance_m: float = math.inf  # to the goal: now (stops), or when it was passed (pass, slow)
+    passed: bool = False
+    passed_on_target_lane: bool | None = None
+    speed_near_goal_mps: float = 0.0  # the most within the radius (slow-downs)
+    _stopped_steps: int = 0
+    _heading: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._heading = np.array([math.cos(self.goal.heading_rad), math.sin(self.goal.heading_rad)])
+
+    def update(self, centre_xy: np.ndarray, speed_mps: float, lane_id: str, offroad: bool) -> str:
+        """One simulation step: `DONE`, `REACHED_OFFROAD` (a stop reached after leaving the road)
+        or `PENDING`. `offroad`: whether the ego has left the road at any time in the episode."""
+        c = np.asarray(centre_xy, float)
+        dist = float(np.hypot(*(c - self.goal.point)))
+        if self.goal.mode == "stop":
+            near = speed_mps < STOPPED_MPS and dist <= SUCCESS_RADIUS_M
+            self._stopped_steps = self._stopped_steps + 1 if near else 0
+            self.distance_m = dist
+            if self._stopped_steps * STEP_S >= STOPPED_FOR_S:
+                return REACHED_OFFROAD if offroad else DONE
+            return PENDING
+        if dist <= SUCCESS_RADIUS_M:
+            self.speed_near_goal_mps = max(self.speed_near_goal_mps, speed_mps)
+        if self.passed:
+            return PENDING
+        self.distance_m = dist
+        if float((c - self.goal.point) @ self._heading) < 0.0:
+            return PENDING
+        self.passed = True
+        self.passed_on_target_lane = self._on_target_lane(lane_id)
+        ok = self.passed_on_target_lane and dist <= SUCCESS_RADIUS_M and not offroad
+        if self.goal.mode == "slow":
+            ok = ok and self.speed_near_goal_mps <= SLOW_SUCCESS_MPS
+        return DONE if ok else PENDING
+
+    def _on_target_lane(self, lane_id: str) -> bool:
+        # on a real net the goal can lie just past a long junction lane: still inside it, the car is on
+        # the lane that junction lane leads into
+        for _ in range(4):
+            if not lane_id.startswith(":") or lane_id in self.goal.target_lanes:
+                break
+            lane_id = self.netmap.internal_next.get(lane_id, "")
+        return lane_id in self.goal.target_lanes

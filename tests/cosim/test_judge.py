@@ -1,0 +1,35 @@
+import numpy as np
+
+from cosim.annotate import Goal
+from cosim.commands import AtomicCommand
+from cosim.judge import DONE, PENDING, REACHED_OFFROAD, StepJudge
+from sumo_scenarios.netmap import NetMap
+
+
+def _goal(kind: str) -> Goal:
+    return Goal(AtomicCommand(kind), np.zeros((4, 2)), np.array([50.0, 0.0]), 0.0, "e_0", ["e"],
+                target_lanes=("e_0",))
+
+
+def test_a_stop_is_done_after_a_second_standing_in_the_radius_and_not_after_leaving_the_road():
+    nm = NetMap({}, {}, {}, {}, {})
+    j = StepJudge(_goal("stop_bus_stop"), nm)
+    verdicts = [j.update([48.0, 0.5], 0.05, "e_0", False) for _ in range(10)]
+    assert verdicts[:9] == [PENDING] * 9 and verdicts[9] == DONE and abs(j.distance_m - np.hypot(2.0, 0.5)) < 1e-9
+    moving = StepJudge(_goal("stop_bus_stop"), nm)
+    assert {moving.update([48.0, 0.0], 0.5, "e_0", False) for _ in range(20)} == {PENDING}
+    off = StepJudge(_goal("stop_bus_stop"), nm)
+    assert [off.update([49.0, 0.0], 0.0, "e_0", True) for _ in range(10)][-1] == REACHED_OFFROAD
+
+
+def test_a_lane_goal_is_judged_once_when_passed_on_its_lane_within_the_radius():
+    nm = NetMap({}, {}, {}, {}, {})
+    ok = StepJudge(_goal("lane_left"), nm)
+    assert ok.update([49.0, 1.0], 10.0, "e_0", False) == PENDING  # not yet across the goal line
+    assert ok.update([50.5, 1.0], 10.0, "e_0", False) == DONE and ok.passed_on_target_lane
+    wrong_lane = StepJudge(_goal("lane_left"), nm)
+    assert wrong_lane.update([50.5, 0.5], 10.0, "e_1", False) == PENDING and wrong_lane.passed_on_target_lane is False
+    assert wrong_lane.update([49.9, 0.0], 10.0, "e_0", False) == PENDING  # missed for good
+    slow = StepJudge(_goal("slow_at"), nm)
+    slow.update([48.0, 0.0], 6.0, "e_0", False)  # too fast within the radius
+    assert slow.update([50.2, 0.0], 3.0, "e_0", False) == PENDING and slow.speed_near_goal_mps == 6.0
