@@ -118,6 +118,8 @@ def test_lane_and_turn_goals_are_put_on_the_lane_their_words_name():
     assert np.allclose(snap_to_lane(obs, "turn_right", np.array([22.0, -25.0]), 15.0), [30.0, -25.0], atol=0.05)
     assert np.allclose(snap_to_lane(obs, "keep_lane", np.array([10.0, 1.2]), 15.0), [10.0, 0.0], atol=0.05)
     assert np.allclose(snap_to_lane(obs, "lane_left", np.array([40.0, 1.9]), 15.0), [40.0, 3.2], atol=0.05)
+    # once in the new lane, the lane beside is one too far (the car changed two lanes on the highway)
+    assert np.allclose(snap_to_lane(obs, "lane_left", np.array([10.0, 1.0]), 15.0, changed=True), [10.0, 0.0], atol=0.05)
     far = np.array([22.0, -45.0])  # 8 m from the road: kept as predicted with a 5 m reach
     assert np.array_equal(snap_to_lane(obs, "turn_right", far, 5.0), far)
     stop = np.array([22.0, -4.0])  # stops are not lane goals

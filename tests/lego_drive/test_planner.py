@@ -167,3 +167,26 @@ def test_the_planner_agent_comes_to_rest_at_a_red_light_instead_of_creeping():
     assert plan.stops and plan.speed_mps[30:].max() < 0.01 and plan.x_m[-1] < 3.5
     green = replace(obs, snapshot=replace(obs.snapshot, traffic_lights=[TrafficLightAhead("J", 3.5, "g")]))
     assert PlannerAgent()(green).speed_mps[-1] > 3.0  # and drives on when it turns green
+
+
+def test_a_stop_nearer_than_the_car_brakes_for_comfortably_is_the_oracle_braking_profile():
+    """A yield or a red light 7 m ahead at 6.7 m/s: the optimizer's 6 s minimum-jerk plan does not
+    represent it (mid lane change it swung the car's heading into the oncoming lanes)."""
+    from dataclasses import replace
+
+    from cosim.examples import example_observation
+    from cosim.messages import GoalHint
+    from cosim.snapshot import TrafficLightAhead
+    from lego_drive.agents.planner import PlannerAgent
+
+    obs = example_observation("none", 64, 48)
+    snap = obs.snapshot
+    fast = replace(snap.ego, speed_mps=6.7, accel_mps2=0.0)
+    obs = replace(obs, snapshot=replace(snap, ego=fast, obstacles=[], traffic_lights=[TrafficLightAhead("J", 9.0, "r")]),
+                  goal_hint=GoalHint(40.0, 3.2, 0.0, "pass", 0.0, np.zeros((0, 2))))
+    agent = PlannerAgent()
+    ref = agent.oracle.plan(obs)
+    plan = agent(obs)
+    assert plan.stops and np.allclose(plan.speed_mps, ref.speed_mps) and np.allclose(plan.y_m, ref.y_m)
+    far = replace(obs, snapshot=replace(obs.snapshot, traffic_lights=[TrafficLightAhead("J", 35.0, "r")]))
+    assert len(agent(far).t_s) != len(agent.oracle.plan(far).t_s)  # the optimizer's own plan (its own time grid)

@@ -84,6 +84,9 @@ class LearnedAgentConfig:
     # the planner creeps at walking pace towards a goal a metre off, and traffic behind runs into it
     settle_radius_m: float = 2.0
     settle_mps: float = 2.0
+    # ... once the car is this close to the goal's side too: a car held 1 m short of a parking bay
+    # stood 0.45 m into its lane and was run into from behind
+    settle_lateral_m: float = 0.5
     lane_goal_updates: int = 4  # a pass-mode goal (lanes, turns) is frozen after this many updates
     # a lane or turn goal is put on the centre line of the lane its words name (the routed ego lane
     # for a turn or "keep", the adjacent one for a lane change) if it lies within this many metres of
@@ -127,14 +130,17 @@ LANE_OF_KIND = {"keep_lane": "ego", "turn_left": "ego", "turn_right": "ego", "st
                 "lane_left": "left", "lane_right": "right"}
 
 
-def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float, turned: bool = False) -> np.ndarray:
+def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float, turned: bool = False,
+                 changed: bool = False) -> np.ndarray:
     """`goal_ego` (ego frame, m) moved onto the centre line of the lane a `kind` goal lies on, at the
     nearest point, if that is within `max_m` inside the snapshot's lane window; else as it is. A turn's
     goal lies on the road turned into: only the part of the routed lane heading 45 degrees or more
     away from the car is looked at (nearer, the approach lane would take a point in the verge), or,
-    once the car has `turned` (its lane no longer turns), the lane it is on."""
+    once the car has `turned` (its lane no longer turns), the lane it is on. A lane change's goal lies
+    on the lane beside the one the step began in: the lane it is on once it has `changed` lanes (the
+    lane beside it then is one lane too far)."""
     snap = obs.snapshot
-    which = LANE_OF_KIND.get(kind)
+    which = "ego" if changed and kind in ("lane_left", "lane_right") else LANE_OF_KIND.get(kind)
     lines = {"ego": [snap.ego_lane], "left": snap.left_lanes[:1], "right": snap.right_lanes[:1]}.get(which, [])
     for line in lines:
         centre = np.asarray(line.centre, float)
@@ -227,6 +233,8 @@ class _Episode:
     track: GoalTrack = field(default_factory=GoalTrack)
     stopped_since_s: float | None = None
     through_junction: bool = False  # since the current step began (a turn is done only after one)
+    step_lane: str = ""  # the lane the current step began in (a lane change's goal is beside it)
+    changed_lane: bool = False  # the car has been on another lane of that lane's edge since
 
 
 def _pose(ego) -> tuple[float, float, float]:
@@ -355,7 +363,8 @@ class LeGoDriveAgent:
             if ep.step_i >= len(ep.steps) and ep.steps[-1].mode == "stop":
                 plan = self._hold(obs)  # a final stop is held, not driven away from
             elif (mode == "stop" and ep.track.confirmed and ego.speed_mps <= self.cfg.settle_mps
-                  and math.hypot(goal_ego[0] - ego.centre_offset_m, goal_ego[1]) <= self.cfg.settle_radius_m):
+                  and math.hypot(goal_ego[0] - ego.centre_offset_m, goal_ego[1]) <= self.cfg.settle_radius_m
+                  and abs(goal_ego[1]) <= self.cfg.settle_lateral_m):
                 plan = self._hold(obs)  # there: come to rest
             else:
                 kind = ep.steps[ep.step_i].kind if ep.step_i < len(ep.steps) else ""
@@ -422,6 +431,10 @@ class LeGoDriveAgent:
         # remembered from the step's first observation on, before its goal is confirmed too: a turn
         # whose junction is crossed while the goal is still being found has still been made
         ep.through_junction = ep.through_junction or ego.lane_id.startswith(":")
+        if not ep.step_lane and not ego.lane_id.startswith(":"):
+            ep.step_lane = ego.lane_id
+        ep.changed_lane = ep.changed_lane or (ego.lane_id != ep.step_lane and
+                                              ego.lane_id.rsplit("_", 1)[0] == ep.step_lane.rsplit("_", 1)[0])
         if ep.track.point is None or ep.step_i >= len(ep.steps) or (mode != "pass" and not ep.track.confirmed):
             return
         g = self._track_goal(obs, ep)
@@ -441,6 +454,8 @@ class LeGoDriveAgent:
             ep.track = GoalTrack()
             ep.stopped_since_s = None
             ep.through_junction = False
+            ep.step_lane = "" if ego.lane_id.startswith(":") else ego.lane_id
+            ep.changed_lane = False
         elif done:
             ep.step_i = len(ep.steps)
 
@@ -449,7 +464,7 @@ class LeGoDriveAgent:
         g = geo.world_to_local([ep.track.point], _pose(obs.snapshot.ego))[0]
         kind = ep.steps[ep.step_i].kind
         if self.cfg.lane_snap_m > 0 and MODE_OF_KIND[kind] == "pass":
-            g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.through_junction)
+            g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.through_junction, changed=ep.changed_lane)
         return g
 
     def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str, slow_mps: float = SLOW_SPEED_MPS,

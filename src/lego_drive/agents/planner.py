@@ -20,11 +20,13 @@ from lego_drive.frenet import FrenetFrame
 from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptimizer
 
 V_MAX_MPS, A_MAX_MPS2, KAPPA_MAX = 16.0, 4.0, 0.25
-# at walking pace this close before a stop (a red light, a queue, a stop goal) the oracle's braking
-# profile is the plan: the optimizer's minimum-jerk plan from the current speed does not reach rest
-# within a replan, and replanned every 0.5 s the car crept over a red stop line at 0.3-0.7 m/s for
-# 12 s while traffic behind it changed lanes into it
-SETTLE_MPS, SETTLE_M = 2.0, 4.0
+# a stop nearer than the car brakes for at COMFORT_DECEL_MPS2, or within SETTLE_M at walking pace
+# (a red light, a queue, a yield, a stop goal): the oracle's braking profile is the plan. The optimizer's
+# minimum-jerk plan over its 6 s horizon does not represent it: from walking pace it does not reach
+# rest within a replan (replanned every 0.5 s the car crept over a red stop line at 0.3-0.7 m/s for
+# 12 s while traffic behind changed lanes into it); a yield 7 m ahead at 6.7 m/s, mid lane change,
+# swung the car's heading 40 degrees into the oncoming lanes
+SETTLE_MPS, SETTLE_M, COMFORT_DECEL_MPS2 = 2.0, 4.0, 2.0
 
 
 class PlannerAgent:
@@ -93,8 +95,9 @@ class PlannerAgent:
             raise ValueError("the planner agent needs a goal hint in the observation (or a goal network)")
         ref = self.oracle.plan(obs)  # the terminal state comes from here
         snap = obs.snapshot
-        if ref.stops and snap.ego.speed_mps <= SETTLE_MPS and \
-                float(np.hypot(np.diff(ref.x_m), np.diff(ref.y_m)).sum()) <= SETTLE_M:
+        v0 = snap.ego.speed_mps
+        brake_m = max(SETTLE_M if v0 <= SETTLE_MPS else 0.0, v0 ** 2 / (2 * COMFORT_DECEL_MPS2))
+        if ref.stops and float(np.hypot(np.diff(ref.x_m), np.diff(ref.y_m)).sum()) <= brake_m:
             self.last_violation = 0.0
             return replace(ref, agent=self.name)
         line = snap.ego_lane

@@ -64,10 +64,13 @@ class LabelRules:
     lane_share: float = 0.5
     composite_share: float = 0.5
     three_step_share: float = 0.3
-    # a type I kind is drawn with these weights among those groundable on a frame (1 for the rest):
-    # the rarest landmarks would otherwise be a few percent of the data
+    # a type I or II kind is drawn with these weights among those groundable on a frame (1 for the
+    # rest): the rarest landmarks would otherwise be a few percent of the data. Turns are groundable
+    # on few frames (a junction within reach, its road in view): 4x took them from 139 to 152 first
+    # steps of about 7000
     kind_weights: tuple[tuple[str, float], ...] = (("stop_bus_stop", 4.0), ("park_area", 3.0), ("park_behind", 3.0),
-                                                   ("stop_at", 2.0))
+                                                   ("stop_at", 2.0), ("turn_left", 4.0), ("turn_right", 4.0),
+                                                   ("straight", 2.0))
 
 
 @dataclass(frozen=True)
