@@ -80,12 +80,13 @@ class LearnedAgentConfig:
     # class nearest to it, if one is within this many metres (0: the network's point as it is)
     vehicle_gate_m: float = 40.0
     approach_mps: float = 6.0  # speed while a stop goal is seen but not yet confirmed (stops in 6 m)
-    # this close to a confirmed stop goal and this slow, brake to rest instead of planning on:
-    # the planner creeps at walking pace towards a goal a metre off, and traffic behind runs into it
-    settle_radius_m: float = 2.0
+    # this close to a confirmed stop goal (its body centre; and as close to its side) and this slow,
+    # brake to rest instead of planning on: the planner crept at walking pace towards a goal a metre
+    # off and traffic behind ran into it. Held 2 m short, a car entering a parking bay at an angle
+    # stood 0.45 m in its lane and was run into from behind; walking-pace stops are the oracle's
+    # braking profile now (PlannerAgent), which takes the car the rest of the way
+    settle_radius_m: float = 1.0
     settle_mps: float = 2.0
-    # ... once the car is this close to the goal's side too: a car held 1 m short of a parking bay
-    # stood 0.45 m into its lane and was run into from behind
     settle_lateral_m: float = 0.5
     lane_goal_updates: int = 4  # a pass-mode goal (lanes, turns) is frozen after this many updates
     # a lane or turn goal is put on the centre line of the lane its words name (the routed ego lane
