@@ -80,8 +80,9 @@ def start_lanes(nm: NetMap, kind: str, lanes: list[str] | None = None) -> list[s
         return [l for l in lanes if nm.lanes[l].length_m >= 100 and any(
             nm.lanes[o].index == nm.lanes[l].index + step for o in nm.car_lanes_of_edge(nm.lanes[l].edge_id))]
     dirs = TURN_DIRS[kind]
-    return [l for l in lanes if any(lk.direction in dirs for lk in nm.successors(l))
-            and len({lk.direction for lk in nm.successors(l)}) > (0 if kind == "straight" else 1)]
+    if kind == "straight":
+        return [l for l in lanes if any(lk.direction in dirs for lk in nm.successors(l))]
+    return [l for l in lanes if _offers_turn(nm, l, dirs)]
 
 
 def offered(nm: NetMap) -> dict[str, int]:
@@ -110,18 +111,24 @@ def _spawn_before(nm, lane, pos, rng, kind) -> tuple[str, float, list[str]]:
     return up
 
 
-def _first_with_room(nm, table: dict, rng, kind):
-    """One of `table`'s bus stops or parking areas, drawn from `rng`, or the next after it (in id
-    order) with room to start before it; with the spawn `_spawn_before` gives."""
-    ids = sorted(table)
-    first = int(rng.integers(len(ids)))
+def _first_that_fits(items: list, rng, spawn):
+    """(item, spawn(item)) for the item drawn from `rng`, or the next after it (in list order) that
+    `spawn` does not refuse with a `CommandError`; the first refusal if all are refused."""
+    first = int(rng.integers(len(items)))
     why = None
-    for st in (table[ids[(first + k) % len(ids)]] for k in range(len(ids))):
+    for item in (items[(first + k) % len(items)] for k in range(len(items))):
         try:
-            return st, _spawn_before(nm, st.lane, st.start_m, rng, kind)
+            return item, spawn(item)
         except CommandError as e:
             why = why or e
     raise why
+
+
+def _first_with_room(nm, table: dict, rng, kind):
+    """One of `table`'s bus stops or parking areas, drawn from `rng`, or the next after it (in id
+    order) with room to start before it; with the spawn `_spawn_before` gives."""
+    return _first_that_fits([table[i] for i in sorted(table)], rng,
+                            lambda st: _spawn_before(nm, st.lane, st.start_m, rng, kind))
 
 
 def _side_ok(d: float, side: str) -> bool:
@@ -154,16 +161,9 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
         cands = start_lanes(nm, kind, lanes)
         if not cands:
             raise CommandError(f"no junction in this town allows {kind.replace('_', ' ')}")
-        first = int(rng.integers(len(cands)))
-        why = None
-        for approach in (cands[(first + k) % len(cands)] for k in range(len(cands))):
-            try:  # the drawn approach, or the next (in id order) with room for a run-up to its junction
-                lane, pos, edges = _spawn_before(nm, approach, nm.lanes[approach].length_m, rng, kind)
-                break
-            except CommandError as e:
-                why = why or e
-        else:
-            raise why
+        # the drawn approach, or the next (in id order) with room for a run-up to its junction
+        _, (lane, pos, edges) = _first_that_fits(
+            cands, rng, lambda a: _spawn_before(nm, a, nm.lanes[a].length_m, rng, kind))
         route = edges
     elif kind == "stop_bus_stop":
         if not nm.bus_stops:

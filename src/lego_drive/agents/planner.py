@@ -105,7 +105,6 @@ class PlannerAgent:
         # initial state: the rear axle at the ego-frame origin, heading +x
         (s0,), (d0,) = fr.to_frenet([(0.0, 0.0)])
         h0 = float(fr.heading([s0])[0])
-        v0 = snap.ego.speed_mps
         rel = -h0  # ego yaw is 0 in its own frame
         init = [s0, d0, v0 * math.cos(rel), v0 * math.sin(rel), snap.ego.accel_mps2 * math.cos(rel), 0.0]
         (sf,), (df,) = fr.to_frenet([(ref.x_m[-1], ref.y_m[-1])])
