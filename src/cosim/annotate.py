@@ -102,8 +102,8 @@ class _Path:
 def ground(cmd: AtomicCommand, scene: StaticScene, ego: EgoOnMap, vehicles=(), allow_blocked: bool = False) -> Goal:
     """The goal for `cmd` seen from `ego`; `vehicles` are the other vehicles (world states).
 
-    With `allow_blocked`, a park-behind goal whose space is taken is returned with the
-    blockers listed (a scenario may then clear them) instead of raising.
+    With `allow_blocked`, a park-behind or bus-stop goal whose space is taken is returned with
+    the blockers listed (a scenario may then clear them) instead of raising.
     """
     nm = scene.netmap
     if ego.lane_id not in nm.lanes:
@@ -125,7 +125,7 @@ def ground(cmd: AtomicCommand, scene: StaticScene, ego: EgoOnMap, vehicles=(), a
     if cmd.kind in ("lane_left", "lane_right"):
         return _ground_lane_change(cmd, scene, ego)
     if cmd.kind == "stop_bus_stop":
-        return _ground_bus_stop(cmd, scene, ego, path, vehicles)
+        return _ground_bus_stop(cmd, scene, ego, path, vehicles, allow_blocked)
     if cmd.kind == "park_area":
         return _ground_parking(cmd, scene, ego, path, vehicles)
     if cmd.kind == "park_behind":
@@ -190,7 +190,7 @@ def _occupied(region: np.ndarray, vehicles, ignore: str = "") -> list[str]:
     return out
 
 
-def _ground_bus_stop(cmd, scene, ego, path: _Path, vehicles) -> Goal:
+def _ground_bus_stop(cmd, scene, ego, path: _Path, vehicles, allow_blocked: bool = False) -> Goal:
     nm = scene.netmap
     lanes_ahead = {p.lane_id: p for p in path.pieces}
     best = None
@@ -208,9 +208,10 @@ def _ground_bus_stop(cmd, scene, ego, path: _Path, vehicles) -> Goal:
     pt, h = nm.point_on_lane(bs.lane, (bs.start_m + bs.end_m) / 2)
     region = nm.bus_stop_polygon(bs)
     blocked = [v for v in vehicles if v.id in _occupied(region, vehicles) and not v.parked]
-    if blocked:
+    if blocked and not allow_blocked:
         raise CommandError(f"bus stop {bs.id} is blocked by {blocked[0].id}")
-    return Goal(cmd, region, pt, h, bs.lane, list(ego.route), landmark_id=bs.id, target_lanes=(bs.lane,))
+    return Goal(cmd, region, pt, h, bs.lane, list(ego.route), landmark_id=bs.id, target_lanes=(bs.lane,),
+                blocking=tuple(v.id for v in blocked))
 
 
 def _ground_parking(cmd, scene, ego, path: _Path, vehicles) -> Goal:

@@ -10,7 +10,7 @@ import json
 import math
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import cv2
@@ -27,6 +27,7 @@ from cosim.render import RenderCache, Renderer
 from cosim.route import route_with_turn
 from cosim.scenario import plan_steps
 from cosim.scene import StaticScene, build_scene
+from cosim.tracks import TRACKS, next_turn, observe
 from cosim.transport import SimTransport
 from cosim.world import STEP_S, EgoPose, World
 from sumo_scenarios import geometry as geo
@@ -38,6 +39,7 @@ SEED_STREAMS = ("scenario", "demand", "sumo", "render")
 # result fields that measure the machine, not the episode: excluded when results are compared
 TIMING_KEYS = ("wall_seconds", "loop_wall_seconds", "mean_plan_ms", "plan_ms_p50", "plan_ms_p99")
 # "blocked": no progress for infractions.BLOCKED_AFTER_S; "crash": the suite's worker or agent died
+JUDGED_AGAINST = ("scenario", "agent_understanding")
 TERMINATIONS = ("goal_reached", "timeout", "collision", "blocked", "agent_timeout", "refused", "step_ungroundable",
                 "error", "crash")
 
@@ -52,6 +54,11 @@ class EpisodeConfig:
     # the steps the command means, `kind[:target[:side]]` each: what success is judged against.
     # Empty: the command's own steps, if each is a phrasing `cosim.commands` knows.
     steps: tuple[str, ...] = ()
+    # where `steps` came from: "scenario" (given, or the command's own phrasings) or
+    # "agent_understanding" (free text only the agent's language understanding could read)
+    judged_against: str = "scenario"
+    # what the agent may read (cosim.tracks): "sensors", "map" or "privileged"; "" = the agent's own
+    track: str = ""
     traffic: str = "light"
     weather: str = "day"
     seed: int = 0
@@ -97,11 +104,17 @@ class EpisodeConfig:
         need(self.image_encoding in ("jpeg", "raw"), "image_encoding", "jpeg or raw")
         need(1 <= self.jpeg_quality <= 100, "jpeg_quality", "1..100")
         need(bool(self.command.strip()), "command", "some text")
+        need(self.track in ("", *TRACKS), "track", f"one of {', '.join(TRACKS)}")
+        need(self.judged_against in JUDGED_AGAINST, "judged_against", f"one of {', '.join(JUDGED_AGAINST)}")
         return self
 
 
 class ConfigError(ValueError):
     pass
+
+
+class _Ungroundable(Exception):
+    """The scenario cannot ground the first step here (ends the episode as step_ungroundable)."""
 
 
 @dataclass
@@ -198,7 +211,8 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
                     "traffic": cfg.traffic, "weather": cfg.weather, "seed": cfg.seed, "agent": agent_name,
                     "transport": transport_name, "success": False, "success_2m": False,
                     "final_goal_distance_m": None, "collisions": 0, "offroad": False, "termination": "error",
-                    "sim_seconds": 0.0, "wall_seconds": 0.0, "error": ""}
+                    "sim_seconds": 0.0, "wall_seconds": 0.0, "error": "",
+                    "track": cfg.track or "privileged", "goal_hint": cfg.goal_hint, "judged_against": cfg.judged_against}
     trace = EpisodeTrace()
     world = None
     goal = None
@@ -211,7 +225,10 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
         result.update(command_kind=cmd.kind, paper_type="III" if composite else PAPER_TYPE[cmd.kind], mode=cmd.mode,
                       steps=[step_spec(c) for c in steps], steps_completed=0)
         assets = assets or TownAssets.load(cfg.town if cfg.net is None else None, cfg.net, cfg.additional)
-        st = start_episode(cfg, assets, steps, out_dir)
+        try:
+            st = start_episode(cfg, assets, steps, out_dir)
+        except CommandError as e:  # what this place cannot offer the command (no bus stop, no room): not an error
+            raise _Ungroundable(str(e)) from None
         world, goal, camera, renderer = st.world, st.goal, st.camera, st.renderer
         result["spawn"] = {"lane": st.spawn_lane, "pos_m": round(st.spawn_pos_m, 3)}
         result["goal"] = {"x_m": round(float(goal.point[0]), 3), "y_m": round(float(goal.point[1]), 3),
@@ -230,6 +247,9 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
         _loop(cfg, world, goal, camera, renderer, transport, trace, result, on_observation, stepped, steps,
               assets.scene)
         result["loop_wall_seconds"] = round(time.perf_counter() - loop0, 4)
+    except _Ungroundable as e:
+        result["termination"] = "step_ungroundable"
+        result["error"] = f"step 1 ({result['steps'][0]}): {e} ({'net' if cfg.net else 'town'} {place})"
     except CommandError as e:
         result["termination"], result["error"] = "error", f"command: {e} ({'net' if cfg.net else 'town'} {place})"
     except Exception as e:  # a broken episode is reported, never hidden
@@ -328,6 +348,7 @@ def drive_step(world: World, ctrl: TrackingController, plan: WorldPlan | None) -
 def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, trace, result, on_observation,
           on_step=None, steps: list[AtomicCommand] | None = None, scene: StaticScene | None = None):
     p = world.ego_params
+    track = cfg.track or "privileged"
     ctrl = ego_controller(world)
     replan = max(int(round(cfg.replan_every_s / STEP_S)), 1)
     strip_every = replan * max(int(round(cfg.strip_every_s / cfg.replan_every_s)), 1)
@@ -404,8 +425,11 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
                 encoding, image = cfg.image_encoding, _encode_image(frame.image, cfg.image_encoding, cfg.jpeg_quality)
             else:
                 encoding, image = "none", b""
+            # an agent that chooses its own way (Plan.turn) is not told the route's: it would give the turn away
+            turn = next_turn(world.nm, world.ego_lane, world.ego_lane_pos_m, world.route) if cfg.goal_hint else ""
             obs = Observation(cfg.run_id, world.step_index, round(world.sim_time_s, 6), cfg.command,
-                              step_spec(goal.command) if cfg.goal_hint else "", camera, encoding, image, snap, hint)
+                              step_spec(goal.command) if cfg.goal_hint else "", camera, encoding, image,
+                              observe(replace(snap, next_turn=turn), track), hint, track)
             if on_observation is not None:
                 on_observation(obs)
             transport.send_observation(obs)

@@ -8,7 +8,7 @@ import numpy as np
 from cosim.camera import CameraModel
 from cosim.snapshot import PTS, VEC, Snapshot
 
-SCHEMA_VERSION = 2  # 2: Plan.turn
+SCHEMA_VERSION = 3  # 2: Plan.turn; 3: Observation.track, Snapshot.next_turn
 IMAGE_ENCODINGS = ("jpeg", "raw", "none")  # "none": the agent said it reads no frames
 TURNS = ("", "left", "right", "straight")
 
@@ -37,6 +37,8 @@ class Observation:
     image: bytes
     snapshot: Snapshot
     goal_hint: GoalHint | None = None
+    # what the snapshot holds (cosim.tracks): "sensors", "map" or "privileged"; the rest is stripped
+    track: str = "privileged"
 
 
 @dataclass

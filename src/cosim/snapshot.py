@@ -84,3 +84,6 @@ class Snapshot:
     obstacles: list[Obstacle]
     landmarks: list[Landmark]
     traffic_lights: list[TrafficLightAhead]
+    # which way the ego's route goes at the next junction that offers a choice ("left", "right",
+    # "straight"; "" for none, and always "" for an agent that chooses its own way with Plan.turn)
+    next_turn: str = ""

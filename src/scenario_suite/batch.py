@@ -45,6 +45,7 @@ class Task:
     agent: str
     transport: str
     media_dir: str  # where a failed episode's pictures go ("" for none)
+    split: str = "dev"  # the benchmark split the episode belongs to (scenario_suite.splits)
 
 
 # -- fingerprints ------------------------------------------------------------------------------
@@ -161,6 +162,7 @@ def run_task(task: Task, on_progress: Callable | None = None) -> dict:
         else:
             result["media"] = f"episodes/{media.name}"
     result["episode_id"] = task.episode_id
+    result["split"] = task.split
     return result
 
 
@@ -176,6 +178,7 @@ def crashed(task: Task, reason: str) -> dict:
 
     r = refused_result(task.cfg, task.agent, task.transport, reason, termination="crash")
     r["episode_id"] = task.episode_id
+    r["split"] = task.split
     return r
 
 
@@ -332,12 +335,14 @@ def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = Tr
     if executor not in EXECUTORS:
         raise SuiteError(f"unknown executor {executor!r}; use one of {', '.join(EXECUTORS)}")
     out_dir = Path(out_dir)
+    suite = suite.with_imports()
     out_dir.mkdir(parents=True, exist_ok=True)
     episodes = suite.episodes()
     log = ResultsLog(out_dir / "results.jsonl")
     meta_path = out_dir / "suite.json"
     meta = {"name": suite.name, "episodes": len(episodes), "suite_hash": suite_hash(suite), "code_hash": code_hash(),
-            "agent": suite.agent, "thresholds": suite.thresholds, "tolerances": suite.tolerances}
+            "agent": suite.agent, "split": suite.split, "track": suite.track, "thresholds": suite.thresholds,
+            "tolerances": suite.tolerances}
     if log.results:
         if not resume:
             log.close()
@@ -357,7 +362,7 @@ def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = Tr
     todo_pairs = [(eid, cfg) for eid, cfg in episodes if eid not in log.results]
     media_root = out_dir / "episodes" if media else None
     tasks = [Task(eid, cfg, suite.agent, suite.transport,
-                  str(media_root / f"{cfg.run_id}") if media_root else "") for eid, cfg in todo_pairs]
+                  str(media_root / f"{cfg.run_id}") if media_root else "", suite.split) for eid, cfg in todo_pairs]
     hub = SuiteHub(suite.name, out_dir) if monitor else None
     emit = hub.publish if hub else None
     done = sum(eid in ids for eid in log.results)

@@ -129,7 +129,7 @@ def _episode_config(args):
 
     steps = tuple(x.strip() for x in (getattr(args, "steps", None) or "").split(";") if x.strip())
     return EpisodeConfig(town=args.town, net=args.net, additional=tuple(args.additional), command=args.command,
-                         steps=steps,
+                         steps=steps, track=getattr(args, "track", ""),
                          traffic=args.traffic, weather=args.weather, seed=args.seed, width_px=args.width,
                          height_px=args.height, max_sim_s=args.max_sim_s, agent_timeout_s=args.agent_timeout_s,
                          run_id=args.run_id or "run")
@@ -177,7 +177,8 @@ def cmd_run(args) -> int:
     if out:
         print(f"artefacts in {out}/ (result.json, config.json, camera_strip.png, topdown.png"
               f"{', episode.mp4' if args.video else ''})")
-    return 0 if result["termination"] != "error" else 2
+    never_drove = result["termination"] == "step_ungroundable" and not result.get("sim_seconds")
+    return 2 if result["termination"] == "error" or never_drove else 0
 
 
 def _tls(args, side: str):
@@ -334,7 +335,7 @@ def _suite_list(args) -> int:
 
 def _suite_run(args) -> int:
     from scenario_suite.batch import run_suite
-    from scenario_suite.suite import check_thresholds, load_suite, robustness_summary, summarise, variant_of
+    from scenario_suite.suite import check_track, finish_run, load_suite
 
     from dataclasses import replace
 
@@ -352,19 +353,22 @@ def _suite_run(args) -> int:
         if args.agent not in AGENTS:
             raise ValueError(f"unknown agent {args.agent!r}; agents: {', '.join(sorted(AGENTS))}")
         suite = replace(suite, agent=args.agent)
+    if getattr(args, "track", ""):
+        suite = replace(suite, track=args.track)
+    from scenario_suite.splits import check_split
+    from scenario_suite.suite import SuiteError
+
+    check_split(suite, SuiteError, f"{args.file[0]}: ")  # --seeds may not reach into the other split
+    check_track(suite, f"{args.file[0]}: ")
     if args.workers < 1:
         raise ValueError(f"--workers {args.workers}: expected 1 or more")
     out = Path(args.out or f"runs/{suite.name}")
     results = run_suite(suite, out, workers=args.workers, progress=not args.quiet, resume=args.resume,
                         force=args.force, executor=args.executor, address=args.address,
                         monitor=not args.no_monitor)
-    originals = [r for r in results if not variant_of(r["episode_id"])[1]]
-    summary = summarise(originals)
-    if suite.robustness:
-        summary["robustness"] = robustness_summary(results)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    summary, tables, fails = finish_run(suite, out, results)
     print(json.dumps(summary))
-    fails = check_thresholds(summary, suite.thresholds)
+    print(tables)
     for f in fails:
         print(f"threshold failed: {f}", file=sys.stderr)
     return 1 if fails else 0
@@ -556,6 +560,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--steps", help="the steps success is judged against, e.g. 'turn_right;stop_at:cafe' "
                    "(default: the command's own)")
     e.add_argument("--transport", default="zenoh", choices=["zenoh", "inproc"])
+    e.add_argument("--track", default="", choices=["", "sensors", "map", "privileged"],
+                   help="what the agent may read (docs/agent.md, Tracks; default: the track the agent declares); "
+                   "an agent that needs more is refused")
     e.add_argument("--out", help="output folder (result.json and pictures)")
     e.add_argument("--run-id")
     e.add_argument("--record", metavar="FILE.mcap", help="record the episode as MCAP for Foxglove (docs/recording.md)")
@@ -632,6 +639,8 @@ def build_parser() -> argparse.ArgumentParser:
     su.add_argument("--json", action="store_true", help="compare: also print the comparison as JSON")
     su.add_argument("--seeds", help="comma-separated seeds instead of the suite file's, e.g. 0,1,2")
     su.add_argument("--agent", help="run the suite with this agent instead of the file's")
+    su.add_argument("--track", default="", choices=["", "sensors", "map", "privileged"],
+                    help="the observation track instead of the file's (default: the agent's own)")
     su.add_argument("--quiet", action="store_true")
     su.set_defaults(fn=cmd_suite)
 

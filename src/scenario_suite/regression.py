@@ -42,6 +42,15 @@ def load_run(path: str | Path, baselines_dir: Path | None = None) -> tuple[Path,
     return p, meta, results
 
 
+def run_split(meta: dict, results: list[dict]) -> str:
+    """The split of a run: what its suite.json and results record (runs made before splits existed
+    ran the six towns at dev seeds: "dev"). Raises ValueError for a run that mixes splits."""
+    found = {r.get("split") or meta.get("split") or "dev" for r in results} or {meta.get("split") or "dev"}
+    if len(found) > 1:
+        raise ValueError(f"a run mixes the splits {', '.join(sorted(found))}")
+    return found.pop()
+
+
 def slice_values(results: list[dict]) -> dict[tuple[str, str], dict]:
     """(slice, value) -> {metric: value, "episodes": n}; ("all", "") is the whole run."""
     groups: dict[tuple[str, str], list[dict]] = {("all", ""): results}
@@ -101,6 +110,10 @@ def compare_runs(run: str | Path, baseline: str | Path, baselines_dir: Path | No
     """`suite compare RUN BASELINE`: tolerances from the run's suite file (recorded in suite.json)."""
     _, meta, results = load_run(run)
     bpath, bmeta, base = load_run(baseline, baselines_dir)
+    a, b = run_split(meta, results), run_split(bmeta, base)
+    if a != b:
+        raise ValueError(f"{run} is a {a} run and {bpath} a {b} run: figures of different splits are not "
+                         f"comparable (scenario_suite.splits)")
     rep = compare(results, base, meta.get("tolerances") or {})
     rep["run"], rep["baseline"] = str(run), str(bpath)
     if bmeta.get("code_hash") and bmeta.get("code_hash") == meta.get("code_hash"):

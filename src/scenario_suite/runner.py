@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 from cosim.commands import CommandError, parse_steps, step_spec
 from cosim.episode import EpisodeConfig, TownAssets, run_episode
 from cosim.progress import ProgressTap
+from cosim.tracks import resolve_track
 from cosim.access import Grant, TlsFiles, dump
 from cosim.transport import InProcTransport, ZenohSimTransport
 from lego_drive.agents import LEARNED_AGENTS, make_agent
@@ -62,24 +63,38 @@ def stop_process(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
             proc.wait(timeout=5)
 
 
-def prepare(cfg: EpisodeConfig, agent: str, understand=None) -> tuple[EpisodeConfig, str]:
-    """The episode as `agent` gets it, and the reason if its command is refused ("" if not).
+def agent_traits(agent) -> tuple[str, bool]:
+    """(observation track, reads the goal hint) an agent declares (cosim.tracks); by name for the
+    built-in ones, else from its `track` and `reads_goal_hint` attributes."""
+    if isinstance(agent, str):
+        return "privileged", agent not in LEARNED_AGENTS
+    return getattr(agent, "track", "privileged"), bool(getattr(agent, "reads_goal_hint", False))
 
-    A learned agent gets no goal hint. Its command is understood here first, by the same code
-    the agent runs, so a refused command ends before any simulation starts. The steps success
-    is judged against are the config's own; without them, those of the command if each is a
-    phrasing `cosim.commands` knows, and otherwise what the language understanding made of it.
+
+def prepare(cfg: EpisodeConfig, agent, understand=None) -> tuple[EpisodeConfig, str]:
+    """The episode as `agent` (a name or an agent) gets it, and the reason if its command is refused
+    ("" if not).
+
+    The steps success is judged against come from the scenario, never from the agent: the
+    config's own, or those of the command if each is a phrasing `cosim.commands` knows
+    (`judged_against = "scenario"`). Only free text that nothing but the language understanding
+    can read is judged against what it made of the words (`judged_against =
+    "agent_understanding"`, which a suite refuses). An agent that reads no goal hint gets none;
+    its command is understood here first, by the same code the agent runs, so a refused command
+    ends before any simulation starts. The run's track is resolved (`TrackError` if the agent
+    needs a richer one).
     """
-    learned = agent in LEARNED_AGENTS
-    if learned:
-        cfg = replace(cfg, goal_hint=False)
+    track, hint = agent_traits(agent)
+    cfg = replace(cfg, track=resolve_track(cfg.track, track, getattr(agent, "name", str(agent))),
+                  goal_hint=cfg.goal_hint and hint)
     steps: list[str] = list(cfg.steps)
-    if not steps and not learned:
+    if not steps:
         try:
             steps = [step_spec(c) for c in parse_steps(cfg.command)]
         except CommandError:
             steps = []
-    if learned or not steps:
+    judged = "scenario" if steps else "agent_understanding"
+    if not hint or not steps:
         if understand is None:
             from lego_drive.language import CommandUnderstanding
 
@@ -88,7 +103,7 @@ def prepare(cfg: EpisodeConfig, agent: str, understand=None) -> tuple[EpisodeCon
         if u.refused:
             return cfg, u.reason
         steps = steps or [step_spec(c) for c in u.steps]
-    return replace(cfg, steps=tuple(steps)), ""
+    return replace(cfg, steps=tuple(steps), judged_against=judged), ""
 
 
 def refused_result(cfg: EpisodeConfig, agent: str, transport: str, reason: str,
@@ -100,7 +115,8 @@ def refused_result(cfg: EpisodeConfig, agent: str, transport: str, reason: str,
             "success": False, "success_2m": False, "final_goal_distance_m": None, "collisions": 0, "offroad": False,
             "termination": termination, "refusal": reason if termination == "refused" else "", "sim_seconds": 0.0,
             "wall_seconds": 0.0, "error": reason if termination != "refused" else "",
-            "steps": list(cfg.steps), "steps_completed": 0}
+            "steps": list(cfg.steps), "steps_completed": 0, "track": cfg.track or "privileged",
+            "goal_hint": cfg.goal_hint, "judged_against": cfg.judged_against}
 
 
 @dataclass(frozen=True)
@@ -137,7 +153,7 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
     # built here for both transports: it drives an in-process episode; over zenoh it fails fast on a
     # bad agent before any process starts. Either way its language understanding reads the command.
     local = make_agent(agent, **(agent_options or {}))
-    cfg, refusal = prepare(cfg, agent, understand or getattr(local, "understand", None))
+    cfg, refusal = prepare(cfg, local, understand or getattr(local, "understand", None))
     if refusal:
         result = refused_result(cfg, agent, transport, refusal)
         if out_dir is not None:

@@ -21,8 +21,10 @@ class SuiteError(ValueError):
 
 _KEYS = {"name": str, "description": str, "agent": str, "transport": str, "towns": list, "commands": list,
          "traffic": list, "weather": list, "seeds": list, "max_sim_s": (int, float), "thresholds": dict,
-         "tolerances": dict, "robustness": list, "nets": list}
-_NET_KEYS = {"file": str, "name": str, "additional": list, "commands": list}
+         "tolerances": dict, "robustness": list, "nets": list, "split": str, "design": str, "track": str,
+         "town_commands": dict}
+_NET_KEYS = {"file": str, "name": str, "additional": list, "commands": list, "osm": str}
+DESIGNS = ("product", "rotation")
 _EXPECTED = {str: "a string", list: "a list", dict: "a table", (int, float): "a number"}
 # thresholds: a suite fails (exit 1) when a summary figure is below a minimum or above a maximum
 THRESHOLD_MIN = ("success_rate", "success_2m_rate", "driving_score")
@@ -58,15 +60,36 @@ class Suite:
     # paths relative to the suite file, or `sumo:PATH` inside the installed eclipse-sumo wheel; an
     # entry's commands replace the suite's for that net (what the net can ground)
     nets: list[dict] = field(default_factory=list)
+    # "dev" (tune here) or "test" (held out: scenario_suite.splits); every result records it
+    split: str = "dev"
+    # "product": every traffic x weather x seed for each place and command; "rotation": one episode per
+    # seed, its look and traffic turning with the seed (and, for the traffic, with the place and command),
+    # so every look meets every command at a fifth of the product's episodes
+    design: str = "product"
+    track: str = ""  # the observation track (cosim.tracks); "" = the one the agent declares
+    town_commands: dict = field(default_factory=dict)  # town -> the commands it runs instead of `commands`
 
     def places(self) -> list[tuple[str, str | None, tuple[str, ...], list[str]]]:
         """(name, net file or None, additional files, commands) of every town and net."""
-        out = [(t, None, (), self.commands) for t in self.towns]
+        out = [(t, None, (), self.town_commands.get(t) or self.commands) for t in self.towns]
         for n in self.nets:
             f = n["file"]
             out.append((n.get("name") or Path(f).name, f, tuple(n.get("additional", ())),
                         n.get("commands") or self.commands))
         return out
+
+    def with_imports(self) -> "Suite":
+        """This suite with its `osm` nets imported into the town cache (netconvert; cached, and the
+        same file gives byte-identical nets), ready to run."""
+        from sumo_scenarios.osm_import import import_osm
+
+        nets = []
+        for n in self.nets:
+            if n.get("osm") and not n["file"]:
+                town = import_osm(n["osm"], n["name"])
+                n = {**n, "file": str(town.net_file), "additional": [str(a) for a in town.additional_files]}
+            nets.append(n)
+        return replace(self, nets=nets)
 
     def episodes(self) -> list[tuple[str, EpisodeConfig]]:
         from cosim.commands import parse_steps, step_spec
@@ -74,13 +97,19 @@ class Suite:
         places = self.places()
         steps = ({cmd: parse_steps(cmd) for *_, cmds in places for cmd in cmds} if self.robustness else {})
         out = []
-        combos = [(name, net, adds, cmd, traffic, weather, seed) for name, net, adds, cmds in places
-                  for cmd, traffic, weather, seed in itertools.product(cmds, self.traffic, self.weather, self.seeds)]
+        if self.design == "rotation":
+            pairs = [(name, net, adds, cmd) for name, net, adds, cmds in places for cmd in cmds]
+            combos = [(*pair, self.traffic[(j + c) % len(self.traffic)], self.weather[j % len(self.weather)], seed)
+                      for c, pair in enumerate(pairs) for j, seed in enumerate(self.seeds)]
+        else:
+            combos = [(name, net, adds, cmd, traffic, weather, seed) for name, net, adds, cmds in places
+                      for cmd, traffic, weather, seed in itertools.product(cmds, self.traffic, self.weather,
+                                                                           self.seeds)]
         for town, net, adds, cmd, traffic, weather, seed in combos:
             eid = f"{town}|{cmd}|{traffic}|{weather}|{seed}"
             base = EpisodeConfig(town=town, net=net, additional=adds, net_name=town if net else "", command=cmd,
                                  traffic=traffic, weather=weather, seed=seed, max_sim_s=self.max_sim_s,
-                                 run_id=f"suite-{len(out)}")
+                                 track=self.track, run_id=f"suite-{len(out)}")
             out.append((eid, base))
             for fam, text in command_variants(cmd, steps.get(cmd, []), self.robustness, seed):
                 out.append((f"{eid}|{fam}", replace(base, command=text, steps=tuple(map(step_spec, steps[cmd])),
@@ -145,6 +174,11 @@ def load_suite(path: str | Path) -> Suite:
                 raise SuiteError(f"{path}: {table}.{k}: unknown; known: {', '.join(known)}")
             if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
                 raise SuiteError(f"{path}: {table}.{k} = {v!r}: expected a number >= 0")
+    for town, cmds in raw.get("town_commands", {}).items():
+        if town not in raw.get("towns", []):
+            raise SuiteError(f"{path}: town_commands.{town}: not one of the suite's towns")
+        if not isinstance(cmds, list) or not cmds or not all(isinstance(c, str) for c in cmds):
+            raise SuiteError(f"{path}: town_commands.{town}: expected a list of commands")
     for k in ("name", "commands"):
         if k not in raw:
             raise SuiteError(f"{path}: missing required key {k!r}")
@@ -177,14 +211,43 @@ def load_suite(path: str | Path) -> Suite:
         EpisodeConfig(max_sim_s=suite.max_sim_s).validate()
     except ConfigError as e:
         raise SuiteError(f"{path}: {e}") from None
-    from cosim.commands import parse_steps
+    from cosim.commands import CommandError, parse_steps
 
-    for c in suite.commands + [c for n in suite.nets for c in n.get("commands", [])]:
-        parse_steps(c)  # composites of known phrasings too; raises CommandError with examples
+    for where, cmds in [("commands", suite.commands)] + [(f"town_commands.{t}", c) for t, c in
+                                                         suite.town_commands.items()] + \
+            [(f"nets[{i}].commands", n.get("commands", [])) for i, n in enumerate(suite.nets)]:
+        for c in cmds:  # the truth of every episode is the scenario's: its words must parse
+            try:
+                parse_steps(c)  # composites of known phrasings too
+            except CommandError as e:
+                raise SuiteError(f"{path}: {where}: {c!r} has no steps to judge it against ({e}); a suite "
+                                 f"runs only commands `cosim.commands` reads (robustness variants are "
+                                 f"judged against these)") from None
+    if suite.design not in DESIGNS:
+        raise SuiteError(f"{path}: design = {suite.design!r}: expected one of {', '.join(DESIGNS)}")
+    from cosim.tracks import TRACKS
+
+    if suite.track and suite.track not in TRACKS:
+        raise SuiteError(f"{path}: track = {suite.track!r}: expected one of {', '.join(TRACKS)}")
+    from scenario_suite.splits import check_split
+
+    check_split(suite, SuiteError, f"{path}: ")
+    check_track(suite, f"{path}: ")
     from lego_drive.language.variants import FAMILIES
 
     check_names(suite.robustness, FAMILIES, "robustness family", SuiteError, f"{path}: ")
     return suite
+
+
+def check_track(suite: Suite, where: str = "") -> None:
+    """Refuse, before anything runs, a suite whose agent needs a richer track than the suite gives."""
+    from cosim.tracks import TrackError, resolve_track
+    from scenario_suite.runner import agent_traits
+
+    try:
+        resolve_track(suite.track, agent_traits(suite.agent)[0], suite.agent)
+    except TrackError as e:
+        raise SuiteError(f"{where}{e}") from None
 
 
 def resolve_net_path(spec: str, base: Path) -> Path:
@@ -206,8 +269,18 @@ def _net_entry(path: Path, i: int, n) -> dict:
             raise SuiteError(f"{where}: unknown key {k!r}; known keys: {', '.join(_NET_KEYS)}")
         if not isinstance(v, _NET_KEYS[k]):
             raise SuiteError(f"{where}: {k} has the wrong type ({type(v).__name__})")
-    if "file" not in n:
-        raise SuiteError(f"{where}: missing required key 'file'")
+    if ("file" in n) == ("osm" in n):
+        raise SuiteError(f"{where}: give file = \"NET.net.xml\" or osm = \"MAP.osm\" (imported when the suite runs)")
+    if "osm" in n:
+        if "additional" in n or "name" not in n:
+            raise SuiteError(f"{where}: an osm entry takes a name and no additional files (the import makes them)")
+        out = {"osm": str(resolve_net_path(n["osm"], path.parent)), "file": "", "additional": []}
+        if not Path(out["osm"]).is_file():
+            raise SuiteError(f"{where}: file not found: {out['osm']}")
+        if n.get("commands"):
+            out["commands"] = list(n["commands"])
+        out["name"] = n["name"]
+        return out
     out = {"file": str(resolve_net_path(n["file"], path.parent)),
            "additional": [str(resolve_net_path(a, path.parent)) for a in n.get("additional", [])]}
     for f in [out["file"], *out["additional"]]:
@@ -285,3 +358,21 @@ def check_thresholds(summary: dict, thresholds: dict) -> list[str]:
         elif k in THRESHOLD_MAX and v > limit:
             fails.append(f"{k} {v} > {limit}")
     return fails
+
+
+def finish_run(suite: Suite, out_dir: Path, results: list[dict]) -> tuple[dict, str, list[str]]:
+    """(summary, tables, failed thresholds) of a finished run; writes `summary.json` and `tables.md`
+    (success by kind x look and place x traffic, per split) to `out_dir`. Variants count only in
+    the robustness summary."""
+    from scenario_suite.tables import split_tables
+
+    originals = [r for r in results if not variant_of(r["episode_id"])[1]]
+    summary = summarise(originals)
+    if suite.robustness:
+        summary["robustness"] = robustness_summary(results)
+    summary["split"], summary["track"] = suite.split, suite.track
+    out_dir = Path(out_dir)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    tables = split_tables(originals, suite.agent)
+    (out_dir / "tables.md").write_text(f"# {suite.name}\n\n{tables}\n")
+    return summary, tables, check_thresholds(summary, suite.thresholds)

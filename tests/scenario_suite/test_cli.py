@@ -7,8 +7,11 @@ from scenario_suite.cli import main
 
 def test_towns_list_json(capsys):
     assert main(["towns", "list", "--json"]) == 0
-    towns = json.loads(capsys.readouterr().out)
-    assert len(towns) == 6
+    from sumo_scenarios.towns import TOWNS_DIR
+
+    builtin = sorted(p.name for p in TOWNS_DIR.iterdir() if (p / "town.toml").is_file())
+    towns = [t for t in json.loads(capsys.readouterr().out) if t["name"] in builtin]  # not the OSM imports
+    assert len(builtin) == len(towns) == 6
     for t in towns:
         assert t["bus_stops"] >= 2 and t["parking_areas"] >= 2
         assert all(t["pois"].get(k, 0) >= 1 for k in ("food_stall", "gas_station", "cafe"))

@@ -64,7 +64,7 @@ def test_unknown_command_is_an_error_result(town_assets):
 def test_ungroundable_command_says_why(town_assets):
     r = run_episode(EpisodeConfig(town="suburb", command="Turn left at the next intersection"),
                     InProcTransport(make_agent("oracle")), town_assets("suburb"))
-    assert r["termination"] == "error" and "allows turn left" in r["error"]
+    assert r["termination"] == "step_ungroundable" and "allows turn left" in r["error"]  # what the town cannot offer
 
 
 @pytest.fixture(scope="module")

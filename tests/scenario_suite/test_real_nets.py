@@ -45,7 +45,7 @@ def test_render_writes_a_frame_on_each_net(name, tmp_path):
 def test_a_missing_landmark_says_which_and_in_which_net():
     r = run_episode(EpisodeConfig(net=str(NETS["ingolstadt"]), command="Park in the parking area"),
                     InProcTransport(make_agent("oracle")))
-    assert r["termination"] == "error"
+    assert r["termination"] == "step_ungroundable"  # what a net cannot offer is no error
     assert "no parking areas" in r["error"] and "ingolstadt.net.xml.gz" in r["error"]
 
 
@@ -53,7 +53,7 @@ def test_suite_nets_are_validated(tmp_path):
     base = 'name = "x"\ncommands = ["Keep the lane"]\n'
     cases = {'[[nets]]\nfile = "missing.net.xml"\n': "file not found",
              '[[nets]]\nfile = "sumo:tools/game/A10KW/osm.net.xml"\nlanes = 3\n': "unknown key 'lanes'",
-             '[[nets]]\nadditional = []\n': "missing required key 'file'",
+             '[[nets]]\nadditional = []\n': "give file = ",
              '[[nets]]\nfile = "sumo:tools/game/A10KW/osm.net.xml"\n[[nets]]\nfile = "sumo:tools/game/DRT/osm.net.xml"\n':
                  "two places are called 'osm.net.xml'",
              "": "give towns"}
@@ -78,15 +78,16 @@ def test_towns_list_shows_what_a_net_offers(capsys):
 
 
 def test_a_small_dataset_made_on_a_real_net_passes_its_check(tmp_path, capsys):
-    out = tmp_path / "drt"
-    assert main(["dataset", "make", "--out", str(out), "--net", str(NETS["drt"]), "--additional",
-                 str(GAME / "DRT" / "drtstops.xml"), "--train", "16", "--val", "4", "--workers", "2", "--quiet"]) == 0
+    # the nets above are held out for the test split (no dataset draws them): the wheel's 3D Braunschweig demo
+    out = tmp_path / "bs3d"
+    assert main(["dataset", "make", "--out", str(out), "--net", str(GAME / "bs3d" / "bs.net.xml"),
+                 "--train", "16", "--val", "4", "--workers", "2", "--quiet"]) == 0
     assert main(["dataset", "check", str(out), "--quiet"]) == 0
     assert "0 bad records" in capsys.readouterr().out
     import json
 
     recs = [json.loads(x) for x in (out / "train" / "index.jsonl").read_text().splitlines()]
-    assert len(recs) == 16 and {r["town"] for r in recs} == {"osm"}
+    assert len(recs) == 16 and {r["town"] for r in recs} == {"bs"}
 
 
 def test_an_osm_extract_imports_byte_identically_and_drives(tmp_path, monkeypatch, capsys):

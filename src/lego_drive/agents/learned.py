@@ -47,7 +47,6 @@ from lego_drive.frenet import FrenetFrame
 from lego_drive.model import pixel_to_ground
 from sumo_scenarios import geometry as geo
 
-SLOW_SPEED_MPS = 3.0  # what "slow down at" asks for (the annotator's figure)
 TURN_OF_KIND = {"turn_left": "left", "turn_right": "right", "straight": "straight"}
 
 
@@ -97,6 +96,30 @@ class LearnedAgentConfig:
     stop_hold_s: float = 1.5  # standing still this long beside a stop goal finishes the step
     stop_radius_m: float = 3.0
     stopped_mps: float = 0.2
+    slow_mps: float = 3.0  # what "slow down at" asks for (the annotator's figure, cosim.annotate)
+    # where the car heads along its lane when it has no goal to drive to: after the last step (drive
+    # on), while looking for the goal (nothing seen yet, or a turn's goal passed before its junction),
+    # and while a stop goal is seen but not confirmed (short, so the approach speed can still stop)
+    cruise_ahead_m: float = 30.0
+    search_ahead_m: float = 25.0
+    approach_ahead_m: float = 14.0
+    # a pass goal nearer than this ahead of the body centre is behind the car for planning: follow the lane
+    passed_margin_m: float = 2.0
+    # the range at which a prediction weighs its confidence (its weight is conf * (this / range)^4)
+    weight_range_m: float = 10.0
+    # a turn's goal lies where the routed lane heads at least this far away from the car (rad)
+    turn_bend_rad: float = math.pi / 4
+    # a prediction contradicts its words (and is dropped) unless it is this far ahead, and for a turn
+    # this far to its side, for a lane change this far (ego frame, m): a turn's goal is on the road it
+    # turns into, not straight ahead
+    min_ahead_m: float = 0.5
+    turn_side_m: float = 2.0
+    lane_side_m: float = 0.5
+    # "park behind the car" also takes a van: the obstacle list calls some parked cars vans
+    car_includes_van: bool = True
+    # a refused command or a final stop is held by braking at this rate along the lane, over this long
+    hold_decel_mps2: float = 3.0
+    hold_horizon_s: float = 6.0
 
 
 def step_text(step: AtomicCommand) -> str:
@@ -113,16 +136,17 @@ def step_text(step: AtomicCommand) -> str:
     return text.replace("{side}", side)
 
 
-# which side of the car a goal of these kinds can lie on (ego frame, y to the left, m): a prediction on
-# the other side, or straight ahead for a turn (a turn's goal is on the road it turns into), contradicts
-# the words and is dropped; the lane, routed the way the command says, is followed instead
-SIDE_OF_KIND = {"turn_right": (-math.inf, -2.0), "turn_left": (2.0, math.inf),
-                "lane_left": (0.5, math.inf), "lane_right": (-math.inf, -0.5)}
+DEFAULT_CONFIG = LearnedAgentConfig()
 
 
-def plausible(kind: str, goal_ego: np.ndarray) -> bool:
-    lo, hi = SIDE_OF_KIND.get(kind, (-math.inf, math.inf))
-    return bool(goal_ego[0] > 0.5 and lo <= goal_ego[1] <= hi)
+def plausible(kind: str, goal_ego: np.ndarray, cfg: LearnedAgentConfig = DEFAULT_CONFIG) -> bool:
+    """Whether a prediction (ego frame, y to the left, m) can be the goal of `kind`'s words: ahead, and
+    on the side a turn or lane change goes; one that is not is dropped, and the lane, routed the way
+    the command says, is followed instead."""
+    lo, hi = {"turn_right": (-math.inf, -cfg.turn_side_m), "turn_left": (cfg.turn_side_m, math.inf),
+              "lane_left": (cfg.lane_side_m, math.inf),
+              "lane_right": (-math.inf, -cfg.lane_side_m)}.get(kind, (-math.inf, math.inf))
+    return bool(goal_ego[0] > cfg.min_ahead_m and lo <= goal_ego[1] <= hi)
 
 
 # the lane a goal of these kinds lies on: the ego lane (routed through the junction for a turn), or the
@@ -132,11 +156,11 @@ LANE_OF_KIND = {"keep_lane": "ego", "turn_left": "ego", "turn_right": "ego", "st
 
 
 def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float, turned: bool = False,
-                 changed: bool = False) -> np.ndarray:
+                 changed: bool = False, bend_rad: float = DEFAULT_CONFIG.turn_bend_rad) -> np.ndarray:
     """`goal_ego` (ego frame, m) moved onto the centre line of the lane a `kind` goal lies on, at the
     nearest point, if that is within `max_m` inside the snapshot's lane window; else as it is. A turn's
     goal lies on the road turned into: only the part of the routed lane heading 45 degrees or more
-    away from the car is looked at (nearer, the approach lane would take a point in the verge), or,
+    away from the car (`bend_rad`) is looked at (nearer, the approach lane would take a point in the verge), or,
     once the car has `turned` (its lane no longer turns), the lane it is on. A lane change's goal lies
     on the lane beside the one the step began in: the lane it is on once it has `changed` lanes (the
     lane beside it then is one lane too far)."""
@@ -147,7 +171,7 @@ def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float
         centre = np.asarray(line.centre, float)
         if kind in ("turn_left", "turn_right"):
             seg = np.diff(centre, axis=0)
-            bends = np.flatnonzero(np.abs(np.arctan2(seg[:, 1], seg[:, 0])) >= math.pi / 4)
+            bends = np.flatnonzero(np.abs(np.arctan2(seg[:, 1], seg[:, 0])) >= bend_rad)
             if len(bends) and len(centre) - bends[0] >= 2:
                 centre = centre[bends[0]:]
             elif not turned:
@@ -161,10 +185,11 @@ def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float
     return goal_ego
 
 
-def behind_named_vehicle(obs: Observation, target: str, goal_ego: np.ndarray, gate_m: float) -> np.ndarray | None:
+def behind_named_vehicle(obs: Observation, target: str, goal_ego: np.ndarray, gate_m: float,
+                         car_includes_van: bool = DEFAULT_CONFIG.car_includes_van) -> np.ndarray | None:
     """The space behind the parked `target` (car, bike, bus) in the obstacle list nearest to the
     predicted `goal_ego` (ego frame, m), within `gate_m`; None if there is none."""
-    classes = {target, "van"} if target == "car" else {target}
+    classes = {target, "van"} if target == "car" and car_includes_van else {target}
     ego = obs.snapshot.ego
     best, best_d = None, gate_m
     for o in obs.snapshot.obstacles:
@@ -294,6 +319,10 @@ def load_agent_checkpoint(checkpoint: str | None = None):
 class LeGoDriveAgent:
     name = "lego-drive"
     wants_frames = True
+    # cosim.tracks: besides the frame it reads the lanes (goals snapped to them, the planner's Frenet
+    # frame), the lights and the obstacle list (the planner's collision terms, "park behind the bike")
+    track = "privileged"
+    reads_goal_hint = False
 
     def __init__(self, checkpoint: str | None = None, config: LearnedAgentConfig | None = None,
                  keep_predictions: bool = False, text_encoder=None, understand=None, threads: int | None = 1):
@@ -339,11 +368,11 @@ class LeGoDriveAgent:
         if ep.refusal or (finished and ep.steps[-1].mode == "stop"):
             plan = self._hold(obs)
         elif finished:  # the last step was passed: drive on along the lane
-            plan = self._plan(obs, self._lane_ahead(obs, 30.0), "pass")
+            plan = self._plan(obs, self._lane_ahead(obs, self.cfg.cruise_ahead_m), "pass")
         else:
             step = ep.steps[ep.step_i]
             mode = MODE_OF_KIND[step.kind]
-            speed = SLOW_SPEED_MPS
+            speed = self.cfg.slow_mps
             self._predict(obs, ep, step, mode)
             self._advance(obs, ep, mode)
             if ep.step_i < len(ep.steps) and ep.steps[ep.step_i] is not step:
@@ -351,16 +380,16 @@ class LeGoDriveAgent:
                 mode = MODE_OF_KIND[step.kind]
                 self._predict(obs, ep, step, mode)  # the next step's goal, from this very frame
             if ep.step_i >= len(ep.steps):  # the last step has just been done here
-                goal_ego, mode = self._lane_ahead(obs, 30.0), "pass"
+                goal_ego, mode = self._lane_ahead(obs, self.cfg.cruise_ahead_m), "pass"
             elif ep.track.point is None:  # nothing seen: keep to the lane and look
-                goal_ego, mode = self._lane_ahead(obs, 25.0), "pass"
+                goal_ego, mode = self._lane_ahead(obs, self.cfg.search_ahead_m), "pass"
             elif mode != "pass" and not ep.track.confirmed:
                 # seen but not yet confirmed: keep to the lane at a speed it can still stop from
-                goal_ego, mode, speed = self._lane_ahead(obs, 14.0), "slow", self.cfg.approach_mps
+                goal_ego, mode, speed = self._lane_ahead(obs, self.cfg.approach_ahead_m), "slow", self.cfg.approach_mps
             else:
                 goal_ego = self._track_goal(obs, ep)
-                if mode == "pass" and goal_ego[0] < ego.centre_offset_m + 2.0:
-                    goal_ego = self._lane_ahead(obs, 25.0)  # passed, the turn still ahead: follow the lane into it
+                if mode == "pass" and goal_ego[0] < ego.centre_offset_m + self.cfg.passed_margin_m:
+                    goal_ego = self._lane_ahead(obs, self.cfg.search_ahead_m)  # passed, the turn still ahead: follow the lane into it
             if ep.step_i >= len(ep.steps) and ep.steps[-1].mode == "stop":
                 plan = self._hold(obs)  # a final stop is held, not driven away from
             elif (mode == "stop" and ep.track.confirmed and ego.speed_mps <= self.cfg.settle_mps
@@ -404,14 +433,14 @@ class LeGoDriveAgent:
         seen = conf >= self.cfg.min_confidence
         if step.kind == "park_behind" and self.cfg.vehicle_gate_m > 0:
             # a parking row with no such vehicle in it is not the goal yet: drive on and look
-            behind = behind_named_vehicle(obs, step.target, goal, self.cfg.vehicle_gate_m)
+            behind = behind_named_vehicle(obs, step.target, goal, self.cfg.vehicle_gate_m, self.cfg.car_includes_van)
             seen = seen and behind is not None
             goal = behind if behind is not None else goal
         rng = float(np.hypot(*goal))
-        weight = conf * (10.0 / max(rng, self.cfg.range_floor_m)) ** 4 if seen else 0.0
+        weight = conf * (self.cfg.weight_range_m / max(rng, self.cfg.range_floor_m)) ** 4 if seen else 0.0
         if weight > 0 and rng < self.cfg.freeze_within_m and track.point is not None and (mode == "pass" or track.confirmed):
             track.frozen, weight = True, 0.0  # nearer, the prediction is pulled forward: keep the goal found from further off
-        if weight > 0 and plausible(step.kind, goal):
+        if weight > 0 and plausible(step.kind, goal, self.cfg):
             world = geo.local_to_world([goal], _pose(ego))[0]
             if mode == "pass":
                 track.update(world, weight, self.cfg.fade)
@@ -465,10 +494,11 @@ class LeGoDriveAgent:
         g = geo.world_to_local([ep.track.point], _pose(obs.snapshot.ego))[0]
         kind = ep.steps[ep.step_i].kind
         if self.cfg.lane_snap_m > 0 and MODE_OF_KIND[kind] == "pass":
-            g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.through_junction, changed=ep.changed_lane)
+            g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.through_junction, changed=ep.changed_lane,
+                             bend_rad=self.cfg.turn_bend_rad)
         return g
 
-    def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str, slow_mps: float = SLOW_SPEED_MPS,
+    def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str, slow_mps: float | None = None,
               kind: str = "") -> Plan:
         """Plan to `goal_ego` with the planner agent; `kind` is the step under way, as the planner
         agent would read it from a hint-driven observation (it plans lane changes differently)."""
@@ -476,8 +506,9 @@ class LeGoDriveAgent:
         fr = FrenetFrame(line.centre, float(line.s_m[0]))
         (sg,), _ = fr.to_frenet([tuple(goal_ego)])
         heading = float(fr.heading([sg])[0])
-        hint = GoalHint(float(goal_ego[0]), float(goal_ego[1]), heading, mode,
-                        slow_mps if mode == "slow" else 0.0, np.zeros((0, 2)))
+        slow = self.cfg.slow_mps if slow_mps is None else slow_mps
+        hint = GoalHint(float(goal_ego[0]), float(goal_ego[1]), heading, mode, slow if mode == "slow" else 0.0,
+                        np.zeros((0, 2)))
         return self.planner(replace(obs, goal_hint=hint, atomic_command=kind))
 
     @staticmethod
@@ -491,8 +522,8 @@ class LeGoDriveAgent:
     def _hold(self, obs: Observation) -> Plan:
         """Stand still (brake to a stop on the lane): for a refused command, or after the last stop."""
         v0 = obs.snapshot.ego.speed_mps
-        t = np.linspace(0.0, 6.0, 61)
-        v = np.maximum(v0 - 3.0 * t, 0.0)
+        t = np.linspace(0.0, self.cfg.hold_horizon_s, int(round(self.cfg.hold_horizon_s / 0.1)) + 1)
+        v = np.maximum(v0 - self.cfg.hold_decel_mps2 * t, 0.0)
         s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
         line = obs.snapshot.ego_lane
         fr = FrenetFrame(line.centre, float(line.s_m[0]))

@@ -33,10 +33,33 @@ class OracleConfig:
     bay_entry_m: float = 11.0  # length of the swerve into a parking bay
     yield_margin_m: float = 2.0
     max_yield_decel_mps2: float = 4.0
+    max_brake_mps2: float = 6.0  # the hardest the speed profile ever brakes
+    # the lateral path starts along the car's heading, clipped to this angle to the lane (rad)
+    max_start_heading_rad: float = 0.6
+    # a goal within this of the lane window's end (or beyond) is followed along the lane until seen
+    window_end_margin_m: float = 2.0
+    lateral_min_speed_mps: float = 4.0  # the lateral manoeuvre is never shorter than at this speed
+    stop_lateral_min_m: float = 4.0  # a stop's lateral move: at least this long, ending this short of the goal
+    stop_lateral_lead_m: float = 1.0
+    path_length_m: float = 120.0  # the speed profile is planned over this much path, at this spacing
+    path_step_m: float = 0.5
+    curvature_window_m: float = 2.0
+    # a slow-down holds its speed from this far before the goal's body centre to this far past it
+    slow_zone_before_m: float = 12.0
+    slow_zone_after_m: float = 6.0
+    amber_decel_mps2: float = 3.0  # an amber light is stopped for if the car can stop for it at this rate
+    light_stop_within_m: float = 30.0  # a light this near that is stopped for makes the plan a stop
+    stopped_mps: float = 0.3  # a plan that ends slower than this ends at rest
+    moving_mps: float = 0.5  # a vehicle slower than this is standing (no yielding; the standstill gap)
+    yield_clearance_m: float = 0.3  # added to the ego's radius in the conflict test
+    ahead_min_m: float = 0.5  # a vehicle this far ahead along the path or more can lead the car
+    leader_lateral_margin_m: float = 0.4  # ... if it is within half the two widths and this of the path
 
 
 class OracleAgent:
     name = "oracle"
+    track = "privileged"  # cosim.tracks: it reads lanes, lights and obstacles
+    reads_goal_hint = True
 
     def __init__(self, config: OracleConfig | None = None, wants_frames: bool = False):
         self.cfg = config or OracleConfig()
@@ -59,39 +82,39 @@ class OracleAgent:
         (s0,), (d0,) = fr.to_frenet([(0.0, 0.0)])
         (sg,), (dg,) = fr.to_frenet([target])
         rel = float(np.arctan2(np.sin(-fr.heading([s0])[0]), np.cos(fr.heading([s0])[0])))  # ego yaw is 0
-        dd0 = math.tan(max(min(rel, 0.6), -0.6))
+        dd0 = math.tan(max(min(rel, cfg.max_start_heading_rad), -cfg.max_start_heading_rad))
         v0 = ego.speed_mps
-        if sg > float(line.s_m[-1]) - 2.0:
+        if sg > float(line.s_m[-1]) - cfg.window_end_margin_m:
             dg = 0.0  # the goal lies beyond the lane window: follow the lane until it comes into view
-        lat_len = max(cfg.lateral_min_m, cfg.lateral_s_per_mps * max(v0, 4.0))
+        lat_len = max(cfg.lateral_min_m, cfg.lateral_s_per_mps * max(v0, cfg.lateral_min_speed_mps))
         lat_start = 0.0
         if g.mode == "stop":
-            lat_len = min(lat_len, max(sg - s0 - 1.0, 4.0))
+            lat_len = min(lat_len, max(sg - s0 - cfg.stop_lateral_lead_m, cfg.stop_lateral_min_m))
             if abs(dg) > line.width_m / 2:  # into a bay beside the lane: leave the lane late
                 lat_start = max(sg - s0 - cfg.bay_entry_m, 0.0)
-                lat_len = max(sg - s0 - lat_start, 4.0)
+                lat_len = max(sg - s0 - lat_start, cfg.stop_lateral_min_m)
         coeff = quintic(d0, dd0 if lat_start == 0.0 else 0.0, 0.0, dg, lat_len)
 
-        s_grid = s0 + np.arange(0.0, 120.0, 0.5)
+        s_grid = s0 + np.arange(0.0, cfg.path_length_m, cfg.path_step_m)
         d_grid = self._lateral(coeff, s_grid - s0, lat_start, lat_len, d0)
         vmax = np.full_like(s_grid, cfg.cruise_mps)
-        kappa = np.abs(fr.curvature(s_grid, 2.0))
+        kappa = np.abs(fr.curvature(s_grid, cfg.curvature_window_m))
         vmax = np.minimum(vmax, np.sqrt(cfg.lat_accel_mps2 / np.maximum(kappa, 1e-4)))
         front = ego.length_m - ego.rear_overhang_m
         stops = g.mode == "stop"
         if stops:
             vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(sg - s_grid, 0.0)))
         if g.mode == "slow":
-            zone = sg - c_off - 12.0
+            zone = sg - c_off - cfg.slow_zone_before_m
             vmax = np.minimum(vmax, np.sqrt(g.speed_limit_mps**2 + 2 * cfg.decel_mps2 *
                                             np.maximum(zone - s_grid, 0.0)))
-            vmax[(s_grid >= zone) & (s_grid <= sg + 6.0)] = min(g.speed_limit_mps, cfg.cruise_mps)
+            vmax[(s_grid >= zone) & (s_grid <= sg + cfg.slow_zone_after_m)] = min(g.speed_limit_mps, cfg.cruise_mps)
         vmax = np.minimum(vmax, self._leader_cap(obs, fr, s_grid, d_grid, s0, front))
         for tl in snap.traffic_lights:
             stop_at = s0 + tl.distance_m - cfg.stop_line_margin_m  # rear axle moves as the bumper does
-            if tl.state == "r" or (tl.state == "y" and tl.distance_m > v0**2 / (2 * 3.0)):
+            if tl.state == "r" or (tl.state == "y" and tl.distance_m > v0**2 / (2 * cfg.amber_decel_mps2)):
                 vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(stop_at - s_grid, 0.0)))
-                stops = stops or stop_at - s0 < 30.0
+                stops = stops or stop_at - s0 < cfg.light_stop_within_m
         t, s, v = self._integrate(s0, v0, s_grid, vmax)
         d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
         xy, _ = fr.to_cartesian(s, d)
@@ -108,10 +131,11 @@ class OracleAgent:
             d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
             xy, _ = fr.to_cartesian(s, d)
         return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
-                    bool(stops and v[-1] < 0.3), agent=self.name)
+                    bool(stops and v[-1] < cfg.stopped_mps), agent=self.name)
 
     def _integrate(self, s0: float, v0: float, s_grid, vmax):
-        """Speeds and positions over the horizon: accelerate up to the cap, never brake harder than 6 m/s²."""
+        """Speeds and positions over the horizon: accelerate up to the cap, never brake harder than
+        `max_brake_mps2`."""
         n = int(round(HORIZON_S / DT_S)) + 1
         t = np.arange(n) * DT_S
         s = np.empty(n)
@@ -119,7 +143,7 @@ class OracleAgent:
         s[0], v[0] = s0, v0
         for i in range(1, n):
             cap = float(np.interp(s[i - 1], s_grid, vmax))
-            vi = max(min(v[i - 1] + self.cfg.accel_mps2 * DT_S, cap), v[i - 1] - 6.0 * DT_S, 0.0)
+            vi = max(min(v[i - 1] + self.cfg.accel_mps2 * DT_S, cap), v[i - 1] - self.cfg.max_brake_mps2 * DT_S, 0.0)
             v[i] = vi
             s[i] = s[i - 1] + 0.5 * (v[i - 1] + vi) * DT_S
         return t, s, v
@@ -132,11 +156,11 @@ class OracleAgent:
         c = xy + ego.centre_offset_m * fwd
         q = ego.length_m / 4
         ego_pts = np.stack([c + q * fwd, c - q * fwd], axis=1)  # (T, 2, 2)
-        r_ego = float(np.hypot(q, ego.width_m / 2)) + 0.3
+        r_ego = float(np.hypot(q, ego.width_m / 2)) + self.cfg.yield_clearance_m
         best = None
         for ob in obs.snapshot.obstacles:
             speed = math.hypot(ob.vx_mps, ob.vy_mps)
-            if speed < 0.5 or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
+            if speed < self.cfg.moving_mps or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
                 continue  # parked, or coming up from behind: braking for it only invites a rear-end
             ofw = np.array([math.cos(ob.heading_rad), math.sin(ob.heading_rad)])
             oc = np.array([ob.x_m, ob.y_m])[None, :] + t[:, None] * np.array([ob.vx_mps, ob.vy_mps])[None, :]
@@ -159,13 +183,13 @@ class OracleAgent:
         cap = np.full_like(s_grid, np.inf)
         for ob in obs.snapshot.obstacles:
             (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
-            if so <= s0 + 0.5:
+            if so <= s0 + cfg.ahead_min_m:
                 continue
             d_path = float(np.interp(so, s_grid, d_grid))
-            if abs(do - d_path) > (ob.width_m + ego.width_m) / 2 + 0.4:
+            if abs(do - d_path) > (ob.width_m + ego.width_m) / 2 + cfg.leader_lateral_margin_m:
                 continue
             v_ob = max(ob.vx_mps, 0.0)
-            gap = cfg.standstill_gap_m if v_ob < 0.5 else cfg.min_gap_m + cfg.headway_s * min(v_ob, ego.speed_mps)
+            gap = cfg.standstill_gap_m if v_ob < cfg.moving_mps else cfg.min_gap_m + cfg.headway_s * min(v_ob, ego.speed_mps)
             free = so - ob.length_m / 2 - gap - front
             cap = np.minimum(cap, np.sqrt(v_ob**2 + 2 * cfg.decel_mps2 * np.maximum(free - s_grid, 0.0)))
         return cap

@@ -9,7 +9,7 @@ constraints with the 5 nearest obstacles, in the Frenet frame of the ego lane.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -19,23 +19,46 @@ from lego_drive.agents.oracle import OracleAgent, OracleConfig
 from lego_drive.frenet import FrenetFrame
 from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptimizer
 
-V_MAX_MPS, A_MAX_MPS2, KAPPA_MAX = 16.0, 4.0, 0.25
-# a stop nearer than the car brakes for at COMFORT_DECEL_MPS2, or within SETTLE_M at walking pace
-# (a red light, a queue, a yield, a stop goal): the oracle's braking profile is the plan. The optimizer's
-# minimum-jerk plan over its 6 s horizon does not represent it: from walking pace it does not reach
-# rest within a replan (replanned every 0.5 s the car crept over a red stop line at 0.3-0.7 m/s for
-# 12 s while traffic behind changed lanes into it); a yield 7 m ahead at 6.7 m/s, mid lane change,
-# swung the car's heading 40 degrees into the oncoming lanes
-SETTLE_MPS, SETTLE_M, COMFORT_DECEL_MPS2 = 2.0, 4.0, 2.0
+from lego_drive.model import A_MAX_MPS2, KAPPA_MAX, V_MAX_MPS
+
+
+@dataclass(frozen=True)
+class PlannerAgentConfig:
+    """The planner agent's thresholds (tuned on the dev backbone sets, docs/agent.md)."""
+
+    # the optimizer's limits: speed (raised to the current speed + 1 m/s when above), acceleration,
+    # curvature (1/m) — the NeuralPlanner was trained with the same (lego_drive.model)
+    v_max_mps: float = V_MAX_MPS
+    a_max_mps2: float = A_MAX_MPS2
+    kappa_max: float = KAPPA_MAX
+    # a stop nearer than the car brakes for at comfort_decel_mps2, or within settle_m at walking pace
+    # (a red light, a queue, a yield, a stop goal): the oracle's braking profile is the plan. The
+    # optimizer's minimum-jerk plan over its 6 s horizon does not represent it: from walking pace it
+    # does not reach rest within a replan (replanned every 0.5 s the car crept over a red stop line at
+    # 0.3-0.7 m/s for 12 s while traffic behind changed lanes into it); a yield 7 m ahead at 6.7 m/s,
+    # mid lane change, swung the car's heading 40 degrees into the oncoming lanes
+    settle_mps: float = 2.0
+    settle_m: float = 4.0
+    comfort_decel_mps2: float = 2.0
+    lane_margin_m: float = 0.3  # kept between the car's side and the road's bounds
+    # a lane change whose goal is this far to the side and this many seconds into the plan is
+    # optimized over that shorter horizon to end at its goal (the 6 s minimum-jerk move passed such
+    # goals 2.2-2.5 m short); horizons are rounded to this step, so each optimizer is built once
+    lane_change_lateral_m: tuple[float, float] = (1.5, 4.5)
+    lane_change_due_s: tuple[float, float] = (2.0, 4.5)
+    horizon_step_s: float = 0.5
 
 
 class PlannerAgent:
     name = "planner"
+    track = "privileged"  # cosim.tracks: the oracle's rules and the optimizer read lanes, lights, obstacles
+    reads_goal_hint = True
 
     def __init__(self, iterations: int = 100, wants_frames: bool = False, oracle: OracleConfig | None = None,
-                 planner=None):
+                 planner=None, config: PlannerAgentConfig | None = None):
         """`planner(problem) -> Solution` replaces the plain optimizer (the learned agent passes its
         NeuralPlanner); it must plan for at most `max_obstacles` obstacles like the optimizer."""
+        self.cfg = config or PlannerAgentConfig()
         self.oracle = OracleAgent(oracle)
         self.opt = TrajectoryOptimizer(OptimizerConfig(iterations=iterations))
         self.iterations = iterations
@@ -53,12 +76,13 @@ class PlannerAgent:
         if g is None or g.mode != "pass" or obs.atomic_command.split(":")[0] not in ("lane_left", "lane_right"):
             return None
         (sg,), (dg,) = fr.to_frenet([(g.x_m, g.y_m)])
-        if not (1.5 <= abs(dg - d0) <= 4.5) or not (s0 < sg < sf):
+        (lat_lo, lat_hi), (t_lo, t_hi) = self.cfg.lane_change_lateral_m, self.cfg.lane_change_due_s
+        if not (lat_lo <= abs(dg - d0) <= lat_hi) or not (s0 < sg < sf):
             return None
         sr, _ = fr.to_frenet(np.column_stack([ref.x_m, ref.y_m]))
         t_g = float(np.interp(sg, np.maximum.accumulate(sr), ref.t_s))
-        t_g = round(t_g * 2) / 2  # horizons in half seconds, each optimizer built once
-        if t_g < 2.0 or t_g > 4.5:
+        t_g = round(t_g / self.cfg.horizon_step_s) * self.cfg.horizon_step_s
+        if t_g < t_lo or t_g > t_hi:
             return None
         v_g = float(np.interp(t_g, ref.t_s, ref.speed_mps))
         return t_g, float(sg), float(dg), v_g
@@ -67,7 +91,7 @@ class PlannerAgent:
         """(t, s, d, speed) of `opt`'s trajectory from `init` to `term` (Frenet), one problem."""
         T = lambda a: torch.as_tensor(np.asarray(a, float)[None], dtype=torch.float64)  # noqa: E731
         prob = PlanningProblem(T(init), T(term), T(obst), T(mask), T(lane),
-                               T([max(V_MAX_MPS, v0 + 1.0), A_MAX_MPS2, KAPPA_MAX]))
+                               T([max(self.cfg.v_max_mps, v0 + 1.0), self.cfg.a_max_mps2, self.cfg.kappa_max]))
         with torch.no_grad():
             sol = opt(prob)
         self.last_violation = float(sol.max_violation[0])
@@ -96,7 +120,8 @@ class PlannerAgent:
         ref = self.oracle.plan(obs)  # the terminal state comes from here
         snap = obs.snapshot
         v0 = snap.ego.speed_mps
-        brake_m = max(SETTLE_M if v0 <= SETTLE_MPS else 0.0, v0 ** 2 / (2 * COMFORT_DECEL_MPS2))
+        cfg = self.cfg
+        brake_m = max(cfg.settle_m if v0 <= cfg.settle_mps else 0.0, v0 ** 2 / (2 * cfg.comfort_decel_mps2))
         if ref.stops and float(np.hypot(np.diff(ref.x_m), np.diff(ref.y_m)).sum()) <= brake_m:
             self.last_violation = 0.0
             return replace(ref, agent=self.name)
@@ -119,7 +144,7 @@ class PlannerAgent:
             vd = -ob.vx_mps * math.sin(ho) + ob.vy_mps * math.cos(ho)
             obst[k] = [so, do, vs, vd, ob.length_m, ob.width_m]
             mask[k] = 1.0
-        half_w = snap.ego.width_m / 2 + 0.3
+        half_w = snap.ego.width_m / 2 + cfg.lane_margin_m
         lane = [min(snap.road_right_m, d0 - half_w, df - half_w), max(snap.road_left_m, d0 + half_w, df + half_w)]
         early = self._lane_change_due(obs, fr, ref, s0, d0, sf)
         if early is not None:

@@ -355,7 +355,7 @@ def record_drive(spec: DriveSpec, assets: TownAssets, rules: LabelRules = LabelR
         result = run_episode(cfg, InProcTransport(OracleAgent()), assets, on_step=rec, agent_name="oracle")
         for k, v in rec.stats.items():
             stats_total[k] = stats_total.get(k, 0) + v
-        if result["termination"] == "error" and result.get("error", "").startswith("command:"):
+        if result["termination"] == "step_ungroundable" and not result["sim_seconds"]:
             continue  # this town cannot set up that command: the next one
         out.command, out.termination = command, result["termination"]
         out.kept = result["termination"] not in ("collision", "error", "agent_timeout") and not result["offroad"]

@@ -65,6 +65,11 @@ class DatasetRequest:
             for f in (self.net, *self.additional):
                 if not Path(f).is_file():
                     raise DatasetError(f"net or additional file not found: {f}")
+            from scenario_suite.splits import is_test_net
+
+            if is_test_net(self.net):
+                raise DatasetError(f"{self.net} is held out for the test split (scenario_suite.splits): no dataset "
+                                   f"draws it")
         else:
             check_names(self.towns, list_town_names(), "town", DatasetError)
         check_names(self.traffic, DENSITIES, "traffic density", DatasetError)
