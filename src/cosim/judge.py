@@ -67,10 +67,24 @@ class StepJudge:
         return DONE if ok else PENDING
 
     def _on_target_lane(self, lane_id: str) -> bool:
-        # on a real net the goal can lie just past a long junction lane: still inside it, the car is on
-        # the lane that junction lane leads into
+        """A junction lane counts as the lane it leads into (on a real net the goal can lie just past
+        a long junction lane) and as the lane it comes from (a goal at the very end of its lane, where
+        a junction of two edges begins: Ingolstadt's right turns were crossed 0.18 m from the goal
+        point, on the junction lane leaving the target lane)."""
+        if lane_id in self.goal.target_lanes:
+            return True
+        ahead = lane_id
         for _ in range(4):
-            if not lane_id.startswith(":") or lane_id in self.goal.target_lanes:
+            if not ahead.startswith(":"):
                 break
-            lane_id = self.netmap.internal_next.get(lane_id, "")
-        return lane_id in self.goal.target_lanes
+            ahead = self.netmap.internal_next.get(ahead, "")
+            if ahead in self.goal.target_lanes:
+                return True
+        behind = lane_id
+        for _ in range(4):
+            if not behind.startswith(":"):
+                break
+            behind = self.netmap.internal_prev.get(behind, "")
+            if behind in self.goal.target_lanes:
+                return True
+        return False

@@ -33,3 +33,16 @@ def test_a_lane_goal_is_judged_once_when_passed_on_its_lane_within_the_radius():
     slow = StepJudge(_goal("slow_at"), nm)
     slow.update([48.0, 0.0], 6.0, "e_0", False)  # too fast within the radius
     assert slow.update([50.2, 0.0], 3.0, "e_0", False) == PENDING and slow.speed_near_goal_mps == 6.0
+
+
+def test_a_junction_lane_counts_as_the_lane_it_leads_into_and_the_one_it_comes_from():
+    # e_0 -> :j_0 -> f_0, and another way out of the junction, :j_1 from g_0 into f_0
+    nm = NetMap({}, {}, {}, {}, {}, internal_next={":j_0": "f_0", ":j_1": "f_0"},
+                internal_prev={":j_0": "e_0", ":j_1": "g_0"})
+    leaving = StepJudge(_goal("turn_right"), nm)  # the goal at the very end of e_0: crossed inside the junction
+    assert leaving.update([50.2, 0.0], 8.0, ":j_0", False) == DONE and leaving.passed_on_target_lane
+    other = StepJudge(_goal("turn_right"), nm)  # a junction lane from another road is not the target lane
+    assert other.update([50.2, 0.0], 8.0, ":j_1", False) == PENDING and other.passed_on_target_lane is False
+    into = StepJudge(Goal(AtomicCommand("turn_right"), np.zeros((4, 2)), np.array([50.0, 0.0]), 0.0, "f_0", ["f"],
+                          target_lanes=("f_0",)), nm)
+    assert into.update([50.2, 0.0], 8.0, ":j_1", False) == DONE
