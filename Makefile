@@ -32,6 +32,7 @@ bench: setup
 	$(BIN)/python bench/dataset.py
 	$(BIN)/python bench/goalnet.py
 	$(BIN)/python bench/suite.py
+	$(BIN)/python bench/benchmark.py
 
 gallery: setup
 	$(BIN)/lego-drive gallery --out docs/gallery.png
