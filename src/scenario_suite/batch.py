@@ -46,6 +46,7 @@ class Task:
     transport: str
     media_dir: str  # where a failed episode's pictures go ("" for none)
     split: str = "dev"  # the benchmark split the episode belongs to (scenario_suite.splits)
+    agent_options: tuple = ()  # (key, value) pairs: keyword arguments of the agent's factory
 
 
 # -- fingerprints ------------------------------------------------------------------------------
@@ -152,7 +153,7 @@ def run_task(task: Task, on_progress: Callable | None = None) -> dict:
     try:
         assets = _assets(cfg.town, cfg.net, tuple(cfg.additional))
         result = run_single(cfg, task.agent, task.transport, out_dir=media, assets=assets, on_progress=on_progress,
-                            episode_id=task.episode_id, pictures="failed")
+                            episode_id=task.episode_id, pictures="failed", agent_options=dict(task.agent_options))
     except Exception as e:  # an agent that would not start, a transport that broke: the suite goes on
         result = crashed(task, f"{type(e).__name__}: {e}")
         result["traceback"] = traceback.format_exc(limit=-4)
@@ -362,7 +363,8 @@ def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = Tr
     todo_pairs = [(eid, cfg) for eid, cfg in episodes if eid not in log.results]
     media_root = out_dir / "episodes" if media else None
     tasks = [Task(eid, cfg, suite.agent, suite.transport,
-                  str(media_root / f"{cfg.run_id}") if media_root else "", suite.split) for eid, cfg in todo_pairs]
+                  str(media_root / f"{cfg.run_id}") if media_root else "", suite.split,
+                  tuple(sorted(suite.agent_options.items()))) for eid, cfg in todo_pairs]
     hub = SuiteHub(suite.name, out_dir) if monitor else None
     emit = hub.publish if hub else None
     done = sum(eid in ids for eid in log.results)

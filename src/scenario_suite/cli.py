@@ -219,7 +219,18 @@ def _announce(sim, out: Path | None, remote_agent: bool) -> None:
 
 
 def _agent_options(args) -> dict:
-    return {"checkpoint": args.checkpoint} if getattr(args, "checkpoint", None) else {}
+    """`--checkpoint` and every `--agent-option KEY=VALUE` (VALUE read as JSON where it is JSON:
+    numbers, true/false, lists; otherwise the text), the keyword arguments of the agent's factory."""
+    out = {"checkpoint": args.checkpoint} if getattr(args, "checkpoint", None) else {}
+    for item in getattr(args, "agent_option", None) or []:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip().isidentifier():
+            raise ValueError(f"--agent-option {item!r}: expected KEY=VALUE with KEY a Python name")
+        try:
+            out[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key.strip()] = value
+    return out
 
 
 def cmd_agent(args) -> int:
@@ -230,6 +241,7 @@ def cmd_agent(args) -> int:
         options = json.loads(args.options) if args.options else {}
     except json.JSONDecodeError as e:
         raise ValueError(f"--options is not JSON: {e}") from None
+    options.update(_agent_options(args))
     from cosim.access import Grant
 
     grant = None
@@ -348,11 +360,12 @@ def _suite_run(args) -> int:
         except ValueError:
             raise ValueError(f"--seeds must be comma-separated integers, not {args.seeds!r}") from None
     if args.agent:
-        from lego_drive.agents import AGENTS
+        from lego_drive.agents import resolve_factory
 
-        if args.agent not in AGENTS:
-            raise ValueError(f"unknown agent {args.agent!r}; agents: {', '.join(sorted(AGENTS))}")
+        resolve_factory(args.agent)  # a bad name or import path: AgentLoadError, exit 2
         suite = replace(suite, agent=args.agent)
+    if getattr(args, "agent_option", None):
+        suite = replace(suite, agent_options={**suite.agent_options, **_agent_options(args)})
     if getattr(args, "track", ""):
         suite = replace(suite, track=args.track)
     from scenario_suite.splits import check_split
@@ -554,8 +567,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("run", help="run one closed-loop episode")
     scene_opts(e)
-    e.add_argument("--agent", default="oracle", help="oracle, planner (both read the goal hint) or lego-drive "
-                   "(the learned agent: camera and command only)")
+    e.add_argument("--agent", default="oracle", help="oracle, planner (both read the goal hint), lego-drive "
+                   "(the learned agent: no goal hint), or your own: package.module:factory (README, Your own agent)")
+    e.add_argument("--agent-option", action="append", metavar="KEY=VALUE",
+                   help="a keyword argument for the agent's factory (repeatable; VALUE as JSON where it parses)")
     e.add_argument("--checkpoint", help="lego-drive: the model checkpoint (default: the shipped E2E model)")
     e.add_argument("--steps", help="the steps success is judged against, e.g. 'turn_right;stop_at:cafe' "
                    "(default: the command's own)")
@@ -596,6 +611,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--agent", default="oracle")
     a.add_argument("--idle-timeout-s", type=float, default=60.0)
     a.add_argument("--options", help='agent constructor options as JSON, e.g. \'{"wants_frames": true}\'')
+    a.add_argument("--agent-option", action="append", metavar="KEY=VALUE", help="as for `run` (repeatable)")
     a.set_defaults(fn=cmd_agent)
 
     mo = sub.add_parser("monitor", help="watch a run or a suite live over zenoh, read-only")
@@ -638,7 +654,10 @@ def build_parser() -> argparse.ArgumentParser:
     su.add_argument("--baselines", default="runs/baselines", help="where baselines are stored")
     su.add_argument("--json", action="store_true", help="compare: also print the comparison as JSON")
     su.add_argument("--seeds", help="comma-separated seeds instead of the suite file's, e.g. 0,1,2")
-    su.add_argument("--agent", help="run the suite with this agent instead of the file's")
+    su.add_argument("--agent", help="run the suite with this agent instead of the file's (a name or "
+                    "package.module:factory)")
+    su.add_argument("--agent-option", action="append", metavar="KEY=VALUE",
+                    help="a keyword argument for the agent's factory (repeatable), over the file's [agent_options]")
     su.add_argument("--track", default="", choices=["", "sensors", "map", "privileged"],
                     help="the observation track instead of the file's (default: the agent's own)")
     su.add_argument("--quiet", action="store_true")

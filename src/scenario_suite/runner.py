@@ -16,7 +16,7 @@ from cosim.progress import ProgressTap
 from cosim.tracks import resolve_track
 from cosim.access import Grant, TlsFiles, dump
 from cosim.transport import InProcTransport, ZenohSimTransport
-from lego_drive.agents import LEARNED_AGENTS, make_agent
+from lego_drive.agents import AGENTS, LEARNED_AGENTS, make_agent, resolve_factory
 
 TRANSPORTS = ("inproc", "zenoh")
 AGENT_START_TIMEOUT_S = 30.0
@@ -67,7 +67,9 @@ def agent_traits(agent) -> tuple[str, bool]:
     """(observation track, reads the goal hint) an agent declares (cosim.tracks); by name for the
     built-in ones, else from its `track` and `reads_goal_hint` attributes."""
     if isinstance(agent, str):
-        return "privileged", agent not in LEARNED_AGENTS
+        if agent in AGENTS:
+            return "privileged", agent not in LEARNED_AGENTS
+        agent = resolve_factory(agent)  # a factory class declares on itself (a function may carry them too)
     return getattr(agent, "track", "privileged"), bool(getattr(agent, "reads_goal_hint", False))
 
 

@@ -22,7 +22,7 @@ class SuiteError(ValueError):
 _KEYS = {"name": str, "description": str, "agent": str, "transport": str, "towns": list, "commands": list,
          "traffic": list, "weather": list, "seeds": list, "max_sim_s": (int, float), "thresholds": dict,
          "tolerances": dict, "robustness": list, "nets": list, "split": str, "design": str, "track": str,
-         "town_commands": dict}
+         "town_commands": dict, "agent_options": dict}
 _NET_KEYS = {"file": str, "name": str, "additional": list, "commands": list, "osm": str}
 DESIGNS = ("product", "rotation")
 _EXPECTED = {str: "a string", list: "a list", dict: "a table", (int, float): "a number"}
@@ -68,6 +68,7 @@ class Suite:
     design: str = "product"
     track: str = ""  # the observation track (cosim.tracks); "" = the one the agent declares
     town_commands: dict = field(default_factory=dict)  # town -> the commands it runs instead of `commands`
+    agent_options: dict = field(default_factory=dict)  # keyword arguments of the agent's factory
 
     def places(self) -> list[tuple[str, str | None, tuple[str, ...], list[str]]]:
         """(name, net file or None, additional files, commands) of every town and net."""
@@ -201,10 +202,12 @@ def load_suite(path: str | Path) -> Suite:
 
     if suite.transport not in TRANSPORTS:
         raise SuiteError(f"{path}: transport = {suite.transport!r}: expected {' or '.join(TRANSPORTS)}")
-    from lego_drive.agents import AGENTS
+    from lego_drive.agents import AgentLoadError, resolve_factory
 
-    if suite.agent not in AGENTS:
-        raise SuiteError(f"{path}: agent = {suite.agent!r}: expected one of {', '.join(sorted(AGENTS))}")
+    try:
+        resolve_factory(suite.agent)
+    except AgentLoadError as e:
+        raise SuiteError(f"{path}: agent = {suite.agent!r}: {e}") from None
     from cosim.episode import ConfigError
 
     try:

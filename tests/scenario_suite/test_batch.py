@@ -115,7 +115,7 @@ def test_a_cut_line_is_dropped_and_rerun(smoke_run, tmp_path):
     ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\nmax_sim_s = -3\n', "max_sim_s = -3"),
     ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\n[thresholds]\nsucess_rate = 0.9\n',
      "thresholds.sucess_rate: unknown"),
-    ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\nagent = "pilot"\n', "agent = 'pilot': expected one of"),
+    ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\nagent = "pilot"\n', "agent = 'pilot': unknown agent 'pilot'; available: oracle, planner, lego-drive"),
     ('name = "x"\ncommands = ["Keep the lane"]\ntowns = ["grid"]\n[tolerances]\ncollisions = "one"\n',
      "tolerances.collisions = 'one': expected a number"),
 ])
