@@ -18,8 +18,8 @@ demo: setup
 	$(BIN)/lego-drive run --town grid --command "Stop at the bus stop" --traffic light --weather day \
 		--seed 0 --agent oracle --transport zenoh --out runs/demo
 	$(BIN)/lego-drive command "Could you drop me off at the bus stop, please?"
-	$(BIN)/lego-drive run --town grid --command "Could you drop me off at the bus stop, please?" --traffic light \
-		--weather day --seed 0 --agent lego-drive --transport zenoh --out runs/demo-learned
+	$(BIN)/lego-drive run --town grid --command "Could you drop me off at the bus stop, please?" --steps stop_bus_stop \
+		--traffic light --weather day --seed 0 --agent lego-drive --transport zenoh --out runs/demo-learned
 
 test: setup
 	$(BIN)/python -m pytest

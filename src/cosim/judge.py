@@ -71,20 +71,17 @@ class StepJudge:
         a long junction lane) and as the lane it comes from (a goal at the very end of its lane, where
         a junction of two edges begins: Ingolstadt's right turns were crossed 0.18 m from the goal
         point, on the junction lane leaving the target lane)."""
-        if lane_id in self.goal.target_lanes:
-            return True
-        ahead = lane_id
-        for _ in range(4):
-            if not ahead.startswith(":"):
-                break
-            ahead = self.netmap.internal_next.get(ahead, "")
-            if ahead in self.goal.target_lanes:
-                return True
-        behind = lane_id
-        for _ in range(4):
-            if not behind.startswith(":"):
-                break
-            behind = self.netmap.internal_prev.get(behind, "")
-            if behind in self.goal.target_lanes:
-                return True
-        return False
+        targets = self.goal.target_lanes
+        return lane_id in targets or any(lane in targets for step in (self.netmap.internal_next,
+                                                                      self.netmap.internal_prev)
+                                         for lane in _through_junction(lane_id, step))
+
+
+def _through_junction(lane_id: str, step: dict[str, str], hops: int = 4):
+    """The lanes reached from a junction lane by following `step` (the net's `internal_next` or
+    `internal_prev`), up to and including the first normal lane; nothing from a normal lane."""
+    for _ in range(hops):
+        if not lane_id.startswith(":"):
+            return
+        lane_id = step.get(lane_id, "")
+        yield lane_id
