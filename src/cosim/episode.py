@@ -348,7 +348,7 @@ def drive_step(world: World, ctrl: TrackingController, plan: WorldPlan | None) -
 def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, trace, result, on_observation,
           on_step=None, steps: list[AtomicCommand] | None = None, scene: StaticScene | None = None):
     p = world.ego_params
-    track = cfg.track or "privileged"
+    track = result["track"]  # the run's track, as run_episode records it
     ctrl = ego_controller(world)
     replan = max(int(round(cfg.replan_every_s / STEP_S)), 1)
     strip_every = replan * max(int(round(cfg.strip_every_s / cfg.replan_every_s)), 1)

@@ -534,6 +534,7 @@ def cmd_command(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from cosim.looks import LOOK_NAMES
+    from cosim.tracks import TRACKS
     from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
 
     ap = argparse.ArgumentParser(prog="lego-drive", description="LeGo-Drive on SUMO: language-guided driving testbed")
@@ -575,8 +576,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--steps", help="the steps success is judged against, e.g. 'turn_right;stop_at:cafe' "
                    "(default: the command's own)")
     e.add_argument("--transport", default="zenoh", choices=["zenoh", "inproc"])
-    e.add_argument("--track", default="", choices=["", "sensors", "map", "privileged"],
-                   help="what the agent may read (docs/agent.md, Tracks; default: the track the agent declares); "
+    e.add_argument("--track", default="", choices=["", *TRACKS],
+                   help="what the agent may read (docs/benchmark.md, tracks; default: the track the agent declares); "
                    "an agent that needs more is refused")
     e.add_argument("--out", help="output folder (result.json and pictures)")
     e.add_argument("--run-id")
@@ -658,7 +659,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "package.module:factory)")
     su.add_argument("--agent-option", action="append", metavar="KEY=VALUE",
                     help="a keyword argument for the agent's factory (repeatable), over the file's [agent_options]")
-    su.add_argument("--track", default="", choices=["", "sensors", "map", "privileged"],
+    su.add_argument("--track", default="", choices=["", *TRACKS],
                     help="the observation track instead of the file's (default: the agent's own)")
     su.add_argument("--quiet", action="store_true")
     su.set_defaults(fn=cmd_suite)
