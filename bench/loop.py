@@ -28,9 +28,9 @@ from common import emit, single_thread  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cosim.episode import EpisodeConfig, TownAssets, run_episode, seed_streams  # noqa: E402
-from cosim.messages import Plan  # noqa: E402
+from lego_protocol.messages import Plan  # noqa: E402
 from cosim.scenario import plan_scenario  # noqa: E402
-from cosim.commands import parse_atomic  # noqa: E402
+from lego_protocol.commands import parse_atomic  # noqa: E402
 from cosim.transport import InProcTransport  # noqa: E402
 from cosim.world import World  # noqa: E402
 from scenario_suite.runner import ZenohOptions, run_single  # noqa: E402

@@ -14,7 +14,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from common import emit, single_thread, timed  # noqa: E402
 
-from cosim.camera import CameraModel  # noqa: E402
+from lego_protocol.camera import CameraModel  # noqa: E402
 from cosim.episode import TownAssets  # noqa: E402
 from cosim.preview import preview  # noqa: E402
 from cosim.render import Renderer  # noqa: E402

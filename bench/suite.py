@@ -65,8 +65,8 @@ def main() -> None:
         small = sample(replace(suite, weather=["day"]), 4, args.monitor_episodes)
         plain = run_suite(small, root / "plain", progress=False, monitor=False, media=False)
         hub = run_suite(small, root / "hub", progress=False, monitor=True, media=False)
-        from cosim.access import Grant
-        from cosim.transport import ZenohMonitor
+        from lego_protocol.access import Grant
+        from lego_protocol.client import MonitorClient
 
         box = {}
         import threading
@@ -75,7 +75,7 @@ def main() -> None:
             g = root / "watched" / "monitor.grant.json"
             while not g.exists():
                 time.sleep(0.005)
-            box["mon"] = ZenohMonitor(Grant.from_json(g.read_text()))
+            box["mon"] = MonitorClient(Grant.from_json(g.read_text()))
 
         th = threading.Thread(target=watch)
         th.start()

@@ -18,8 +18,8 @@ from common import emit, single_thread, timed  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cosim.examples import example_observation, example_plan  # noqa: E402
-from cosim.messages import Observation, Plan  # noqa: E402
+from lego_protocol.examples import example_observation, example_plan  # noqa: E402
+from lego_protocol.messages import Observation, Plan  # noqa: E402
 
 
 def echo_plan(obs: Observation) -> Plan:
@@ -41,11 +41,11 @@ def answered(plan: Plan | None) -> Plan:
 
 
 def serve(run_id: str, endpoint: str, grant_on_stdin: bool) -> None:
-    from cosim.access import Grant
-    from cosim.transport import ZenohAgentTransport
+    from lego_protocol.access import Grant
+    from lego_protocol.client import AgentClient
 
     grant = Grant.from_json(sys.stdin.readline()) if grant_on_stdin else None
-    t = ZenohAgentTransport(run_id, endpoint, grant)
+    t = AgentClient(run_id, endpoint, grant)
     t.serve(echo_plan, idle_timeout_s=20.0)
     t.close()
 

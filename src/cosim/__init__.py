@@ -1,5 +1,5 @@
-"""Co-simulation: the libsumo world, the camera renderer, goal annotation, messages, transport.
+"""Co-simulation: the libsumo world, the camera renderer, goal annotation, the episode loop and
+the simulator's side of the transport. What crosses to the agent is `lego_protocol`.
 
-Only `cosim.world` (and what uses it: `cosim.episode`) imports libsumo, so the agent's
-process can import `cosim.messages`, `cosim.camera` and `cosim.commands` without a simulator.
+Only `cosim.world` (and what drives it: `cosim.episode`, `cosim.preview`) imports libsumo.
 """

@@ -11,10 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cosim.commands import AtomicCommand, CommandError
+from lego_protocol.commands import AtomicCommand, CommandError
 from cosim.route import Piece, lanes_ahead, path_polyline, pieces_ahead, straight_route
 from cosim.scene import StaticScene
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 SEARCH_M = 150.0
 LANE_GOAL_AHEAD_M = 35.0

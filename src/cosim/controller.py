@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 
 @dataclass

@@ -17,20 +17,22 @@ import cv2
 import numpy as np
 
 from cosim.annotate import EgoOnMap, Goal, ground
-from cosim.camera import CameraModel
-from cosim.commands import PAPER_TYPE, AtomicCommand, CommandError, parse_step_spec, parse_steps, step_spec
+from cosim.controller import TrackingController, WorldPlan, bicycle_step
 from cosim.infractions import BLOCKED_AFTER_S, BlockedClock, Infractions, driving_score, route_completion
 from cosim.judge import DONE, REACHED_OFFROAD, StepJudge
-from cosim.controller import TrackingController, WorldPlan, bicycle_step
-from cosim.messages import TURNS, EpisodeEvent, GoalHint, Observation, Plan
 from cosim.render import RenderCache, Renderer
 from cosim.route import route_with_turn
 from cosim.scenario import plan_steps
 from cosim.scene import StaticScene, build_scene
-from cosim.tracks import TRACKS, next_turn, observe
 from cosim.transport import SimTransport
+from cosim.turns import next_turn
 from cosim.world import STEP_S, EgoPose, World
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
+from lego_protocol.camera import CameraModel
+from lego_protocol.commands import PAPER_TYPE, AtomicCommand, CommandError, parse_step_spec, parse_steps, step_spec
+from lego_protocol.messages import TURNS, EpisodeEvent, GoalHint, Observation, Plan
+from lego_protocol.snapshot import Snapshot
+from lego_protocol.tracks import TRACKS, observe
 from sumo_scenarios.demand import routes_xml, traffic_trips
 from sumo_scenarios.netmap import NetMap, load_netmap
 from sumo_scenarios.towns import Town, resolve_town
@@ -52,12 +54,12 @@ class EpisodeConfig:
     net_name: str = ""  # what results call the net (default: its file name)
     command: str = "Stop at the bus stop"
     # the steps the command means, `kind[:target[:side]]` each: what success is judged against.
-    # Empty: the command's own steps, if each is a phrasing `cosim.commands` knows.
+    # Empty: the command's own steps, if each is a phrasing `lego_protocol.commands` knows.
     steps: tuple[str, ...] = ()
     # where `steps` came from: "scenario" (given, or the command's own phrasings) or
     # "agent_understanding" (free text only the agent's language understanding could read)
     judged_against: str = "scenario"
-    # what the agent may read (cosim.tracks): "sensors", "map" or "privileged"; "" = the agent's own
+    # what the agent may read (lego_protocol.tracks): "sensors", "map" or "privileged"; "" = the agent's own
     track: str = ""
     traffic: str = "light"
     weather: str = "day"
@@ -81,7 +83,7 @@ class EpisodeConfig:
     def validate(self) -> "EpisodeConfig":
         """Raise ConfigError naming the first field out of range (before anything starts)."""
         from cosim.looks import LOOK_NAMES
-        from cosim.transport import TransportError, check_run_id
+        from lego_protocol.keys import TransportError, check_run_id
         from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
 
         def need(ok: bool, name: str, expected: str) -> None:
@@ -166,9 +168,33 @@ def _encode_image(img: np.ndarray, encoding: str, quality: int) -> bytes:
     return buf.tobytes()
 
 
-def _plan_to_world(plan: Plan, pose: EgoPose, t0: float, stops: bool) -> WorldPlan:
+def plan_to_world(plan: Plan, pose: EgoPose, t0: float, stops: bool) -> WorldPlan:
     xy = geo.local_to_world(np.column_stack([plan.x_m, plan.y_m]), (pose.x_m, pose.y_m, pose.yaw_rad))
     return WorldPlan(t0 + plan.t_s, xy, plan.speed_mps.astype(float), stops)
+
+
+def goal_hint(goal: Goal, pose: tuple[float, float, float]) -> GoalHint:
+    """The true goal in the ego frame at `pose` (x, y, yaw), for agents that read it."""
+    gl = geo.world_to_local([goal.point], pose)[0]
+    return GoalHint(float(gl[0]), float(gl[1]), float(geo.wrap_angle(goal.heading_rad - pose[2])),
+                    goal.mode, goal.speed_limit_mps, geo.world_to_local(goal.region, pose))
+
+
+def observation(cfg: EpisodeConfig, world: World, goal: Goal, camera, snap: Snapshot, image: np.ndarray | None,
+                track: str) -> Observation:
+    """What the agent is sent now: `snap` as `track` shows it, the frame `image` (None: the agent
+    reads none), and the goal hint and the route's next turn only if `cfg.goal_hint`."""
+    e = world.ego
+    hint = goal_hint(goal, (e.x_m, e.y_m, e.yaw_rad)) if cfg.goal_hint else None
+    if image is not None:
+        encoding, data = cfg.image_encoding, _encode_image(image, cfg.image_encoding, cfg.jpeg_quality)
+    else:
+        encoding, data = "none", b""
+    # an agent that chooses its own way (Plan.turn) is not told the route's: it would give the turn away
+    turn = next_turn(world.nm, world.ego_lane, world.ego_lane_pos_m, world.route) if cfg.goal_hint else ""
+    return Observation(cfg.run_id, world.step_index, round(world.sim_time_s, 6), cfg.command,
+                       step_spec(goal.command) if cfg.goal_hint else "", camera, encoding, data,
+                       observe(replace(snap, next_turn=turn), track), hint, track)
 
 
 def _metrics(trace: EpisodeTrace, goal: Goal | None = None) -> dict:
@@ -396,7 +422,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             trace.predicted[obs_step] = (plan.mask, plan.goal_x_m, plan.goal_y_m)
         if not cfg.goal_hint:
             steer_route(plan.turn)
-        plan_w = _plan_to_world(plan, pose_then, t_then, plan.stops)
+        plan_w = plan_to_world(plan, pose_then, t_then, plan.stops)
         trace.plans.append(plan_w.xy)
         return True
 
@@ -416,20 +442,7 @@ def _loop(cfg, world: World, goal: Goal, camera, renderer: Renderer, transport, 
             if transport.wants_frames or keep:
                 frame = renderer.render(pose, world.vehicles(), tl_states(world), frame_index=world.step_index,
                                         with_labels=False)
-            hint = None
-            if cfg.goal_hint:
-                gl = geo.world_to_local([goal.point], pose)[0]
-                hint = GoalHint(float(gl[0]), float(gl[1]), float(geo.wrap_angle(goal.heading_rad - e.yaw_rad)),
-                                goal.mode, goal.speed_limit_mps, geo.world_to_local(goal.region, pose))
-            if transport.wants_frames:
-                encoding, image = cfg.image_encoding, _encode_image(frame.image, cfg.image_encoding, cfg.jpeg_quality)
-            else:
-                encoding, image = "none", b""
-            # an agent that chooses its own way (Plan.turn) is not told the route's: it would give the turn away
-            turn = next_turn(world.nm, world.ego_lane, world.ego_lane_pos_m, world.route) if cfg.goal_hint else ""
-            obs = Observation(cfg.run_id, world.step_index, round(world.sim_time_s, 6), cfg.command,
-                              step_spec(goal.command) if cfg.goal_hint else "", camera, encoding, image,
-                              observe(replace(snap, next_turn=turn), track), hint, track)
+            obs = observation(cfg, world, goal, camera, snap, frame.image if transport.wants_frames else None, track)
             if on_observation is not None:
                 on_observation(obs)
             transport.send_observation(obs)

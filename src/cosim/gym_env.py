@@ -6,9 +6,17 @@
 
 One env step is one replan interval (0.5 s, five simulation steps). The observation is the
 front camera and a state vector; the action is a goal point in the ego frame and a speed
-(`action="goal"`: the env draws a smooth path there, as a planner would) or a trajectory of
-12 ego-frame waypoints over 6 s (`action="trajectory"`). The goal hint goes into the state
-only with `privileged=True`.
+(`action="goal"`: the env draws a smooth path there, as a planner would), a trajectory of
+12 ego-frame waypoints over 6 s (`action="trajectory"`), or a `lego_protocol.Plan`
+(`action="plan"`), the answer of any agent to the `Observation` the env puts in
+`info["observation"]`, exactly as the closed loop would send it on `track`:
+
+    agent = lego_drive.agents.make_agent("examples.lane_keeper:make")  # any name or import path
+    env = gymnasium.make("LegoDrive-v0", action="plan", track=agent.track, command="Keep the lane")
+    obs, info = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(agent(info["observation"]))
+
+The goal hint goes into the state (and the Observation) only with `privileged=True`.
 
 Reward per step: metres of progress toward the goal x 0.1, minus 0.05 per second off the road,
 and on termination +10 for success, -10 for a collision. Success is the closed loop's own
@@ -22,12 +30,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from cosim.commands import parse_steps
+from lego_protocol.commands import parse_steps
 from cosim.controller import WorldPlan
-from cosim.episode import EpisodeConfig, TownAssets, drive_step, ego_controller, start_episode, tl_states
+from cosim.episode import (EpisodeConfig, TownAssets, drive_step, ego_controller, observation, plan_to_world,
+                           start_episode, tl_states)
 from cosim.judge import DONE, REACHED_OFFROAD, StepJudge
 from cosim.world import STEP_S
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
+from lego_protocol.messages import Plan
+from lego_protocol.tracks import TRACKS
 
 # libsumo runs one simulation per process: the env that resets last holds it, and an env it displaced
 # says so when stepped (run several envs with gymnasium's AsyncVectorEnv: one process each)
@@ -37,7 +48,19 @@ N_OBSTACLES = 5
 OBSTACLE_FEATURES = 6  # x, y, vx, vy (ego frame), length, width; zeros where none
 STATE_SIZE = 4 + N_OBSTACLES * OBSTACLE_FEATURES + 3  # speed, accel, steer, lateral offset | obstacles | goal
 WAYPOINTS = 12
+ACTIONS = ("goal", "trajectory", "plan")
 HORIZON_S = 6.0
+
+
+class PlanSpace(spaces.Space):
+    """Actions that are `lego_protocol.Plan`s: what an agent answers an Observation with."""
+
+    def contains(self, x) -> bool:
+        return isinstance(x, Plan) and len(x.t_s) >= 2
+
+    def sample(self, mask=None, probability=None) -> Plan:
+        t = np.linspace(0.0, HORIZON_S, 13)
+        return Plan("gym", 0, t, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), stops=True)
 
 
 class LegoDriveEnv(gym.Env):
@@ -46,16 +69,19 @@ class LegoDriveEnv(gym.Env):
     def __init__(self, town: str = "grid", command: str = "Stop at the bus stop", traffic: str = "light",
                  weather: str = "day", net: str | None = None, additional: tuple = (), width_px: int = 160,
                  height_px: int = 120, action: str = "goal", privileged: bool = False, max_sim_s: float = 60.0,
-                 replan_every_s: float = 0.5, render_mode: str | None = None):
-        if action not in ("goal", "trajectory"):
-            raise ValueError(f"action={action!r}: expected 'goal' or 'trajectory'")
+                 replan_every_s: float = 0.5, render_mode: str | None = None, track: str = "privileged"):
+        if action not in ACTIONS:
+            raise ValueError(f"action={action!r}: expected one of {', '.join(ACTIONS)}")
+        if track not in TRACKS:
+            raise ValueError(f"track={track!r}: expected one of {', '.join(TRACKS)}")
         steps = parse_steps(command)
         if len(steps) != 1:
             raise ValueError(f"LegoDrive-v0 takes one atomic command, not {len(steps)} steps: {command!r}")
         self.command, self.cmd = command, steps[0]
         self.cfg = EpisodeConfig(town=town, net=net, additional=tuple(additional), command=command, traffic=traffic,
                                  weather=weather, width_px=width_px, height_px=height_px, max_sim_s=max_sim_s,
-                                 replan_every_s=replan_every_s, run_id="gym").validate()
+                                 replan_every_s=replan_every_s, run_id="gym", goal_hint=privileged,
+                                 track=track, image_encoding="raw").validate()
         self.assets = TownAssets.load(None if net else town, net, tuple(additional))
         self.action_kind, self.privileged, self.render_mode = action, privileged, render_mode
         self.observation_space = spaces.Dict({
@@ -64,8 +90,10 @@ class LegoDriveEnv(gym.Env):
         if action == "goal":  # x, y of the goal point (m, ego frame), speed on the way (m/s)
             self.action_space = spaces.Box(np.array([-5.0, -20.0, 0.0], np.float32),
                                            np.array([60.0, 20.0, 15.0], np.float32))
-        else:  # (x, y) every 0.5 s for 6 s, ego frame
+        elif action == "trajectory":  # (x, y) every 0.5 s for 6 s, ego frame
             self.action_space = spaces.Box(-60.0, 60.0, (WAYPOINTS, 2), np.float32)
+        else:
+            self.action_space = PlanSpace()
         self._replan = max(int(round(replan_every_s / STEP_S)), 1)
         self.world = None
         self._frame = None
@@ -83,14 +111,15 @@ class LegoDriveEnv(gym.Env):
         ep_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
         cfg = EpisodeConfig(**{**self.cfg.__dict__, "seed": ep_seed})
         st = start_episode(cfg, self.assets, [self.cmd])
-        self.world, self.goal, self.renderer = st.world, st.goal, st.renderer
+        self.world, self.goal, self.renderer, self.camera = st.world, st.goal, st.renderer, st.camera
         self.ctrl = ego_controller(self.world)
         self.plan = None
         self.t0 = self.world.sim_time_s
         self.judge = StepJudge(self.goal, self.world.nm)
         self.offroad = False
         self.dist = self._goal_distance()
-        return self._observe(), {"goal_distance_m": self.dist, "seed": ep_seed}
+        obs = self._observe()
+        return obs, {"goal_distance_m": self.dist, "seed": ep_seed, **self._message()}
 
     def step(self, action):
         if self.world is None:
@@ -99,7 +128,12 @@ class LegoDriveEnv(gym.Env):
                                    "(one per process): reset this one again, or use gymnasium.vector.AsyncVectorEnv")
             raise RuntimeError("call reset() first")
         e = self.world.ego
-        self.plan = self._to_world_plan(np.asarray(action, np.float64), e)
+        if self.action_kind == "plan":
+            if not self.action_space.contains(action):
+                raise ValueError(f"action='plan' takes a lego_protocol.Plan, not {type(action).__name__}")
+            self.plan = plan_to_world(action, e, self.world.sim_time_s, action.stops)
+        else:
+            self.plan = self._to_world_plan(np.asarray(action, np.float64), e)
         reward, terminated, info = 0.0, False, {}
         for _ in range(self._replan):
             _, v = drive_step(self.world, self.ctrl, self.plan)
@@ -124,7 +158,8 @@ class LegoDriveEnv(gym.Env):
         truncated = not terminated and self.world.sim_time_s - self.t0 >= self.cfg.max_sim_s - 1e-9
         info["goal_distance_m"] = self.dist
         info["success"] = info.get("termination") == "goal_reached"
-        return self._observe(), float(reward), terminated, truncated, info
+        obs = self._observe()
+        return obs, float(reward), terminated, truncated, {**info, **self._message()}
 
     def render(self):
         if self.render_mode == "rgb_array" and self._frame is not None:
@@ -142,12 +177,19 @@ class LegoDriveEnv(gym.Env):
     def _goal_distance(self) -> float:
         return float(np.hypot(*(self.world.ego_centre() - self.goal.point)))
 
+    def _message(self) -> dict:
+        """{"observation": the protocol Observation of now} for action="plan", else nothing."""
+        if self.action_kind != "plan":
+            return {}
+        return {"observation": observation(self.cfg, self.world, self.goal, self.camera, self._snap, self._frame,
+                                           self.cfg.track)}
+
     def _observe(self) -> dict:
         w, e = self.world, self.world.ego
         pose = (e.x_m, e.y_m, e.yaw_rad)
         frame = self.renderer.render(pose, w.vehicles(), tl_states(w), frame_index=w.step_index, with_labels=False)
         self._frame = frame.image
-        snap = w.snapshot()
+        snap = self._snap = w.snapshot()
         state = np.zeros(STATE_SIZE, np.float32)
         line = snap.ego_lane
         _, d = geo.project(line.centre, [(0.0, 0.0)]) if len(line.centre) >= 2 else (None, [0.0])

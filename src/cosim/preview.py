@@ -6,8 +6,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cosim.annotate import Goal
-from cosim.camera import CameraModel
-from cosim.commands import parse_atomic
+from lego_protocol.camera import CameraModel
+from lego_protocol.commands import parse_atomic
 from cosim.episode import TownAssets, _ground_with_room, tl_states, seed_streams
 from cosim.render import Frame, Renderer
 from cosim.scenario import plan_scenario
@@ -59,7 +59,7 @@ def preview(assets: TownAssets, command: str = "Keep the lane", traffic: str = "
 def _move_before_goal(world: World, goal: Goal, approach_m: float) -> None:
     from cosim.route import path_polyline, pieces_ahead
     from cosim.world import EgoPose
-    from sumo_scenarios import geometry as geo
+    from lego_protocol import geometry as geo
 
     pieces = pieces_ahead(world.nm, world.ego_lane, world.ego_lane_pos_m, world.route, 200.0)
     path = path_polyline(world.nm, pieces)

@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from cosim.messages import Progress
+from lego_protocol.messages import Progress
 
 PROGRESS_EVERY_S = 0.5  # <= 2 Hz
 

@@ -15,10 +15,10 @@ import cv2
 import numpy as np
 
 from cosim import labels as L
-from cosim.camera import CameraModel
+from lego_protocol.camera import CameraModel
 from cosim.looks import Look, get_look
 from cosim.scene import POI_SIZES, StaticScene
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 NEAR_M = 0.5
 FAR_M = 300.0  # ground beyond this is within a couple of pixels of the horizon

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 from sumo_scenarios.netmap import Link, NetMap
 
 

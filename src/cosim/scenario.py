@@ -11,10 +11,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cosim.annotate import EgoOnMap, ego_at_goal, ground
-from cosim.commands import VEHICLE_TARGETS, AtomicCommand, CommandError
+from lego_protocol.commands import VEHICLE_TARGETS, AtomicCommand, CommandError
 from cosim.route import straight_route
 from cosim.scene import StaticScene
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 from sumo_scenarios.demand import ParkedVehicle
 from sumo_scenarios.netmap import NetMap
 

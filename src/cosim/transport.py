@@ -8,42 +8,28 @@ and waits (with a timeout) for the Plan that answers that step. Key expressions:
     legodrive/<run>/episode/events    legodrive/<run>/sim/progress (<= 2 Hz, for monitors)
 
 Over zenoh the simulator's session is a router that only the run's own clients can join
-(`cosim.access`: fresh credentials, access rules, signed plans, optional TLS).
+(`cosim.access`: fresh credentials, access rules, signed plans, optional TLS). The key layout
+is `lego_protocol.keys`; the agent's and monitors' side is `lego_protocol.client`.
 """
 from __future__ import annotations
 
 import queue
-import re
 import shutil
 import socket
 import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Protocol
 
-from cosim import access, codec
-from cosim.messages import EpisodeEvent, Observation, Plan, Progress, Status
+from cosim import access
+from lego_protocol import codec
+from lego_protocol.access import AccessError, Grant, TlsFiles, endpoint_host, to_zenoh, verify
+from lego_protocol.client import Agent, payload
+from lego_protocol.keys import TransportError, check_run_id, keys
+from lego_protocol.messages import EpisodeEvent, Observation, Plan, Progress, Status
 
 DEFAULT_AGENT_TIMEOUT_S = 5.0
-_RUN_ID = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
-
-
-class TransportError(RuntimeError):
-    pass
-
-
-def check_run_id(run_id: str) -> str:
-    if not _RUN_ID.match(run_id):
-        raise TransportError(f"run id {run_id!r} must be 1-64 letters, digits, '-' or '_'")
-    return run_id
-
-
-def keys(run_id: str) -> dict[str, str]:
-    base = f"legodrive/{check_run_id(run_id)}"
-    return {"observation": f"{base}/sim/observation", "plan": f"{base}/agent/plan",
-            "sim_status": f"{base}/sim/status", "agent_status": f"{base}/agent/status",
-            "events": f"{base}/episode/events", "progress": f"{base}/sim/progress"}
 
 
 class SimTransport(Protocol):
@@ -60,8 +46,6 @@ class SimTransport(Protocol):
     def publish_event(self, event: EpisodeEvent) -> None: ...
     def close(self) -> None: ...
 
-
-Agent = Callable[[Observation], Plan]
 
 
 class InProcTransport:
@@ -102,29 +86,11 @@ def free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-def _join(connect: str, grant: access.Grant | None, tls: access.TlsFiles | None, what: str):
-    """(config, session) of a client joining the simulator: with the grant's login, and TLS with the
-    grant's CA unless `tls` says otherwise."""
-    import zenoh
-
-    if tls is None and grant is not None and grant.ca_certificate:
-        tls = access.TlsFiles(ca=grant.ca_certificate)
-    config = access.client_config(connect, grant.credential() if grant else None, tls)
-    try:
-        return config, zenoh.open(access.to_zenoh(config))
-    except Exception as e:
-        raise TransportError(f"cannot join {what}: {e}") from None
-
-
-def _payload(sample) -> bytes:
-    return sample.payload.to_bytes()
-
-
 class ZenohSimTransport:
     """The simulator's side: listens on a loopback endpoint the agent process connects to."""
 
     def __init__(self, run_id: str, endpoint: str | None = None, secure: bool = True,
-                 tls: access.TlsFiles | None = None, insecure: bool = False):
+                 tls: TlsFiles | None = None, insecure: bool = False):
         """`secure=False` is the plain peer loop without authentication (benchmarks' baseline only);
         a non-loopback `endpoint` needs `tls` unless `insecure`."""
         import zenoh
@@ -132,13 +98,14 @@ class ZenohSimTransport:
         self.run_id = check_run_id(run_id)
         self.endpoint = endpoint or f"{'tls' if tls else 'tcp'}/127.0.0.1:{free_tcp_port()}"
         access.check_listen(self.endpoint, insecure or tls is not None)
-        if tls is None and access.endpoint_host(self.endpoint)[0] == "tls":
-            raise access.AccessError(f"{self.endpoint} is a TLS endpoint: give the certificate and key (--tls-cert, --tls-key)")
+        if tls is None and endpoint_host(self.endpoint)[0] == "tls":
+            raise AccessError(f"{self.endpoint} is a TLS endpoint: give the certificate and key (--tls-cert, --tls-key)")
         self.k = keys(run_id)
         self.decoder = codec.Decoder()
         self._plans: queue.Queue[bytes] = queue.Queue()
         self._ready = threading.Event()
         self.wants_frames = True
+        self.agent_status: Status | None = None
         self.tls = tls
         self._count_lock = threading.Lock()
         self.secrets = access.RunSecrets.fresh(run_id) if secure else None
@@ -147,7 +114,7 @@ class ZenohSimTransport:
         dictionary = self.secrets.write_dictionary(self._private) if secure else None
         self.config = access.sim_config(self.endpoint, self.secrets, dictionary, tls)
         try:
-            self.session = zenoh.open(access.to_zenoh(self.config))
+            self.session = zenoh.open(to_zenoh(self.config))
         except Exception as e:
             self._remove_private()
             raise TransportError(f"cannot open the simulator's zenoh session on {self.endpoint}: {e}") from None
@@ -159,7 +126,7 @@ class ZenohSimTransport:
         self._sub_status = self.session.declare_subscriber(self.k["agent_status"], self._on_status)
         self.stale_plans = 0
 
-    def grant(self, role: str) -> access.Grant | None:
+    def grant(self, role: str) -> Grant | None:
         """What an agent or a monitor needs to join this run (None when security is off)."""
         if self.secrets is None:
             return None
@@ -176,9 +143,9 @@ class ZenohSimTransport:
 
     def _on_plan(self, sample) -> None:
         """Checked as it arrives, so every forged plan is counted even if no step waits for it."""
-        raw = _payload(sample)
+        raw = payload(sample)
         if self.secrets is not None:  # the tag is checked before a byte of the plan is decoded
-            raw, why = access.verify(self.secrets.plan_key, raw)
+            raw, why = verify(self.secrets.plan_key, raw)
             if raw is None:
                 with self._count_lock:
                     self.decoder.rejected[f"plan {why}"] += 1
@@ -190,9 +157,10 @@ class ZenohSimTransport:
             shutil.rmtree(self._private, ignore_errors=True)
 
     def _on_status(self, sample) -> None:
-        st = self.decoder(_payload(sample), Status)
+        st = self.decoder(payload(sample), Status)
         if st is not None and st.state == "ready" and not self._ready.is_set():
             self.wants_frames = st.wants_frames
+            self.agent_status = st  # what the agent declares (its track, whether it reads the hint)
             self._ready.set()
 
     def wait_agent_ready(self, timeout_s: float) -> bool:
@@ -236,100 +204,3 @@ class ZenohSimTransport:
             self._remove_private()
 
 
-class ZenohAgentTransport:
-    """The agent's side: connects to the simulator, answers each Observation with a Plan."""
-
-    def __init__(self, run_id: str, connect: str, grant: access.Grant | None = None,
-                 tls: access.TlsFiles | None = None):
-        """With a `grant` (the simulator's default) the agent authenticates and signs its plans."""
-        self.run_id = check_run_id(run_id)
-        self.k = keys(run_id)
-        self.decoder = codec.Decoder()
-        self._obs: queue.Queue[bytes] = queue.Queue()
-        self._done = threading.Event()
-        self.grant = grant
-        self.config, self.session = _join(connect, grant, tls, f"the simulator at {connect}")
-        self._sub_obs = self.session.declare_subscriber(self.k["observation"], lambda s: self._obs.put(_payload(s)))
-        self._sub_status = self.session.declare_subscriber(self.k["sim_status"], self._on_status)
-        self._pub_plan = self.session.declare_publisher(self.k["plan"], express=True)
-        self._pub_status = self.session.declare_publisher(self.k["agent_status"], express=True)
-
-    def _on_status(self, sample) -> None:
-        st = self.decoder(_payload(sample), Status)
-        if st is not None and st.state == "done":
-            self._done.set()
-            self._obs.put(b"")  # wake the serving loop
-
-    def serve(self, agent: Agent, idle_timeout_s: float = 60.0, max_observations: int | None = None) -> int:
-        """Answer observations until the simulator says done, or nothing comes for `idle_timeout_s`."""
-        answered = 0
-        last = time.monotonic()
-        while not self._done.is_set():
-            if answered == 0:
-                wants = bool(getattr(agent, "wants_frames", True))
-                self._pub_status.put(codec.encode(Status(self.run_id, "agent", "ready", wants_frames=wants)))
-            try:
-                raw = self._obs.get(timeout=0.2 if answered == 0 else 1.0)
-            except queue.Empty:
-                if time.monotonic() - last > idle_timeout_s:
-                    break
-                continue
-            if not raw:
-                continue
-            obs = self.decoder(raw, Observation)
-            if obs is None:
-                continue
-            last = time.monotonic()
-            t0 = time.perf_counter()
-            plan = agent(obs)
-            plan.compute_ms = (time.perf_counter() - t0) * 1e3
-            body = codec.encode(plan)
-            self._pub_plan.put(access.sign(self.grant.plan_key, body) if self.grant else body)
-            answered += 1
-            if max_observations is not None and answered >= max_observations:
-                break
-        return answered
-
-    def close(self) -> None:
-        self.session.close()
-
-
-class ZenohMonitor:
-    """A read-only view of a run: every observation, plan, status and event, decoded.
-
-    It joins with the run's monitor grant; the access rules let it subscribe and nothing else,
-    so whatever it publishes never reaches the simulator.
-    """
-
-    def __init__(self, grant: access.Grant, tls: access.TlsFiles | None = None, on_message=None):
-        self.grant = grant
-        self.k = keys(grant.run_id)
-        self.decoder = codec.Decoder()
-        self.messages: queue.Queue[tuple[str, object]] = queue.Queue()
-        self.on_message = on_message
-        self.config, self.session = _join(grant.endpoint, grant, tls, f"run {grant.run_id} at {grant.endpoint}")
-        kinds = {self.k["observation"]: ("observation", Observation), self.k["plan"]: ("plan", Plan),
-                 self.k["sim_status"]: ("sim_status", Status), self.k["agent_status"]: ("agent_status", Status),
-                 self.k["events"]: ("event", EpisodeEvent), self.k["progress"]: ("progress", Progress)}
-        self._subs = [self.session.declare_subscriber(key, self._handler(name, typ))
-                      for key, (name, typ) in kinds.items()]
-
-    def _handler(self, name: str, typ: type):
-        def on_sample(sample) -> None:
-            raw = _payload(sample)
-            if name == "plan":  # a monitor cannot check the tag, only read past it
-                raw = access.body_of(raw)
-            msg = self.decoder(raw, typ)
-            if msg is None:
-                return
-            self.messages.put((name, msg))
-            if self.on_message is not None:
-                self.on_message(name, msg)
-        return on_sample
-
-    def publish(self, key: str, payload: bytes) -> None:
-        """What a hostile monitor would try: the rules drop it before the simulator sees it."""
-        self.session.put(key, payload)
-
-    def close(self) -> None:
-        self.session.close()

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from cosim.episode import shade_goal, tl_states
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 from sumo_scenarios.topdown import Canvas, draw_net
 
 VEHICLE_BGR = {"car": (170, 90, 40), "van": (40, 140, 200), "bus": (30, 190, 220), "bike": (150, 60, 160)}

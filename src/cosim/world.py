@@ -14,8 +14,8 @@ import numpy as np
 
 from cosim.route import Piece, centre_line, pieces_ahead
 from cosim.scene import StaticScene
-from cosim.snapshot import EgoState, LaneLine, Landmark, Obstacle, Snapshot, TrafficLightAhead
-from sumo_scenarios import geometry as geo
+from lego_protocol.snapshot import EgoState, LaneLine, Landmark, Obstacle, Snapshot, TrafficLightAhead
+from lego_protocol import geometry as geo
 from sumo_scenarios.demand import VTYPES
 from sumo_scenarios.towns import Town
 

@@ -28,7 +28,7 @@ import torch.nn.functional as F
 from lego_drive.data.dataset import LANE_S_M
 from lego_drive.data.projection import camera_from_dict, goal_mask, scaled_camera
 from lego_drive.model import LeGoDrive, to_cartesian, to_frenet
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 TYPES = ("I", "II", "III")
 KEYS = ("min_fde_m", "min_fde_gt_m", "smoothness", "mean_sq_jerk", "sr_3m", "sr_2m", "mask_iou", "goal_px_err",

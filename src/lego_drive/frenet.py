@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 
 class FrenetFrame:

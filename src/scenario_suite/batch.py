@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 from cosim.episode import EpisodeConfig
-from cosim.messages import Progress
+from lego_protocol.messages import Progress
 from scenario_suite.suite import Suite, SuiteError
 
 EXECUTORS = ("pool", "ray")
@@ -56,14 +56,15 @@ def suite_hash(suite: Suite) -> str:
 
 @lru_cache(maxsize=1)
 def code_hash() -> str:
-    """Of every file of the four packages (sources, town sources, shipped checkpoints)."""
+    """Of every file of the five packages (sources, town sources, shipped checkpoints)."""
     import cosim
     import lego_drive
+    import lego_protocol
     import scenario_suite
     import sumo_scenarios
 
     h = hashlib.sha256()
-    for pkg in (sumo_scenarios, cosim, lego_drive, scenario_suite):
+    for pkg in (lego_protocol, sumo_scenarios, cosim, lego_drive, scenario_suite):
         root = Path(pkg.__file__).parent
         for f in sorted(root.rglob("*")):
             if f.is_file() and "__pycache__" not in f.parts and f.suffix != ".pyc":

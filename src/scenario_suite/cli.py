@@ -147,10 +147,9 @@ def cmd_run(args) -> int:
     options = _agent_options(args)
     recorder = None
     if args.record:
-        from lego_drive.agents import LEARNED_AGENTS
         from scenario_suite.record import McapRecorder
 
-        if args.agent not in LEARNED_AGENTS:  # the hint-driven agents skip frames unless asked
+        if not args.remote_agent and args.agent in ("oracle", "planner"):  # these two skip frames unless asked
             options["wants_frames"] = True
         recorder = McapRecorder(args.record)
     # a bad checkpoint or text encoder ends run_single while it builds the agent, before any simulation
@@ -165,9 +164,7 @@ def cmd_run(args) -> int:
     if result["termination"] == "refused":
         print(f"refused: {result['refusal']}", file=sys.stderr)
         return 2
-    from lego_drive.agents import LEARNED_AGENTS
-
-    if result.get("steps") and (len(result["steps"]) > 1 or args.agent in LEARNED_AGENTS):
+    if result.get("steps") and (len(result["steps"]) > 1 or not result.get("goal_hint")):
         print(f"steps: {'; '.join(result['steps'])}")
     keys = ["success", "success_2m", "final_goal_distance_m", "collisions", "offroad", "termination",
             "steps_completed", "sim_seconds", "wall_seconds"]
@@ -182,7 +179,7 @@ def cmd_run(args) -> int:
 
 
 def _tls(args, side: str):
-    from cosim.access import TlsFiles
+    from lego_protocol.access import TlsFiles
 
     cert, key, ca = getattr(args, "tls_cert", None), getattr(args, "tls_key", None), getattr(args, "tls_ca", None)
     if not (cert or key or ca):
@@ -234,7 +231,7 @@ def _agent_options(args) -> dict:
 
 
 def cmd_agent(args) -> int:
-    from cosim.transport import ZenohAgentTransport
+    from lego_protocol.client import AgentClient
     from lego_drive.agents import make_agent
 
     try:
@@ -242,7 +239,7 @@ def cmd_agent(args) -> int:
     except json.JSONDecodeError as e:
         raise ValueError(f"--options is not JSON: {e}") from None
     options.update(_agent_options(args))
-    from cosim.access import Grant
+    from lego_protocol.access import Grant
 
     grant = None
     if args.grant_stdin:
@@ -257,7 +254,7 @@ def cmd_agent(args) -> int:
     agent = make_agent(args.agent, **options)
     if "torch" in sys.modules:  # learned agents share the cores with the simulator
         sys.modules["torch"].set_num_threads(1)
-    t = ZenohAgentTransport(run_id, connect, grant, tls)
+    t = AgentClient(run_id, connect, grant, tls)
     try:
         t.serve(agent, idle_timeout_s=args.idle_timeout_s)
     finally:
@@ -534,7 +531,7 @@ def cmd_command(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from cosim.looks import LOOK_NAMES
-    from cosim.tracks import TRACKS
+    from lego_protocol.tracks import TRACKS
     from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
 
     ap = argparse.ArgumentParser(prog="lego-drive", description="LeGo-Drive on SUMO: language-guided driving testbed")
@@ -739,7 +736,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from cosim.commands import CommandError
+    from lego_protocol.commands import CommandError
     from scenario_suite.suite import SuiteError
     from sumo_scenarios.towns import TownError
 

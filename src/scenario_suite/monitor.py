@@ -18,7 +18,7 @@ GRANT_NAME = "monitor.grant.json"
 def find_grant(run: str | None, runs_dir: Path = Path("runs")) -> Path:
     """The monitor grant of run `run` (its run id or its folder's name) under `runs_dir`; without
     `run`, the newest one there."""
-    from cosim.access import Grant
+    from lego_protocol.access import Grant
 
     grants = sorted(runs_dir.glob(f"*/{GRANT_NAME}"), key=lambda p: p.stat().st_mtime, reverse=True)
     grants += sorted(runs_dir.glob(f"*/*/{GRANT_NAME}"), key=lambda p: p.stat().st_mtime, reverse=True)
@@ -80,11 +80,11 @@ def _human(d: dict) -> str | None:
 
 def watch(grant_path: Path, tls_ca: str | None = None, for_s: float = 0.0, as_json: bool = False,
           out=sys.stdout) -> int:
-    from cosim.access import Grant, TlsFiles
-    from cosim.transport import ZenohMonitor
+    from lego_protocol.access import Grant, TlsFiles
+    from lego_protocol.client import MonitorClient
 
     grant = Grant.from_json(Path(grant_path).read_text())
-    mon = ZenohMonitor(grant, TlsFiles(ca=tls_ca) if tls_ca else None)
+    mon = MonitorClient(grant, TlsFiles(ca=tls_ca) if tls_ca else None)
     print(f"watching run {grant.run_id} at {grant.endpoint} (read-only)", file=sys.stderr, flush=True)
     tty = getattr(out, "isatty", lambda: False)() and not as_json
     t_end = time.monotonic() + for_s if for_s > 0 else None

@@ -22,7 +22,7 @@ import sys
 import threading
 from pathlib import Path
 
-from cosim.messages import EpisodeEvent, Observation, Plan
+from lego_protocol.messages import EpisodeEvent, Observation, Plan
 
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
 _VEC3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
@@ -97,7 +97,7 @@ class McapRecorder:
         self.counts[topic] += 1
 
     def on_message(self, name: str, msg) -> None:
-        """A ZenohMonitor's callback: record what matters."""
+        """A MonitorClient's callback: record what matters."""
         with self._lock:
             if name == "observation":
                 self._observation(msg)
@@ -171,8 +171,8 @@ class McapRecorder:
 def record_live(grant_path: Path, out: str | Path, tls_ca: str | None = None, for_s: float = 0.0) -> dict:
     """Join a live run with its monitor grant and record it to `out` until it ends (or `for_s`
     seconds pass, or Ctrl-C); the message count per topic."""
-    from cosim.access import Grant, TlsFiles
-    from cosim.transport import ZenohMonitor
+    from lego_protocol.access import Grant, TlsFiles
+    from lego_protocol.client import MonitorClient
     from scenario_suite.monitor import run_ended
 
     grant = Grant.from_json(Path(grant_path).read_text())
@@ -184,7 +184,7 @@ def record_live(grant_path: Path, out: str | Path, tls_ca: str | None = None, fo
         if run_ended(name, msg):
             ended.set()
 
-    mon = ZenohMonitor(grant, TlsFiles(ca=tls_ca) if tls_ca else None, on_message=on_message)
+    mon = MonitorClient(grant, TlsFiles(ca=tls_ca) if tls_ca else None, on_message=on_message)
     print(f"recording run {grant.run_id} to {out} (Ctrl-C to stop)", file=sys.stderr, flush=True)
     try:
         ended.wait(for_s if for_s > 0 else None)

@@ -10,13 +10,13 @@ from pathlib import Path
 
 from dataclasses import dataclass, replace
 
-from cosim.commands import CommandError, parse_steps, step_spec
 from cosim.episode import EpisodeConfig, TownAssets, run_episode
 from cosim.progress import ProgressTap
-from cosim.tracks import resolve_track
-from cosim.access import Grant, TlsFiles, dump
 from cosim.transport import InProcTransport, ZenohSimTransport
-from lego_drive.agents import AGENTS, LEARNED_AGENTS, make_agent, resolve_factory
+from lego_protocol.access import Grant, TlsFiles, dump
+from lego_protocol.commands import CommandError, parse_steps, step_spec
+from lego_protocol.messages import Status
+from lego_protocol.tracks import resolve_track
 
 TRANSPORTS = ("inproc", "zenoh")
 AGENT_START_TIMEOUT_S = 30.0
@@ -63,40 +63,71 @@ def stop_process(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
             proc.wait(timeout=5)
 
 
-def agent_traits(agent) -> tuple[str, bool]:
-    """(observation track, reads the goal hint) an agent declares (cosim.tracks); by name for the
-    built-in ones, else from its `track` and `reads_goal_hint` attributes."""
-    if isinstance(agent, str):
-        if agent in AGENTS:
-            return "privileged", agent not in LEARNED_AGENTS
-        agent = resolve_factory(agent)  # a factory class declares on itself (a function may carry them too)
-    return getattr(agent, "track", "privileged"), bool(getattr(agent, "reads_goal_hint", False))
+@dataclass(frozen=True)
+class AgentTraits:
+    """What an agent declares: the observation track it reads and whether it reads the goal hint
+    (False: a learned agent). The runner enforces both; a remote simulator learns them from the
+    agent's "ready" status and nothing else."""
+
+    name: str
+    track: str = "privileged"
+    reads_goal_hint: bool = False
+
+    @classmethod
+    def of(cls, agent) -> "AgentTraits":
+        """Of an agent, a factory, or a name (`lego_drive.agents`: built-ins by name, else the
+        factory's own `track` and `reads_goal_hint` attributes)."""
+        if isinstance(agent, str):
+            from lego_drive.agents import AGENTS, LEARNED_AGENTS, resolve_factory
+
+            if agent in AGENTS:
+                return cls(agent, "privileged", agent not in LEARNED_AGENTS)
+            return cls._read(agent, resolve_factory(agent))
+        return cls._read(getattr(agent, "name", type(agent).__name__), agent)
+
+    @classmethod
+    def _read(cls, name: str, agent) -> "AgentTraits":
+        return cls(str(name), getattr(agent, "track", "privileged"), bool(getattr(agent, "reads_goal_hint", False)))
+
+    @classmethod
+    def declared(cls, status: Status) -> "AgentTraits":
+        return cls(status.agent or "remote agent", status.track or "privileged", status.reads_goal_hint)
+
+
+def scenario_steps(cfg: EpisodeConfig) -> list[str]:
+    """The steps the scenario judges against: the config's own, else those of the command if each
+    is a phrasing `lego_protocol.commands` knows; [] for free text only an understanding reads."""
+    if cfg.steps:
+        return list(cfg.steps)
+    try:
+        return [step_spec(c) for c in parse_steps(cfg.command)]
+    except CommandError:
+        return []
+
+
+def with_traits(cfg: EpisodeConfig, traits: AgentTraits) -> EpisodeConfig:
+    """The run's track resolved for the agent (`TrackError` if it needs a richer one than the run
+    gives), and the goal hint only for an agent that reads it."""
+    return replace(cfg, track=resolve_track(cfg.track, traits.track, traits.name),
+                   goal_hint=cfg.goal_hint and traits.reads_goal_hint)
 
 
 def prepare(cfg: EpisodeConfig, agent, understand=None) -> tuple[EpisodeConfig, str]:
     """The episode as `agent` (a name or an agent) gets it, and the reason if its command is refused
     ("" if not).
 
-    The steps success is judged against come from the scenario, never from the agent: the
-    config's own, or those of the command if each is a phrasing `cosim.commands` knows
-    (`judged_against = "scenario"`). Only free text that nothing but the language understanding
-    can read is judged against what it made of the words (`judged_against =
-    "agent_understanding"`, which a suite refuses). An agent that reads no goal hint gets none;
-    its command is understood here first, by the same code the agent runs, so a refused command
-    ends before any simulation starts. The run's track is resolved (`TrackError` if the agent
-    needs a richer one).
+    The steps success is judged against come from the scenario, never from the agent
+    (`scenario_steps`, `judged_against = "scenario"`). Only free text that nothing but the
+    language understanding can read is judged against what it made of the words
+    (`judged_against = "agent_understanding"`, which a suite refuses). An agent that reads no goal
+    hint gets none; its command is understood here first, by the same code the agent runs, so a
+    refused command ends before any simulation starts.
     """
-    track, hint = agent_traits(agent)
-    cfg = replace(cfg, track=resolve_track(cfg.track, track, getattr(agent, "name", str(agent))),
-                  goal_hint=cfg.goal_hint and hint)
-    steps: list[str] = list(cfg.steps)
-    if not steps:
-        try:
-            steps = [step_spec(c) for c in parse_steps(cfg.command)]
-        except CommandError:
-            steps = []
+    traits = AgentTraits.of(agent)
+    cfg = with_traits(cfg, traits)
+    steps = scenario_steps(cfg)
     judged = "scenario" if steps else "agent_understanding"
-    if not hint or not steps:
+    if not traits.reads_goal_hint or not steps:
         if understand is None:
             from lego_drive.language import CommandUnderstanding
 
@@ -106,6 +137,16 @@ def prepare(cfg: EpisodeConfig, agent, understand=None) -> tuple[EpisodeConfig, 
             return cfg, u.reason
         steps = steps or [step_spec(c) for c in u.steps]
     return replace(cfg, steps=tuple(steps), judged_against=judged), ""
+
+
+def prepare_remote(cfg: EpisodeConfig) -> tuple[EpisodeConfig, str]:
+    """The episode for an agent that joins from elsewhere: the simulator loads no agent and no
+    language model, so it judges against the scenario's steps only, and free text needs `steps`."""
+    steps = scenario_steps(cfg)
+    if not steps:
+        return cfg, (f"{cfg.command!r} is no phrasing the simulator reads, and a remote agent's understanding "
+                     f"is not the truth it is judged against: give its steps (--steps, e.g. stop_bus_stop)")
+    return replace(cfg, steps=tuple(steps), judged_against="scenario"), ""
 
 
 def refused_result(cfg: EpisodeConfig, agent: str, transport: str, reason: str,
@@ -152,10 +193,17 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
     if transport not in TRANSPORTS:
         raise RunError(f"unknown transport {transport!r}; use one of {', '.join(TRANSPORTS)}")
     cfg.validate()
-    # built here for both transports: it drives an in-process episode; over zenoh it fails fast on a
-    # bad agent before any process starts. Either way its language understanding reads the command.
-    local = make_agent(agent, **(agent_options or {}))
-    cfg, refusal = prepare(cfg, local, understand or getattr(local, "understand", None))
+    remote = transport == "zenoh" and zenoh.remote_agent
+    if remote:  # the agent is built where it runs: this process imports nothing of lego_drive
+        local = None
+        cfg, refusal = prepare_remote(cfg)
+    else:
+        # built here for both transports: it drives an in-process episode; over zenoh it fails fast on
+        # a bad agent before any process starts. Either way its language understanding reads the command.
+        from lego_drive.agents import make_agent
+
+        local = make_agent(agent, **(agent_options or {}))
+        cfg, refusal = prepare(cfg, local, understand or getattr(local, "understand", None))
     if refusal:
         result = refused_result(cfg, agent, transport, refusal)
         if out_dir is not None:
@@ -189,11 +237,11 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
         if on_sim_ready is not None:
             on_sim_ready(sim)
         if recorder is not None:
-            from cosim.transport import ZenohMonitor
+            from lego_protocol.client import MonitorClient
 
             if sim.secrets is None:
                 raise RunError("recording over zenoh joins as a monitor: it needs the secure loop")
-            listener = ZenohMonitor(sim.grant("monitor"), TlsFiles(ca=zenoh.tls.ca) if zenoh.tls else None,
+            listener = MonitorClient(sim.grant("monitor"), TlsFiles(ca=zenoh.tls.ca) if zenoh.tls else None,
                                     on_message=recorder.on_message)
         if not zenoh.remote_agent:
             proc = start_agent_process(cfg.run_id, sim.endpoint, agent, agent_options, sim.grant("agent"))
@@ -207,6 +255,9 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
                 raise RunError(f"{who} within {zenoh.agent_wait_s:.0f} s")
         if on_agent_started is not None and proc is not None:
             on_agent_started(proc)
+        if remote:  # what the agent that joined declares is all this side knows of it
+            traits = AgentTraits.declared(sim.agent_status)
+            cfg, agent = with_traits(cfg, traits), traits.name
         seen, stepped = hooks(on_progress or sim.publish_progress)
         result = run_episode(cfg, sim, assets, out_dir, seen, agent_name=agent, transport_name="zenoh",
                              on_step=stepped, pictures=pictures, video=video)

@@ -66,7 +66,7 @@ class Suite:
     # seed, its look and traffic turning with the seed (and, for the traffic, with the place and command),
     # so every look meets every command at a fifth of the product's episodes
     design: str = "product"
-    track: str = ""  # the observation track (cosim.tracks); "" = the one the agent declares
+    track: str = ""  # the observation track (lego_protocol.tracks); "" = the one the agent declares
     town_commands: dict = field(default_factory=dict)  # town -> the commands it runs instead of `commands`
     agent_options: dict = field(default_factory=dict)  # keyword arguments of the agent's factory
 
@@ -93,7 +93,7 @@ class Suite:
         return replace(self, nets=nets)
 
     def episodes(self) -> list[tuple[str, EpisodeConfig]]:
-        from cosim.commands import parse_steps, step_spec
+        from lego_protocol.commands import parse_steps, step_spec
 
         places = self.places()
         steps = ({cmd: parse_steps(cmd) for *_, cmds in places for cmd in cmds} if self.robustness else {})
@@ -214,7 +214,7 @@ def load_suite(path: str | Path) -> Suite:
         EpisodeConfig(max_sim_s=suite.max_sim_s).validate()
     except ConfigError as e:
         raise SuiteError(f"{path}: {e}") from None
-    from cosim.commands import CommandError, parse_steps
+    from lego_protocol.commands import CommandError, parse_steps
 
     for where, cmds in [("commands", suite.commands)] + [(f"town_commands.{t}", c) for t, c in
                                                          suite.town_commands.items()] + \
@@ -224,11 +224,11 @@ def load_suite(path: str | Path) -> Suite:
                 parse_steps(c)  # composites of known phrasings too
             except CommandError as e:
                 raise SuiteError(f"{path}: {where}: {c!r} has no steps to judge it against ({e}); a suite "
-                                 f"runs only commands `cosim.commands` reads (robustness variants are "
+                                 f"runs only commands `lego_protocol.commands` reads (robustness variants are "
                                  f"judged against these)") from None
     if suite.design not in DESIGNS:
         raise SuiteError(f"{path}: design = {suite.design!r}: expected one of {', '.join(DESIGNS)}")
-    from cosim.tracks import TRACKS
+    from lego_protocol.tracks import TRACKS
 
     if suite.track and suite.track not in TRACKS:
         raise SuiteError(f"{path}: track = {suite.track!r}: expected one of {', '.join(TRACKS)}")
@@ -244,11 +244,11 @@ def load_suite(path: str | Path) -> Suite:
 
 def check_track(suite: Suite, where: str = "") -> None:
     """Refuse, before anything runs, a suite whose agent needs a richer track than the suite gives."""
-    from cosim.tracks import TrackError, resolve_track
-    from scenario_suite.runner import agent_traits
+    from lego_protocol.tracks import TrackError, resolve_track
+    from scenario_suite.runner import AgentTraits
 
     try:
-        resolve_track(suite.track, agent_traits(suite.agent)[0], suite.agent)
+        resolve_track(suite.track, AgentTraits.of(suite.agent).track, suite.agent)
     except TrackError as e:
         raise SuiteError(f"{where}{e}") from None
 

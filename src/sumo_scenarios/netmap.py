@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 from sumo_scenarios.towns import Town, TownError
 
 DEFAULT_LANE_WIDTH_M = 3.2

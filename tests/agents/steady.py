@@ -1,7 +1,7 @@
 """Agents for the tests of `--agent package.module:factory` (imported by path, also by the agent process)."""
 import numpy as np
 
-from cosim.messages import Plan
+from lego_protocol.messages import Plan
 
 
 class Steady:

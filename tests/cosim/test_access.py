@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 import zenoh
 
-from cosim import access, codec
-from cosim.access import AccessError, Credential, TlsFiles
+from cosim import access as sim_access
+from lego_protocol import access, codec
+from lego_protocol.access import AccessError, Credential, TlsFiles
 from cosim.episode import TIMING_KEYS, EpisodeConfig
-from cosim.messages import Plan
-from cosim.transport import ZenohMonitor, keys
+from lego_protocol.messages import Plan
+from lego_protocol.client import MonitorClient
+from lego_protocol.keys import keys
 from scenario_suite.runner import ZenohOptions, agent_command, run_single
 
 IGNORED = TIMING_KEYS + ("rejected_messages", "rejected_reasons")
@@ -53,7 +55,7 @@ def test_forged_plans_from_a_third_session_are_never_executed(keep_lane, town_as
         with pytest.raises(Exception, match="connect"):
             _open(access.client_config(ep, Credential(sim.secrets.agent.user, "password123")))
         # a leaked monitor grant joins, reads, and has every put dropped by the access rules
-        box["mon"] = ZenohMonitor(sim.grant("monitor"))
+        box["mon"] = MonitorClient(sim.grant("monitor"))
         # a thief with the agent's login but not its plan key: its plans arrive and fail the tag check
         box["thief"] = _open(access.client_config(ep, sim.grant("agent").credential()))
         box["wrong_key"] = secrets.token_bytes(32)
@@ -90,7 +92,7 @@ def test_a_monitor_sees_every_observation_and_status(town_assets):
     box = {"sent": []}
 
     def on_ready(sim):
-        box["mon"] = ZenohMonitor(sim.grant("monitor"))
+        box["mon"] = MonitorClient(sim.grant("monitor"))
 
     r = run_single(cfg, "oracle", "zenoh", assets=town_assets("village"), on_sim_ready=on_ready,
                    on_observation=lambda o: box["sent"].append(o.step))
@@ -178,33 +180,33 @@ def test_tls_episode_equals_the_plain_one_and_a_client_without_the_ca_is_refused
 
 
 def test_listeners_off_loopback_need_tls_or_insecure():
-    access.check_listen("tcp/127.0.0.1:7447")
-    access.check_listen("tcp/[::1]:7447")
-    access.check_listen("tls/0.0.0.0:7447")
+    sim_access.check_listen("tcp/127.0.0.1:7447")
+    sim_access.check_listen("tcp/[::1]:7447")
+    sim_access.check_listen("tls/0.0.0.0:7447")
     with pytest.raises(AccessError, match="without TLS"):
-        access.check_listen("tcp/0.0.0.0:7447")
+        sim_access.check_listen("tcp/0.0.0.0:7447")
     with pytest.raises(AccessError, match="without TLS"):
-        access.check_listen("tcp/192.168.1.20:7447")
-    access.check_listen("tcp/0.0.0.0:7447", insecure=True)
+        sim_access.check_listen("tcp/192.168.1.20:7447")
+    sim_access.check_listen("tcp/0.0.0.0:7447", insecure=True)
     with pytest.raises(AccessError, match="protocol"):
-        access.check_listen("udp/127.0.0.1:7447")
+        sim_access.check_listen("udp/127.0.0.1:7447")
     with pytest.raises(AccessError, match="--tls-cert"):
         TlsFiles(key="k.pem").check("sim")
 
 
 def test_secrets_stay_off_the_command_line_and_out_of_the_dump(tmp_path):
-    s = access.RunSecrets.fresh("t-secret")
+    s = sim_access.RunSecrets.fresh("t-secret")
     grant = s.grant("agent", "tcp/127.0.0.1:7447")
     cmd = " ".join(agent_command("t-secret", grant.endpoint, "oracle", None, grant_on_stdin=True))
     assert "--grant-stdin" in cmd and grant.password not in cmd and grant.plan_key_hex not in cmd
     d = s.write_dictionary(tmp_path)
     assert d.stat().st_mode & 0o077 == 0
-    cfg = access.sim_config("tcp/127.0.0.1:7447", s, d)
+    cfg = sim_access.sim_config("tcp/127.0.0.1:7447", s, d)
     text = access.dump(cfg, tmp_path / "zenoh.json5").read_text()
     for secret in (s.sim.password, s.agent.password, s.monitor.password, str(d)):
         assert secret not in text
     assert s.agent.user in text and '"default_permission": "deny"' in text
-    assert access.RunSecrets.fresh("t-secret").agent.password != s.agent.password
+    assert sim_access.RunSecrets.fresh("t-secret").agent.password != s.agent.password
 
 
 def test_signatures():
@@ -218,7 +220,7 @@ def test_signatures():
     assert access.verify(key, body) == (None, "unsigned")
     with pytest.raises(AccessError, match="grant"):
         access.Grant.from_json('{"run_id": "x"}')
-    g = replace(access.RunSecrets.fresh("r").grant("monitor", "tcp/127.0.0.1:1"))
+    g = replace(sim_access.RunSecrets.fresh("r").grant("monitor", "tcp/127.0.0.1:1"))
     assert access.Grant.from_json(g.to_json()) == g and g.plan_key == b""
 
 
@@ -232,8 +234,9 @@ def test_mutual_tls_needs_a_client_certificate(tmp_path):
     from cryptography.hazmat.primitives.asymmetric import ec
     from cryptography.x509.oid import NameOID
 
-    from cosim.examples import example_observation, example_plan
-    from cosim.transport import ZenohAgentTransport, ZenohSimTransport
+    from lego_protocol.examples import example_observation, example_plan
+    from cosim.transport import ZenohSimTransport
+    from lego_protocol.client import AgentClient
 
     pki = _certificates(tmp_path / "pki")
     ca = x509.load_pem_x509_certificate((tmp_path / "pki" / "ca.pem").read_bytes())
@@ -262,7 +265,7 @@ def test_mutual_tls_needs_a_client_certificate(tmp_path):
         grant = sim.grant("agent")
         with pytest.raises(Exception, match="connect"):  # password and CA, no certificate
             _open(access.client_config(sim.endpoint, grant.credential(), TlsFiles(ca=str(both))))
-        agent = ZenohAgentTransport("t-mtls", sim.endpoint, grant,
+        agent = AgentClient("t-mtls", sim.endpoint, grant,
                                     TlsFiles(str(tmp_path / "agent.pem"), str(tmp_path / "agent.key"), str(both), True))
         th = threading.Thread(target=agent.serve, args=(lambda o: example_plan(o.run_id, o.step),),
                               kwargs={"idle_timeout_s": 5.0, "max_observations": 1})

@@ -36,3 +36,27 @@ def test_driving_to_the_goal_is_rewarded_and_succeeds():
 def test_composite_commands_are_refused_clearly():
     with pytest.raises(ValueError, match="one atomic command"):
         gymnasium.make("LegoDrive-v0", command="Switch to the left lane, then keep the lane")
+
+
+def test_any_agent_by_import_path_drives_the_env_with_plans():
+    """action="plan": the env hands out the protocol's Observation on the agent's track and takes its Plan."""
+    import gymnasium
+
+    from lego_drive.agents import make_agent
+
+    agent = make_agent("examples.lane_keeper:make")
+    env = gymnasium.make("LegoDrive-v0", town="grid", command="Keep the lane", action="plan", track=agent.track,
+                         width_px=320, height_px=240)
+    try:
+        _, info = env.reset(seed=0)
+        first = info["observation"]
+        assert first.track == "sensors" and first.snapshot.obstacles == [] and first.goal_hint is None
+        with pytest.raises(ValueError, match="takes a lego_protocol.Plan"):
+            env.step(np.zeros(3))
+        for _ in range(40):
+            _, _, terminated, truncated, info = env.step(agent(info["observation"]))
+            if terminated or truncated:
+                break
+        assert info["success"], info
+    finally:
+        env.close()

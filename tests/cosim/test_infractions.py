@@ -4,7 +4,7 @@ import pytest
 
 from cosim.episode import EpisodeConfig, run_episode
 from cosim.infractions import PENALTY_FACTORS, BlockedClock, Infractions, driving_score, route_completion
-from cosim.messages import Plan
+from lego_protocol.messages import Plan
 from cosim.render import RenderCache
 from cosim.scene import DrivableArea
 from cosim.transport import InProcTransport

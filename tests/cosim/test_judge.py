@@ -1,7 +1,7 @@
 import numpy as np
 
 from cosim.annotate import Goal
-from cosim.commands import AtomicCommand
+from lego_protocol.commands import AtomicCommand
 from cosim.judge import DONE, PENDING, REACHED_OFFROAD, StepJudge
 from sumo_scenarios.netmap import NetMap
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from cosim import labels as L
-from cosim.camera import CameraModel
+from lego_protocol.camera import CameraModel
 from cosim.looks import LOOK_NAMES
 from cosim.preview import preview
 from cosim.render import Renderer

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from cosim.annotate import EgoOnMap, ground
-from cosim.commands import parse_steps
+from lego_protocol.commands import parse_steps
 from cosim.episode import seed_streams
 from cosim.scenario import plan_steps
 

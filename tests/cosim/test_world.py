@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cosim.world import EgoPose, World, WorldError
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 from sumo_scenarios.demand import ParkedVehicle, routes_xml
 
 

@@ -1,6 +1,6 @@
 import numpy as np
 
-from cosim.camera import CameraModel
+from lego_protocol.camera import CameraModel
 from lego_drive.data.projection import goal_mask, goal_pixel, ground_polygon_pixels, scaled_camera
 
 

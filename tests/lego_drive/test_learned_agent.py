@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from cosim.commands import AtomicCommand
+from lego_protocol.commands import AtomicCommand
 from cosim.episode import EpisodeConfig
 from lego_drive.agents.learned import (AgentError, GoalTrack, LearnedAgentConfig, LeGoDriveAgent, behind_named_vehicle,
                                       snap_to_lane,
@@ -100,8 +100,8 @@ def test_predictions_that_contradict_the_words_are_dropped():
 def test_lane_and_turn_goals_are_put_on_the_lane_their_words_name():
     from dataclasses import replace
 
-    from cosim.examples import example_observation
-    from cosim.snapshot import LaneLine
+    from lego_protocol.examples import example_observation
+    from lego_protocol.snapshot import LaneLine
 
     def line(pts):
         pts = np.asarray(pts, float)
@@ -132,8 +132,8 @@ def test_lane_and_turn_goals_are_put_on_the_lane_their_words_name():
 def test_park_behind_moves_the_predicted_point_behind_the_named_vehicle():
     from dataclasses import replace
 
-    from cosim.examples import example_observation
-    from cosim.snapshot import Obstacle
+    from lego_protocol.examples import example_observation
+    from lego_protocol.snapshot import Obstacle
 
     obs = example_observation("none", 64, 48)
     bike = Obstacle("bike1", "bike", 40.0, -3.0, 0.0, 0.0, 0.0, 1.8, 0.7, True)
@@ -200,3 +200,11 @@ def test_a_tampered_minilm_stops_run_before_the_simulation(tmp_path, monkeypatch
                  "--transport", "inproc"]) == 2
     err = capsys.readouterr().err
     assert "SHA-256" in err and "refusing to load" in err
+
+
+def test_the_agent_parks_with_the_gap_the_benchmark_goal_leaves():
+    """The learned agent computes the space behind a vehicle itself (it imports nothing of the
+    simulator); its gap is the annotator's, or it would park where the judge does not look."""
+    from cosim.annotate import PARK_GAP_M
+
+    assert LearnedAgentConfig().park_gap_m == PARK_GAP_M

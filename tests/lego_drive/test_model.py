@@ -1,12 +1,12 @@
 import numpy as np
 import torch
 
-from cosim.camera import CameraModel
+from lego_protocol.camera import CameraModel
 from lego_drive.data.dataset import LANE_S_M
 from lego_drive.goal_net import GoalNet, GoalNetConfig, soft_argmax
 from lego_drive.model import LeGoDrive, build_problem, clip_row_grad, pixel_to_ground, to_cartesian, to_frenet
 from lego_drive.planner import neural
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 TINY = GoalNetConfig(width_px=96, height_px=64, channels=(8, 8, 16, 16, 24), d_model=16, head_channels=8,
                      text_tokens=2, layers=1, heads=2)

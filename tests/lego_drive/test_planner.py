@@ -153,9 +153,9 @@ def test_the_planner_agent_comes_to_rest_at_a_red_light_instead_of_creeping():
     speed crept on at 0.3-0.7 m/s; the planner agent takes the oracle's braking profile there."""
     from dataclasses import replace
 
-    from cosim.examples import example_observation
-    from cosim.messages import GoalHint
-    from cosim.snapshot import TrafficLightAhead
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import GoalHint
+    from lego_protocol.snapshot import TrafficLightAhead
     from lego_drive.agents.planner import PlannerAgent
 
     obs = example_observation("none", 64, 48)
@@ -174,9 +174,9 @@ def test_a_stop_nearer_than_the_car_brakes_for_comfortably_is_the_oracle_braking
     represent it (mid lane change it swung the car's heading into the oncoming lanes)."""
     from dataclasses import replace
 
-    from cosim.examples import example_observation
-    from cosim.messages import GoalHint
-    from cosim.snapshot import TrafficLightAhead
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import GoalHint
+    from lego_protocol.snapshot import TrafficLightAhead
     from lego_drive.agents.planner import PlannerAgent
 
     obs = example_observation("none", 64, 48)

@@ -167,8 +167,8 @@ def test_a_crashing_agent_is_recorded_and_the_suite_goes_on():
 
 
 def test_a_monitor_started_mid_run_sees_the_later_episodes(tmp_path):
-    from cosim.access import Grant
-    from cosim.transport import ZenohMonitor
+    from lego_protocol.access import Grant
+    from lego_protocol.client import MonitorClient
 
     suite = load_suite("smoke")
     suite.towns = ["grid"]
@@ -179,7 +179,7 @@ def test_a_monitor_started_mid_run_sees_the_later_episodes(tmp_path):
     grant, results = out / "monitor.grant.json", out / "results.jsonl"
     while th.is_alive() and not (results.exists() and len(results.read_bytes().splitlines()) >= 2):
         time.sleep(0.01)
-    mon = ZenohMonitor(Grant.from_json(grant.read_text()))
+    mon = MonitorClient(Grant.from_json(grant.read_text()))
     joined_after = len(results.read_bytes().splitlines())
     th.join(timeout=120)
     time.sleep(0.5)
@@ -197,8 +197,8 @@ def test_a_monitor_started_mid_run_sees_the_later_episodes(tmp_path):
 
 def test_ray_on_a_local_2_cpu_cluster_equals_the_pool(smoke_run, tmp_path):
     pytest.importorskip("ray")
-    from cosim.access import Grant
-    from cosim.transport import ZenohMonitor
+    from lego_protocol.access import Grant
+    from lego_protocol.client import MonitorClient
 
     _, whole = smoke_run
     out, box = tmp_path / "ray", {}
@@ -207,7 +207,7 @@ def test_ray_on_a_local_2_cpu_cluster_equals_the_pool(smoke_run, tmp_path):
         g = out / "monitor.grant.json"
         while not g.exists():
             time.sleep(0.01)
-        box["mon"] = ZenohMonitor(Grant.from_json(g.read_text()))
+        box["mon"] = MonitorClient(Grant.from_json(g.read_text()))
 
     th = threading.Thread(target=watch)
     th.start()

@@ -64,18 +64,27 @@ def test_broken_suite_files_are_rejected(tmp_path, capsys):
     assert "not valid TOML" in capsys.readouterr().err
 
 
+# the CLI, recording on exit which modules of the agent side it loaded
+CLI_RECORDING_IMPORTS = ("import atexit, json, sys\nfrom scenario_suite.cli import main\n"
+                         "atexit.register(lambda: open(sys.argv[1], 'w').write(json.dumps(sorted(m for m in sys.modules "
+                         "if m.split('.')[0] in ('lego_drive', 'torch', 'transformers')))))\n"
+                         "sys.exit(main(sys.argv[2:]))")
+
+
 def test_simulator_and_a_remote_agent_joined_with_its_grant(tmp_path):
     """The two-machine recipe of the README, on one machine: `run --remote-agent` writes the agent's
-    grant, `agent --join` drives with it; a monitor joins with its own grant, read-only."""
+    grant, `agent --join` drives with it; a monitor joins with its own grant, read-only. The
+    simulator loads nothing of the agent side: it learns what the agent reads from its ready status."""
     import os
     import subprocess
     import sys
     import time
 
     out = tmp_path / "run"
+    loaded = tmp_path / "sim_modules.json"
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    sim = subprocess.Popen([sys.executable, "-m", "scenario_suite.cli", "run", "--town", "grid", "--command",
-                            "Keep the lane", "--remote-agent", "--agent-wait-s", "60", "--out", str(out)],
+    sim = subprocess.Popen([sys.executable, "-c", CLI_RECORDING_IMPORTS, str(loaded), "run", "--town", "grid",
+                            "--command", "Keep the lane", "--remote-agent", "--agent-wait-s", "60", "--out", str(out)],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     grant = out / "agent.grant.json"
     t0 = time.monotonic()
@@ -94,6 +103,8 @@ def test_simulator_and_a_remote_agent_joined_with_its_grant(tmp_path):
     assert "lego-drive monitor --join" in stdout and "lego-drive agent --join" in stdout
     r = json.loads((out / "result.json").read_text())
     assert r["success"] and r["rejected_messages"] == 0
+    assert json.loads(loaded.read_text()) == []  # no lego_drive, torch or transformers in the simulator
+    assert (r["agent"], r["track"], r["goal_hint"]) == ("oracle", "privileged", True)  # as the agent declared
     lines = [json.loads(x) for x in mon.communicate(timeout=60)[0].splitlines()]
     kinds = {x["msg"] for x in lines}
     assert {"observation", "plan", "sim_status"} <= kinds and lines[-1] == {**lines[-1], "state": "done"}

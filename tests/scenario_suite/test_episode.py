@@ -138,7 +138,7 @@ def test_a_red_light_run_is_counted_and_the_oracle_runs_none():
     import numpy as np
 
     from cosim.episode import EpisodeConfig, run_episode
-    from cosim.messages import Plan
+    from lego_protocol.messages import Plan
     from cosim.transport import InProcTransport
     from lego_drive.frenet import FrenetFrame
     from scenario_suite.runner import run_single

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from cosim.commands import AtomicCommand
+from lego_protocol.commands import AtomicCommand
 from cosim.episode import EpisodeConfig, run_episode
-from cosim.messages import Plan
-from cosim.tracks import TrackError, observe, resolve_track
+from lego_protocol.messages import Plan
+from lego_protocol.tracks import TrackError, observe, resolve_track
 from cosim.transport import InProcTransport
 from lego_drive.agents import make_agent
 from lego_drive.language.understand import Understanding

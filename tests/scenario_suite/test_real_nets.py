@@ -137,7 +137,7 @@ def test_left_hand_traffic(tmp_path):
     import numpy as np
 
     from scenario_suite.suite import Suite
-    from sumo_scenarios import geometry as geo
+    from lego_protocol import geometry as geo
     from sumo_scenarios.netmap import load_netmap
     from sumo_scenarios.towns import resolve_town
 

@@ -1,7 +1,7 @@
 """The instruction-robustness option of suites: variants on the same seeds, judged against the original steps."""
 import pytest
 
-from cosim.commands import parse_steps
+from lego_protocol.commands import parse_steps
 from scenario_suite.batch import run_suite
 from scenario_suite.suite import SuiteError, command_variants, load_suite, robustness_summary
 

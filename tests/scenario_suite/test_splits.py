@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from cosim.commands import parse_steps
+from lego_protocol.commands import parse_steps
 from cosim.scenario import offered
 from scenario_suite.batch import run_suite
 from scenario_suite.cli import main

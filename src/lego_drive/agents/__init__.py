@@ -10,6 +10,8 @@
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from importlib.metadata import entry_points
 from typing import Callable
 
@@ -37,6 +39,18 @@ def _builtin(name: str) -> Callable:
     return LeGoDriveAgent
 
 
+def _import(module: str):
+    """`module`, looked for on the path and then in the working directory (as `python -m` would,
+    which the `lego-drive` script does not): `--agent examples.lane_keeper:make` from a checkout."""
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as e:
+        if e.name != module.split(".")[0] or os.getcwd() in sys.path:
+            raise
+    sys.path.append(os.getcwd())
+    return importlib.import_module(module)
+
+
 def resolve_factory(name: str) -> Callable:
     """The factory `name` stands for (imported, not called); `AgentLoadError` says why not."""
     if not isinstance(name, str) or not name.strip():
@@ -46,7 +60,7 @@ def resolve_factory(name: str) -> Callable:
     if ":" in name:
         mod, _, attr = name.partition(":")
         try:
-            module = importlib.import_module(mod)
+            module = _import(mod)
         except Exception as e:  # not found, or its import failed: say which
             raise AgentLoadError(f"agent {name!r}: cannot import {mod!r} ({type(e).__name__}: {e})") from None
         factory = module

@@ -36,16 +36,17 @@ import cv2
 import numpy as np
 import torch
 
-from cosim.annotate import space_behind
-from cosim.commands import MODE_OF_KIND, AtomicCommand
-from cosim.messages import GoalHint, Observation, Plan
+from lego_protocol.commands import MODE_OF_KIND, AtomicCommand
+from lego_protocol.frames import decode_frame
+from lego_protocol.messages import GoalHint, Observation, Plan
+from lego_protocol.snapshot import Obstacle
 from lego_drive.agents.planner import PlannerAgent
 from lego_drive.data.dataset import scene_arrays
 from lego_drive.data.grammar import POI_WORDS, TEMPLATES, VEHICLE_WORDS, intent_key
 from lego_drive.data.projection import scaled_camera
 from lego_drive.frenet import FrenetFrame
 from lego_drive.model import pixel_to_ground
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 TURN_OF_KIND = {"turn_left": "left", "turn_right": "right", "straight": "straight"}
 
@@ -78,6 +79,9 @@ class LearnedAgentConfig:
     # the vehicle. The predicted point moves to the space behind the parked vehicle of the named
     # class nearest to it, if one is within this many metres (0: the network's point as it is)
     vehicle_gate_m: float = 40.0
+    # the gap left between the car's front and the parked vehicle's back: the gap the benchmark's
+    # goal leaves (its 1.2 m), so the car stands where the judge looks for it
+    park_gap_m: float = 1.2
     approach_mps: float = 6.0  # speed while a stop goal is seen but not yet confirmed (stops in 6 m)
     # this close to a confirmed stop goal (its body centre; and as close to its side) and this slow,
     # brake to rest instead of planning on: the planner crept at walking pace towards a goal a metre
@@ -96,7 +100,7 @@ class LearnedAgentConfig:
     stop_hold_s: float = 1.5  # standing still this long beside a stop goal finishes the step
     stop_radius_m: float = 3.0
     stopped_mps: float = 0.2
-    slow_mps: float = 3.0  # what "slow down at" asks for (the annotator's figure, cosim.annotate)
+    slow_mps: float = 3.0  # what "slow down at" asks for (the benchmark goal's figure)
     # where the car heads along its lane when it has no goal to drive to: after the last step (drive
     # on), while looking for the goal (nothing seen yet, or a turn's goal passed before its junction),
     # and while a stop goal is seen but not confirmed (short, so the approach speed can still stop)
@@ -185,8 +189,15 @@ def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float
     return goal_ego
 
 
+def space_behind(o: Obstacle, ego_length_m: float, gap_m: float) -> np.ndarray:
+    """Where the ego's body centre stands parked `gap_m` behind the obstacle `o` (ego frame, m)."""
+    back = o.length_m / 2 + gap_m + ego_length_m / 2
+    return np.array([o.x_m - back * math.cos(o.heading_rad), o.y_m - back * math.sin(o.heading_rad)])
+
+
 def behind_named_vehicle(obs: Observation, target: str, goal_ego: np.ndarray, gate_m: float,
-                         car_includes_van: bool = DEFAULT_CONFIG.car_includes_van) -> np.ndarray | None:
+                         car_includes_van: bool = DEFAULT_CONFIG.car_includes_van,
+                         gap_m: float = DEFAULT_CONFIG.park_gap_m) -> np.ndarray | None:
     """The space behind the parked `target` (car, bike, bus) in the obstacle list nearest to the
     predicted `goal_ego` (ego frame, m), within `gate_m`; None if there is none."""
     classes = {target, "van"} if target == "car" and car_includes_van else {target}
@@ -195,7 +206,7 @@ def behind_named_vehicle(obs: Observation, target: str, goal_ego: np.ndarray, ga
     for o in obs.snapshot.obstacles:
         if not o.parked or o.cls not in classes or o.x_m <= 0.0:
             continue
-        p = space_behind(o.x_m, o.y_m, o.heading_rad, o.length_m, ego.length_m)
+        p = space_behind(o, ego.length_m, gap_m)
         d = float(np.hypot(*(p - goal_ego)))
         if d <= best_d:
             best, best_d = p, d
@@ -267,18 +278,6 @@ def _pose(ego) -> tuple[float, float, float]:
     return ego.x_m, ego.y_m, ego.yaw_rad
 
 
-def decode_frame(obs: Observation) -> np.ndarray:
-    """The observation's frame as H x W x 3 BGR uint8."""
-    if obs.image_encoding == "jpeg":
-        img = cv2.imdecode(np.frombuffer(obs.image, np.uint8), cv2.IMREAD_COLOR)
-        if img is None:
-            raise ValueError("the observation's JPEG frame does not decode")
-        return img
-    if obs.image_encoding == "raw":
-        return np.frombuffer(obs.image, np.uint8).reshape(obs.camera.height_px, obs.camera.width_px, 3)
-    raise ValueError("the learned agent reads the camera: the observation carries no frame")
-
-
 def model_inputs(obs: Observation, img_bgr: np.ndarray, width_px: int, height_px: int) -> dict:
     """The tensors the model reads, built from an observation exactly as the dataset builds them."""
     snap = obs.snapshot
@@ -319,7 +318,7 @@ def load_agent_checkpoint(checkpoint: str | None = None):
 class LeGoDriveAgent:
     name = "lego-drive"
     wants_frames = True
-    # cosim.tracks: besides the frame it reads the lanes (goals snapped to them, the planner's Frenet
+    # lego_protocol.tracks: besides the frame it reads the lanes (goals snapped to them, the planner's Frenet
     # frame), the lights and the obstacle list (the planner's collision terms, "park behind the bike")
     track = "privileged"
     reads_goal_hint = False
@@ -433,7 +432,8 @@ class LeGoDriveAgent:
         seen = conf >= self.cfg.min_confidence
         if step.kind == "park_behind" and self.cfg.vehicle_gate_m > 0:
             # a parking row with no such vehicle in it is not the goal yet: drive on and look
-            behind = behind_named_vehicle(obs, step.target, goal, self.cfg.vehicle_gate_m, self.cfg.car_includes_van)
+            behind = behind_named_vehicle(obs, step.target, goal, self.cfg.vehicle_gate_m, self.cfg.car_includes_van,
+                                          self.cfg.park_gap_m)
             seen = seen and behind is not None
             goal = behind if behind is not None else goal
         rng = float(np.hypot(*goal))

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cosim.messages import Observation, Plan
+from lego_protocol.messages import Observation, Plan
 from lego_drive.frenet import FrenetFrame, eval_quintic, quintic
 
 HORIZON_S = 6.0
@@ -58,7 +58,7 @@ class OracleConfig:
 
 class OracleAgent:
     name = "oracle"
-    track = "privileged"  # cosim.tracks: it reads lanes, lights and obstacles
+    track = "privileged"  # lego_protocol.tracks: it reads lanes, lights and obstacles
     reads_goal_hint = True
 
     def __init__(self, config: OracleConfig | None = None, wants_frames: bool = False):

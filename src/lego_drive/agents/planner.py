@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
-from cosim.messages import Observation, Plan
+from lego_protocol.messages import Observation, Plan
 from lego_drive.agents.oracle import OracleAgent, OracleConfig
 from lego_drive.frenet import FrenetFrame
 from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptimizer
@@ -51,7 +51,7 @@ class PlannerAgentConfig:
 
 class PlannerAgent:
     name = "planner"
-    track = "privileged"  # cosim.tracks: the oracle's rules and the optimizer read lanes, lights, obstacles
+    track = "privileged"  # lego_protocol.tracks: the oracle's rules and the optimizer read lanes, lights, obstacles
     reads_goal_hint = True
 
     def __init__(self, iterations: int = 100, wants_frames: bool = False, oracle: OracleConfig | None = None,

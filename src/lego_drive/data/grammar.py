@@ -1,7 +1,7 @@
 """The command grammar: how people phrase each intent, seeded, with wordings held out for val.
 
 An intent is a tuple of atomic steps, each `(kind, target, side)` as in
-`cosim.commands.AtomicCommand`. Every atomic intent has at least ten templates ("forms");
+`lego_protocol.commands.AtomicCommand`. Every atomic intent has at least ten templates ("forms");
 about a fifth of them (`VAL_ONLY_FORMS` per intent) are used only in the val split, so a
 model's loss on unseen wording can be measured. Composite commands join the steps' own
 forms with a connector. No libsumo here: training and the closed-loop agent import this.

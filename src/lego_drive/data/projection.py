@@ -9,7 +9,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cosim.camera import CameraModel
+from lego_protocol.camera import CameraModel
 
 NEAR_M = 0.5  # the renderer's near plane
 SHIFT = 2  # sub-pixel bits for cv2.fillPoly

@@ -2,7 +2,7 @@
 
 No model ships and nothing is downloaded: the caller hands in `complete(prompt) -> str`, a
 function that queries whatever model they run (a local llama.cpp server, an API client). The
-reply must be JSON; it is checked against `cosim.commands` (kinds, targets, sides) and a reply
+reply must be JSON; it is checked against `lego_protocol.commands` (kinds, targets, sides) and a reply
 that is not valid is a refusal, never a drive somewhere arbitrary. Unsafe requests are refused
 before the model is asked: safety is not delegated to it.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from typing import Callable
 
-from cosim.commands import KINDS, NEEDS_TARGET, TARGETS_OF_KIND, AtomicCommand
+from lego_protocol.commands import KINDS, NEEDS_TARGET, TARGETS_OF_KIND, AtomicCommand
 from lego_drive.language import lexicon as lx
 from lego_drive.language.understand import Understanding
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from cosim.commands import AtomicCommand
+from lego_protocol.commands import AtomicCommand
 from lego_drive.data.grammar import POI_WORDS, TEMPLATES, VEHICLE_WORDS
 from lego_drive.language import lexicon as lx
 

@@ -17,7 +17,7 @@ import numpy as np
 from lego_drive.data.projection import camera_from_dict, goal_mask
 from lego_drive.data.records import SPLITS, read_index, read_manifest, schema_errors
 from scenario_suite.dataset.make import content_hash, split_counts
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 MASK_PNG_TOLERANCE = 0.02  # share of the mask's pixels a re-drawn mask may differ by (JPEG-free PNG: 0)
 

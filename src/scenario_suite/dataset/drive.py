@@ -14,7 +14,7 @@ import numpy as np
 
 from cosim import labels as L
 from cosim.annotate import EgoOnMap, Goal, ego_at_goal, ground
-from cosim.commands import AtomicCommand, CommandError
+from lego_protocol.commands import AtomicCommand, CommandError
 from cosim.episode import EpisodeConfig, TownAssets, run_episode, tl_states
 from cosim.scene import DrivableArea
 from cosim.transport import InProcTransport
@@ -22,7 +22,7 @@ from lego_drive.agents.oracle import OracleAgent
 from lego_drive.data.grammar import phrase
 from lego_drive.data.projection import camera_from_dict, camera_to_dict, goal_mask, goal_pixel, ground_polygon_pixels
 from lego_drive.data.records import SCHEMA_VERSION
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 # What the expert is asked to do on a drive (it shapes the scene: parked bikes, bus stops, turns).
 DRIVE_COMMANDS = ("Keep the lane", "Switch to the left lane", "Switch to the right lane",

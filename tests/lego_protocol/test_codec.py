@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cosim import codec
-from cosim.examples import example_observation, example_plan
-from cosim.messages import Observation, Plan
+from lego_protocol import codec
+from lego_protocol.examples import example_observation, example_plan
+from lego_protocol.messages import PROTOCOL_VERSION, Observation, Plan
 
 
 def observation(encoding="raw") -> Observation:
@@ -42,11 +42,17 @@ def repack(env) -> bytes:
     return msgpack.packb(env, use_bin_type=True)
 
 
-def test_wrong_version_is_rejected():
+def test_a_foreign_protocol_version_is_rejected_with_its_reason():
     env = envelope(plan())
-    env["version"] = 99
-    with pytest.raises(codec.DecodeError, match="schema version 99"):
+    assert env["protocol_version"] == PROTOCOL_VERSION
+    env["protocol_version"] = 99
+    with pytest.raises(codec.DecodeError, match=f"protocol version 99, this build speaks {PROTOCOL_VERSION}"):
         codec.decode(repack(env))
+    old = {"schema": "legodrive", "version": 3, "type": "Plan", "body": envelope(plan())["body"]}  # before 4
+    dec = codec.Decoder()
+    assert dec(repack(env), Plan) is None and dec(repack(old), Plan) is None
+    assert dict(dec.rejected) == {f"protocol version 99, this build speaks {PROTOCOL_VERSION}": 1,
+                                  f"protocol version 3, this build speaks {PROTOCOL_VERSION}": 1}
 
 
 def test_missing_field_is_rejected():
@@ -145,8 +151,9 @@ def test_mutated_messages_decode_whole_or_are_rejected(edits):
 
 
 def _json_like():
-    leaf = st.one_of(st.none(), st.booleans(), st.integers(-5, 5), st.floats(allow_nan=True), st.text(max_size=5),
-                     st.binary(max_size=8))
+    # no subnormals: a library loaded before (compiled with flush-to-zero) may have switched them off
+    leaf = st.one_of(st.none(), st.booleans(), st.integers(-5, 5), st.floats(allow_nan=True, allow_subnormal=False),
+                     st.text(max_size=5), st.binary(max_size=8))
     return st.recursive(leaf, lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.text(max_size=6), c,
                                                                                              max_size=4)), max_leaves=12)
 

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.camera import CameraModel
+from lego_protocol.camera import CameraModel
 
 
 def test_known_point_projects_to_the_expected_pixel():

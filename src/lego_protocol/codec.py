@@ -15,12 +15,13 @@ from functools import lru_cache
 import msgpack
 import numpy as np
 
-from cosim import messages as m
-from cosim.camera import CameraModel
+from lego_protocol import messages as m
+from lego_protocol.camera import CameraModel
 
 MAX_PAYLOAD_BYTES = 32 * 1024 * 1024
 MAX_LIST_LEN = 4096
 MESSAGE_TYPES = {cls.__name__: cls for cls in (m.Observation, m.Plan, m.EpisodeEvent, m.Status, m.Progress)}
+ENVELOPE_KEYS = {"schema", "protocol_version", "type", "body"}
 ALLOWED_DTYPES = {"float64", "float32", "int64", "int32", "uint8", "bool"}
 
 
@@ -47,7 +48,7 @@ def encode(msg) -> bytes:
     name = type(msg).__name__
     if name not in MESSAGE_TYPES:
         raise TypeError(f"not a message type: {name}")
-    return msgpack.packb({"schema": "legodrive", "version": m.SCHEMA_VERSION, "type": name,
+    return msgpack.packb({"schema": "legodrive", "protocol_version": m.PROTOCOL_VERSION, "type": name,
                           "body": _encode_value(msg)}, use_bin_type=True)
 
 
@@ -174,12 +175,14 @@ def decode(payload: bytes, expect: type | None = None):
         env = msgpack.unpackb(bytes(payload), raw=False, strict_map_key=True, max_bin_len=MAX_PAYLOAD_BYTES)
     except Exception as e:
         raise DecodeError(f"not msgpack: {type(e).__name__}: {e}") from None
-    if not isinstance(env, dict) or set(env) != {"schema", "version", "type", "body"}:
+    if isinstance(env, dict) and env.get("schema") == "legodrive" and "version" in env:  # before version 4
+        raise DecodeError(f"protocol version {env['version']!r}, this build speaks {m.PROTOCOL_VERSION}")
+    if not isinstance(env, dict) or set(env) != ENVELOPE_KEYS:
         raise DecodeError("not a legodrive envelope")
     if env["schema"] != "legodrive":
         raise DecodeError(f"unknown schema {env['schema']!r}")
-    if env["version"] != m.SCHEMA_VERSION:
-        raise DecodeError(f"schema version {env['version']!r}, this build speaks {m.SCHEMA_VERSION}")
+    if env["protocol_version"] != m.PROTOCOL_VERSION:
+        raise DecodeError(f"protocol version {env['protocol_version']!r}, this build speaks {m.PROTOCOL_VERSION}")
     cls = MESSAGE_TYPES.get(env["type"]) if isinstance(env["type"], str) else None
     if cls is None:
         raise DecodeError(f"unknown message type {env['type']!r}")

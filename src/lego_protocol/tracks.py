@@ -19,12 +19,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from cosim.snapshot import LaneLine, Snapshot
-from cosim.route import pieces_ahead
-from sumo_scenarios.netmap import NetMap
+from lego_protocol.snapshot import LaneLine, Snapshot
 
 TRACKS = ("sensors", "map", "privileged")
-TURN_OF_DIRECTION = {"l": "left", "L": "left", "r": "right", "R": "right", "s": "straight"}  # "t", a U-turn, is none
 
 
 class TrackError(ValueError):
@@ -68,15 +65,3 @@ def observe(snap: Snapshot, track: str) -> Snapshot:
         return out
     return replace(out, ego=replace(snap.ego, lane_id=""), ego_lane=_NO_LINE, left_lanes=[], right_lanes=[],
                    road_left_m=0.0, road_right_m=0.0, traffic_lights=[])
-
-
-def next_turn(nm: NetMap, lane_id: str, pos_m: float, route: list[str], search_m: float = 150.0) -> str:
-    """Which way `route` goes at the first junction ahead within `search_m` that offers a choice:
-    "left", "right", "straight", or "" (none within reach, or the route ends)."""
-    for p in pieces_ahead(nm, lane_id, pos_m, route, search_m):
-        if p.lane_id.startswith(":") or p.link is None:
-            continue
-        options = {lk.direction for lk in nm.successors(p.lane_id)}
-        if len(options) > 1:
-            return TURN_OF_DIRECTION.get(p.link.direction, "")
-    return ""

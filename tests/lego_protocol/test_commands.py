@@ -1,7 +1,7 @@
 import pytest
 
 from cosim.annotate import EgoOnMap, ground
-from cosim.commands import AtomicCommand, CommandError, parse_atomic
+from lego_protocol.commands import AtomicCommand, CommandError, parse_atomic
 
 
 @pytest.mark.parametrize("text,kind,target,side", [
@@ -69,7 +69,7 @@ def test_turn_goal_lies_on_the_exit_lane(town_assets):
 
 
 def test_composite_phrasings_split_into_steps_and_specs_round_trip():
-    from cosim.commands import parse_step_spec, parse_steps, step_spec
+    from lego_protocol.commands import parse_step_spec, parse_steps, step_spec
 
     steps = parse_steps("Switch to the left lane, then stop at the cafe on the right")
     assert [step_spec(s) for s in steps] == ["lane_left", "stop_at:cafe:right"]

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.camera import CameraModel
-from cosim.messages import GoalHint, Observation, Plan
-from cosim.snapshot import EgoState, LaneLine, Landmark, Obstacle, Snapshot, TrafficLightAhead
+from lego_protocol.camera import CameraModel
+from lego_protocol.messages import GoalHint, Observation, Plan
+from lego_protocol.snapshot import EgoState, LaneLine, Landmark, Obstacle, Snapshot, TrafficLightAhead
 
 
 def example_snapshot() -> Snapshot:

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from sumo_scenarios import geometry as geo
+from lego_protocol import geometry as geo
 
 
 def test_world_to_local_hand_computed():

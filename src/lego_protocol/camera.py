@@ -16,7 +16,8 @@ class CameraModel:
 
     width_px: int
     height_px: int
-    K: np.ndarray = field(metadata={"dtype": "float64", "shape": (3, 3)})
+    K: np.ndarray = field(metadata={"dtype": "float64", "shape": (3, 3)})  # pinhole intrinsics
+    # 4x4: a point in the ego frame (x forward, y left, z up, m) to the camera's (x right, y down, z forward)
     T_cam_from_ego: np.ndarray = field(metadata={"dtype": "float64", "shape": (4, 4)})
 
     @staticmethod

@@ -1,0 +1,1 @@
+"""Agents of one's own, each a factory `make(**options) -> agent(observation) -> Plan` (README, "Your own agent")."""
