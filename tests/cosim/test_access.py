@@ -11,12 +11,12 @@ import pytest
 import zenoh
 
 from cosim import access as sim_access
+from cosim.episode import TIMING_KEYS, EpisodeConfig
 from lego_protocol import access, codec
 from lego_protocol.access import AccessError, Credential, TlsFiles
-from cosim.episode import TIMING_KEYS, EpisodeConfig
-from lego_protocol.messages import Plan
 from lego_protocol.client import MonitorClient
 from lego_protocol.keys import keys
+from lego_protocol.messages import PROTOCOL_VERSION, Plan
 from scenario_suite.runner import ZenohOptions, agent_command, run_single
 
 IGNORED = TIMING_KEYS + ("rejected_messages", "rejected_reasons")
@@ -84,6 +84,32 @@ def test_forged_plans_from_a_third_session_are_never_executed(keep_lane, town_as
     assert r["rejected_messages"] == box["sent"] >= 3 * r["n_plans"] > 0
     assert r["rejected_reasons"] == {"plan bad signature": box["sent"] // 3, "plan unsigned": 2 * box["sent"] // 3}
     assert json.loads((tmp_path / "result.json").read_text())["rejected_messages"] == box["sent"]
+
+
+def test_a_plan_of_another_protocol_version_is_rejected_with_its_reason(keep_lane, town_assets):
+    """An agent built for protocol 3, holding the run's real login and plan key: its plans pass the
+    signature check, fail the version check, are counted with the reason, and never drive."""
+    import msgpack
+
+    cfg, plain = keep_lane
+    box = {"sent": 0}
+
+    def on_ready(sim):
+        box["old"], box["key"] = _open(access.client_config(sim.endpoint, sim.grant("agent").credential())), \
+            sim.secrets.plan_key
+
+    def on_obs(obs):
+        env = msgpack.unpackb(codec.encode(swerve(obs)), raw=False)
+        old = {"schema": "legodrive", "version": 3, "type": "Plan", "body": env["body"]}
+        box["old"].put(keys(obs.run_id)["plan"], access.sign(box["key"], msgpack.packb(old, use_bin_type=True)))
+        box["sent"] += 1
+
+    r = run_single(cfg, "oracle", "zenoh", assets=town_assets("grid"), on_observation=on_obs, on_sim_ready=on_ready)
+    box["old"].close()
+    assert comparable(r) == comparable(plain) and box["sent"] > 0
+    # all of them, but perhaps the one answering the last frame, which can arrive after the session closed
+    (reason, count), = r["rejected_reasons"].items()
+    assert reason == f"protocol version 3, this build speaks {PROTOCOL_VERSION}" and box["sent"] - 1 <= count <= box["sent"]
 
 
 def test_a_monitor_sees_every_observation_and_status(town_assets):
