@@ -38,12 +38,17 @@ def payload(sample) -> bytes:
     return sample.payload.to_bytes()
 
 
+def declared(agent) -> tuple[str, bool]:
+    """(track, reads_goal_hint) an agent (or its factory) declares by its attributes; undeclared,
+    it reads the privileged track and no goal hint."""
+    return str(getattr(agent, "track", "privileged")), bool(getattr(agent, "reads_goal_hint", False))
+
+
 def ready_status(run_id: str, agent) -> Status:
     """The "ready" status that tells the simulator what `agent` declares."""
+    track, hint = declared(agent)
     return Status(run_id, "agent", "ready", wants_frames=bool(getattr(agent, "wants_frames", True)),
-                  agent=str(getattr(agent, "name", "") or type(agent).__name__),
-                  track=str(getattr(agent, "track", "privileged")),
-                  reads_goal_hint=bool(getattr(agent, "reads_goal_hint", False)))
+                  agent=str(getattr(agent, "name", "") or type(agent).__name__), track=track, reads_goal_hint=hint)
 
 
 class AgentClient:

@@ -149,8 +149,11 @@ def cmd_run(args) -> int:
     if args.record:
         from scenario_suite.record import McapRecorder
 
-        if not args.remote_agent and args.agent in ("oracle", "planner"):  # these two skip frames unless asked
-            options["wants_frames"] = True
+        if not args.remote_agent:  # a remote simulator imports nothing of lego_drive
+            from lego_drive.agents import AGENTS, LEARNED_AGENTS
+
+            if args.agent in AGENTS and args.agent not in LEARNED_AGENTS:  # they skip frames unless asked
+                options["wants_frames"] = True
         recorder = McapRecorder(args.record)
     # a bad checkpoint or text encoder ends run_single while it builds the agent, before any simulation
     try:

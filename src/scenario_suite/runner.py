@@ -14,6 +14,7 @@ from cosim.episode import EpisodeConfig, TownAssets, run_episode
 from cosim.progress import ProgressTap
 from cosim.transport import InProcTransport, ZenohSimTransport
 from lego_protocol.access import Grant, TlsFiles, dump
+from lego_protocol.client import declared
 from lego_protocol.commands import CommandError, parse_steps, step_spec
 from lego_protocol.messages import Status
 from lego_protocol.tracks import resolve_track
@@ -87,7 +88,7 @@ class AgentTraits:
 
     @classmethod
     def _read(cls, name: str, agent) -> "AgentTraits":
-        return cls(str(name), getattr(agent, "track", "privileged"), bool(getattr(agent, "reads_goal_hint", False)))
+        return cls(str(name), *declared(agent))
 
     @classmethod
     def declared(cls, status: Status) -> "AgentTraits":
