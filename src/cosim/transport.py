@@ -1,15 +1,10 @@
 """How observations reach the agent and plans come back: in-process or over zenoh.
 
 Both sides speak the same codec; the simulator side is lockstep: it sends an Observation
-and waits (with a timeout) for the Plan that answers that step. Key expressions:
-
-    legodrive/<run>/sim/observation   legodrive/<run>/agent/plan
-    legodrive/<run>/sim/status        legodrive/<run>/agent/status
-    legodrive/<run>/episode/events    legodrive/<run>/sim/progress (<= 2 Hz, for monitors)
-
-Over zenoh the simulator's session is a router that only the run's own clients can join
-(`cosim.access`: fresh credentials, access rules, signed plans, optional TLS). The key layout
-is `lego_protocol.keys`; the agent's and monitors' side is `lego_protocol.client`.
+and waits (with a timeout) for the Plan that answers that step, on the keys of
+`lego_protocol.keys`. Over zenoh the simulator's session is a router that only the run's own
+clients can join (`cosim.access`: fresh credentials, access rules, signed plans, optional TLS);
+the agent's and monitors' side is `lego_protocol.client`.
 """
 from __future__ import annotations
 
@@ -104,8 +99,7 @@ class ZenohSimTransport:
         self.decoder = codec.Decoder()
         self._plans: queue.Queue[bytes] = queue.Queue()
         self._ready = threading.Event()
-        self.wants_frames = True
-        self.agent_status: Status | None = None
+        self.agent_status: Status | None = None  # the agent's "ready": what it declares
         self.tls = tls
         self._count_lock = threading.Lock()
         self.secrets = access.RunSecrets.fresh(run_id) if secure else None
@@ -159,9 +153,13 @@ class ZenohSimTransport:
     def _on_status(self, sample) -> None:
         st = self.decoder(payload(sample), Status)
         if st is not None and st.state == "ready" and not self._ready.is_set():
-            self.wants_frames = st.wants_frames
-            self.agent_status = st  # what the agent declares (its track, whether it reads the hint)
+            self.agent_status = st
             self._ready.set()
+
+    @property
+    def wants_frames(self) -> bool:
+        """Whether the agent reads camera frames, as its ready status said (until then: yes)."""
+        return self.agent_status is None or self.agent_status.wants_frames
 
     def wait_agent_ready(self, timeout_s: float) -> bool:
         return self._ready.wait(timeout_s)

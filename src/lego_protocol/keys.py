@@ -16,6 +16,10 @@ import re
 PREFIX = "legodrive"
 KEYS = {"observation": "sim/observation", "plan": "agent/plan", "sim_status": "sim/status",
         "agent_status": "agent/status", "events": "episode/events", "progress": "sim/progress"}
+# who publishes on each key, and which message it carries (the table above, as data)
+PUBLISHED_BY = {"observation": ("simulator", "Observation"), "plan": ("agent", "Plan"),
+                "sim_status": ("simulator", "Status"), "agent_status": ("agent", "Status"),
+                "events": ("simulator", "EpisodeEvent"), "progress": ("simulator", "Progress")}
 _RUN_ID = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from lego_protocol import codec, messages as m, snapshot as s
 from lego_protocol.camera import CameraModel
-from lego_protocol.keys import KEYS, PREFIX
+from lego_protocol.keys import KEYS, PREFIX, PUBLISHED_BY
 from lego_protocol.tracks import TRACKS
 
 # a field's unit is its name's suffix (the project's convention); arrays and the rest say it here
@@ -42,9 +42,6 @@ VALUES = {
     ("Landmark", "kind"): ("bus_stop", "parking_area", "food_stall", "gas_station", "cafe"),
     ("TrafficLightAhead", "state"): ("r", "y", "g"),
 }
-PUBLISHERS = {"observation": ("simulator", "Observation"), "plan": ("agent", "Plan"),
-              "sim_status": ("simulator", "Status"), "agent_status": ("agent", "Status"),
-              "events": ("simulator", "EpisodeEvent"), "progress": ("simulator", "Progress")}
 MESSAGES = (m.Observation, m.Plan, m.Status, m.EpisodeEvent, m.Progress)
 PARTS = (s.Snapshot, s.EgoState, s.LaneLine, s.Obstacle, s.Landmark, s.TrafficLightAhead, CameraModel, m.GoalHint)
 
@@ -128,8 +125,8 @@ def schema() -> dict:
             "float": "int or float, finite", "max_payload_bytes": codec.MAX_PAYLOAD_BYTES,
             "signed_plan": "agent/plan carries b'LDP1' | HMAC-SHA256(grant plan key, body) | body",
         },
-        "keys": {name: {"key": f"{PREFIX}/{{run_id}}/{suffix}", "publisher": PUBLISHERS[name][0],
-                        "message": PUBLISHERS[name][1]} for name, suffix in KEYS.items()},
+        "keys": {name: {"key": f"{PREFIX}/{{run_id}}/{suffix}", "publisher": PUBLISHED_BY[name][0],
+                        "message": PUBLISHED_BY[name][1]} for name, suffix in KEYS.items()},
         "messages": {cls.__name__: describe_class(cls) for cls in MESSAGES},
         "types": {cls.__name__: describe_class(cls) for cls in PARTS},
     }
@@ -139,17 +136,19 @@ class SchemaError(ValueError):
     """A payload the schema does not allow; the message says where."""
 
 
+_SCALAR_OK = {"bool": lambda v: isinstance(v, bool), "str": lambda v: isinstance(v, str),
+              "bytes": lambda v: isinstance(v, bytes), "int": lambda v: isinstance(v, int) and not isinstance(v, bool),
+              "float": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+
+
 def _check(value, spec: dict, sch: dict, where: str) -> None:
     if value is None:
         if not spec.get("nullable"):
             raise SchemaError(f"{where}: null is not allowed")
         return
     kind = spec["type"]
-    ok = {"bool": lambda v: isinstance(v, bool), "str": lambda v: isinstance(v, str),
-          "bytes": lambda v: isinstance(v, bytes), "int": lambda v: isinstance(v, int) and not isinstance(v, bool),
-          "float": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
-    if kind in ok:
-        if not ok[kind](value):
+    if kind in _SCALAR_OK:
+        if not _SCALAR_OK[kind](value):
             raise SchemaError(f"{where}: {type(value).__name__} is not a {kind}")
         if "values" in spec and value not in spec["values"]:
             raise SchemaError(f"{where}: {value!r} is not one of {spec['values']}")
