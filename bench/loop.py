@@ -27,7 +27,8 @@ from common import emit, single_thread  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from cosim.episode import EpisodeConfig, TownAssets, run_episode, seed_streams  # noqa: E402
+from cosim.closed_loop import run_episode  # noqa: E402
+from cosim.episode import EpisodeConfig, TownAssets, seed_streams  # noqa: E402
 from lego_protocol.messages import Plan  # noqa: E402
 from cosim.scenario import plan_scenario  # noqa: E402
 from lego_protocol.commands import parse_atomic  # noqa: E402
@@ -80,7 +81,7 @@ def loop_rate(assets, mode: str, traffic: str, options: dict | None = None, agen
     for i, (cmd, seed) in enumerate(EPISODES):
         cfg = EpisodeConfig(town=TOWN, command=cmd, traffic=traffic, seed=seed, max_sim_s=30.0, run_id=f"bench-{i}")
         if mode == "world_render":
-            r = run_episode(cfg, InProcTransport(Cruise()), assets)
+            r = run_episode(cfg, InProcTransport(Cruise()), assets).to_dict()
         else:
             t0 = time.perf_counter()
             r = run_single(cfg, agent, mode, assets=assets, agent_options=options, zenoh=ZenohOptions(secure=secure))

@@ -15,6 +15,7 @@ from lego_protocol.commands import AtomicCommand, CommandError
 from cosim.route import Piece, lanes_ahead, path_polyline, pieces_ahead, straight_route
 from cosim.scene import StaticScene
 from lego_protocol import geometry as geo
+from lego_protocol.ego import EGO_BODY
 
 SEARCH_M = 150.0
 LANE_GOAL_AHEAD_M = 35.0
@@ -57,8 +58,8 @@ class EgoOnMap:
     lane_id: str
     pos_m: float
     route: list[str]
-    length_m: float = 4.6
-    width_m: float = 1.9
+    length_m: float = EGO_BODY.length_m
+    width_m: float = EGO_BODY.width_m
 
 
 def ego_at_goal(nm, goal: "Goal") -> EgoOnMap:

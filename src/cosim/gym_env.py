@@ -19,8 +19,11 @@ front camera and a state vector; the action is a goal point in the ego frame and
 The goal hint goes into the state (and the Observation) only with `privileged=True`.
 
 Reward per step: metres of progress toward the goal x 0.1, minus 0.05 per second off the road,
-and on termination +10 for success, -10 for a collision. Success is the closed loop's own
-judgement (`cosim.judge`): a stop reached after leaving the road ends as "reached_offroad".
+and on termination +10 for success, -10 for a collision. The env starts and steps the same
+`cosim.episode.Episode` as the closed loop, with the same checks (`cosim.checks`): success is the
+loop's own judgement (a stop reached after leaving the road ends as "reached_offroad"), a
+blocked ego ends the episode, and `info` carries the step's events (red lights run, wrong way)
+and the episode's infractions so far.
 """
 from __future__ import annotations
 
@@ -30,14 +33,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lego_protocol.commands import parse_steps
 from cosim.controller import WorldPlan
-from cosim.episode import (EpisodeConfig, TownAssets, drive_step, ego_controller, observation, plan_to_world,
-                           start_episode, tl_states)
-from cosim.judge import DONE, REACHED_OFFROAD, StepJudge
+from cosim.episode import Episode, EpisodeConfig, TownAssets, plan_to_world
+from cosim.judge import DONE, REACHED_OFFROAD
 from cosim.world import STEP_S
 from lego_protocol import geometry as geo
-from lego_protocol.messages import Plan
+from lego_protocol.commands import parse_steps
+from lego_protocol.messages import PLAN_HORIZON_S, Plan
 from lego_protocol.tracks import TRACKS
 
 # libsumo runs one simulation per process: the env that resets last holds it, and an env it displaced
@@ -49,7 +51,7 @@ OBSTACLE_FEATURES = 6  # x, y, vx, vy (ego frame), length, width; zeros where no
 STATE_SIZE = 4 + N_OBSTACLES * OBSTACLE_FEATURES + 3  # speed, accel, steer, lateral offset | obstacles | goal
 WAYPOINTS = 12
 ACTIONS = ("goal", "trajectory", "plan")
-HORIZON_S = 6.0
+HORIZON_S = PLAN_HORIZON_S
 
 
 class PlanSpace(spaces.Space):
@@ -95,7 +97,7 @@ class LegoDriveEnv(gym.Env):
         else:
             self.action_space = PlanSpace()
         self._replan = max(int(round(replan_every_s / STEP_S)), 1)
-        self.world = None
+        self.world = self.episode = None
         self._frame = None
 
     # -- gymnasium API ---------------------------------------------------------------------------
@@ -110,13 +112,10 @@ class LegoDriveEnv(gym.Env):
         self._displaced = False
         ep_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
         cfg = EpisodeConfig(**{**self.cfg.__dict__, "seed": ep_seed})
-        st = start_episode(cfg, self.assets, [self.cmd])
-        self.world, self.goal, self.renderer, self.camera = st.world, st.goal, st.renderer, st.camera
-        self.ctrl = ego_controller(self.world)
+        self.episode = Episode.start(cfg, self.assets, [self.cmd])
+        self.world, self.goal = self.episode.world, self.episode.goal
         self.plan = None
         self.t0 = self.world.sim_time_s
-        self.judge = StepJudge(self.goal, self.world.nm)
-        self.offroad = False
         self.dist = self._goal_distance()
         obs = self._observe()
         return obs, {"goal_distance_m": self.dist, "seed": ep_seed, **self._message()}
@@ -134,30 +133,28 @@ class LegoDriveEnv(gym.Env):
             self.plan = plan_to_world(action, e, self.world.sim_time_s, action.stops)
         else:
             self.plan = self._to_world_plan(np.asarray(action, np.float64), e)
-        reward, terminated, info = 0.0, False, {}
+        reward, terminated, info, events = 0.0, False, {}, []
         for _ in range(self._replan):
-            _, v = drive_step(self.world, self.ctrl, self.plan)
+            out = self.episode.step(self.plan)
             d = self._goal_distance()
             reward += 0.1 * (self.dist - d)
             self.dist = d
-            if self.world.ego_offroad():
+            events += out.events
+            if "offroad_s" in out.infractions:
                 reward -= 0.05 * STEP_S
-                self.offroad = True
-            if self.world.ego_collisions() or self.world.ego_static_hits():
+            if out.termination == "collision":
                 reward -= 10.0
-                terminated, info["termination"] = True, "collision"
-                break
-            verdict = self.judge.update(self.world.ego_centre(), v, self.world.ego_lane, self.offroad)
-            if verdict == DONE:
+            if out.verdict == DONE:
                 reward += 10.0
-                terminated, info["termination"] = True, "goal_reached"
-                break
-            if verdict == REACHED_OFFROAD:  # as the closed loop judges it: there, but not without leaving the road
-                terminated, info["termination"] = True, "reached_offroad"
+            if out.termination:
+                # as the closed loop judges it; a stop reached after leaving the road is told apart
+                terminated = True
+                info["termination"] = "reached_offroad" if out.verdict == REACHED_OFFROAD else out.termination
                 break
         truncated = not terminated and self.world.sim_time_s - self.t0 >= self.cfg.max_sim_s - 1e-9
         info["goal_distance_m"] = self.dist
         info["success"] = info.get("termination") == "goal_reached"
+        info["events"], info["infractions"] = events, self.episode.infractions.to_dict()
         obs = self._observe()
         return obs, float(reward), terminated, truncated, {**info, **self._message()}
 
@@ -167,9 +164,9 @@ class LegoDriveEnv(gym.Env):
         return None
 
     def close(self):
-        if self.world is not None:
-            self.world.close()
-            self.world = None
+        if self.episode is not None:
+            self.episode.close()
+            self.world = self.episode = None
         if self in _holder:
             _holder.remove(self)
 
@@ -181,13 +178,12 @@ class LegoDriveEnv(gym.Env):
         """{"observation": the protocol Observation of now} for action="plan", else nothing."""
         if self.action_kind != "plan":
             return {}
-        return {"observation": observation(self.cfg, self.world, self.goal, self.camera, self._snap, self._frame,
-                                           self.cfg.track)}
+        return {"observation": self.episode.observe(self._snap, self._frame, self.cfg.track)}
 
     def _observe(self) -> dict:
         w, e = self.world, self.world.ego
         pose = (e.x_m, e.y_m, e.yaw_rad)
-        frame = self.renderer.render(pose, w.vehicles(), tl_states(w), frame_index=w.step_index, with_labels=False)
+        frame = self.episode.render()
         self._frame = frame.image
         snap = self._snap = w.snapshot()
         state = np.zeros(STATE_SIZE, np.float32)

@@ -1,18 +1,16 @@
 """A single rendered frame of a town with traffic, for `lego-drive render`, galleries and benchmarks."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from cosim.annotate import Goal
-from lego_protocol.camera import CameraModel
-from lego_protocol.commands import parse_atomic
-from cosim.episode import TownAssets, _ground_with_room, tl_states, seed_streams
-from cosim.render import Frame, Renderer
+from cosim.episode import Episode, EpisodeConfig, TownAssets, seed_streams
+from cosim.render import Frame
 from cosim.scenario import plan_scenario
 from cosim.world import World
-from sumo_scenarios.demand import routes_xml, traffic_trips
+from lego_protocol.commands import parse_atomic, step_spec
 
 
 @dataclass
@@ -27,33 +25,28 @@ class Preview:
 def preview(assets: TownAssets, command: str = "Keep the lane", traffic: str = "light", weather: str = "day",
             seed: int = 0, width_px: int = 640, height_px: int = 480, warmup_s: float = 20.0,
             approach_m: float | None = None) -> Preview:
-    """Spawn the ego as an episode would for `command`, and draw what its camera sees.
-
-    With `approach_m` the ego is first moved along its route to that distance before the goal.
-    """
+    """Spawn the ego as an episode would for `command` (standing, on the first start drawn), and
+    draw what its camera sees. With `approach_m` the ego is first moved along its route to that
+    distance before the goal."""
     cmd = parse_atomic(command)
-    rng = seed_streams(seed)
-    scen = plan_scenario(assets.scene, cmd, rng["scenario"])
-    trips = traffic_trips(assets.netmap, traffic, rng["demand"], warmup_s + 30.0)
-    world = World(assets.town, assets.scene)
+    # 20 s of episode: the traffic is generated for the warm-up and 30 s beyond, as a preview needs
+    cfg = EpisodeConfig(town=assets.town.name, command=command, steps=(step_spec(cmd),), traffic=traffic,
+                        weather=weather, seed=seed, width_px=width_px, height_px=height_px, warmup_s=warmup_s,
+                        max_sim_s=20.0)
+    scen = plan_scenario(assets.scene, cmd, seed_streams(seed)["scenario"])
+    ep = Episode.start(cfg, assets, [cmd], scenario=replace(scen, spawn_speed_mps=0.0))
     try:
-        world.start(routes_xml(assets.netmap, trips, scen.parked), int(rng["sumo"].integers(2**31 - 1)))
-        world.warmup(warmup_s)
-        world.spawn_ego(scen.spawn_lane, scen.spawn_pos_m, 0.0, scen.route)
-        goal = _ground_with_room(cmd, assets.scene, world)
-        world.route = goal.route
+        world, goal = ep.world, ep.goal
         if approach_m is not None:
             _move_before_goal(world, goal, approach_m)
         world.step()
         e = world.ego
         pose = (e.x_m, e.y_m, e.yaw_rad)
-        renderer = Renderer(assets.scene, CameraModel.front(width_px, height_px), weather,
-                            seed=int(rng["render"].integers(2**31 - 1)))
         vehicles = list(world.vehicles())
-        frame = renderer.render(pose, vehicles, tl_states(world), frame_index=world.step_index)
-        return Preview(frame, renderer.goal_mask(pose, goal.region), goal, pose, vehicles)
+        frame = ep.renderer.render(pose, vehicles, world.tl_states(), frame_index=world.step_index)
+        return Preview(frame, ep.renderer.goal_mask(pose, goal.region), goal, pose, vehicles)
     finally:
-        world.close()
+        ep.close()
 
 
 def _move_before_goal(world: World, goal: Goal, approach_m: float) -> None:

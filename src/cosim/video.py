@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from cosim.episode import shade_goal, tl_states
+from cosim.pictures import shade_goal
 from lego_protocol import geometry as geo
 from sumo_scenarios.topdown import Canvas, draw_net
 
@@ -52,7 +52,7 @@ class EpisodeVideo:
         e = world.ego
         pose = (e.x_m, e.y_m, e.yaw_rad)
         vehicles = world.vehicles()
-        cam = renderer.render(pose, vehicles, tl_states(world), frame_index=world.step_index, with_labels=False).image
+        cam = renderer.render(pose, vehicles, world.tl_states(), frame_index=world.step_index, with_labels=False).image
         cam = shade_goal(cam, renderer.goal_mask(pose, goal.region))
         if plan_xy is not None and len(plan_xy) >= 2:
             local = geo.world_to_local(plan_xy, pose)

@@ -16,6 +16,7 @@ from cosim.route import Piece, centre_line, pieces_ahead
 from cosim.scene import StaticScene
 from lego_protocol.snapshot import EgoState, LaneLine, Landmark, Obstacle, Snapshot, TrafficLightAhead
 from lego_protocol import geometry as geo
+from lego_protocol.ego import EGO_BODY
 from sumo_scenarios.demand import VTYPES
 from sumo_scenarios.towns import Town
 
@@ -29,11 +30,13 @@ class WorldError(RuntimeError):
 
 @dataclass(frozen=True)
 class EgoParams:
-    length_m: float = 4.6
-    width_m: float = 1.9
-    height_m: float = 1.5
-    wheelbase_m: float = 2.8
-    rear_overhang_m: float = 0.9
+    """The ego's body (lego_protocol.ego) and the limits the simulator drives it within."""
+
+    length_m: float = EGO_BODY.length_m
+    width_m: float = EGO_BODY.width_m
+    height_m: float = EGO_BODY.height_m
+    wheelbase_m: float = EGO_BODY.wheelbase_m
+    rear_overhang_m: float = EGO_BODY.rear_overhang_m
     max_steer_rad: float = 0.6
     max_steer_rate_radps: float = 1.2
     max_accel_mps2: float = 3.0
@@ -389,6 +392,16 @@ class World:
         state = self.sumo.trafficlight.getRedYellowGreenState(tl_id)
         ch = state[index] if 0 <= index < len(state) else "G"
         return "g" if ch in "Gg" else "y" if ch in "yY" else "r" if ch in "rRu" else "g"
+
+    def tl_states(self) -> dict:
+        """(tl id, link index) -> r/y/g for every traffic light, as the renderer draws them (an
+        off or blinking signal draws red)."""
+        out = {}
+        for tl_id in self.nm.tl_junctions:
+            state = self.sumo.trafficlight.getRedYellowGreenState(tl_id)
+            for i, ch in enumerate(state):
+                out[(tl_id, i)] = "g" if ch in "Gg" else "y" if ch in "yY" else "r"
+        return out
 
     # -- read-out ---------------------------------------------------------------------------
     def snapshot(self, ahead_m: float = 50.0, behind_m: float = 50.0, max_obstacles: int = 5,

@@ -232,6 +232,24 @@ def qualitative(split, kept: dict[str, list[dict]], n: int = 6, tile_w: int = 32
     return np.vstack([legend] + rows)
 
 
+def resolve_models(spec: str, runs_dir: str | Path) -> dict[str, Path]:
+    """Model name -> checkpoint for a comma-separated list of names and paths: a path ending in .pt
+    is named by its folder (runs/train/x/e2e/checkpoint.pt -> e2e); a name is its folder under
+    `runs_dir`, or else the model of that name shipped with the package."""
+    from lego_drive.train import SHIPPED_DIR
+
+    models = {}
+    for item in (x.strip() for x in spec.split(",") if x.strip()):
+        if item.endswith(".pt"):
+            path = Path(item)
+            models[path.parent.name if path.stem == "checkpoint" else path.stem] = path
+            continue
+        path = Path(runs_dir) / item / "checkpoint.pt"
+        shipped = SHIPPED_DIR / f"lego_drive_{item}.pt"
+        models[item] = shipped if not path.is_file() and shipped.is_file() else path
+    return models
+
+
 def evaluate(data: str | Path, models: dict[str, str | Path], out: str | Path, split: str = "val",
              limit: int | None = None, text_encoder=None, n_pictures: int = 6) -> dict:
     """Evaluate checkpoints by name; write report.md, metrics.json, qualitative.png into `out`."""

@@ -17,11 +17,14 @@ from lego_drive.data.dataset import LANE_S_M
 from lego_drive.goal_net import GoalNet
 from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptimizer
 from lego_drive.planner.neural import NeuralPlanner
+from lego_protocol.ego import EGO_BODY
+from lego_protocol.messages import PLAN_HORIZON_S
 
-CENTRE_OFFSET_M = 1.4  # rear axle to body centre of the ego (4.6 m long, 0.9 m rear overhang)
+CENTRE_OFFSET_M = EGO_BODY.centre_offset_m  # rear axle to body centre of the ego
 MAX_GOAL_RANGE_M = 80.0  # a ray at or above the horizon is clamped to this distance
 V_MAX_MPS, A_MAX_MPS2, KAPPA_MAX = 16.0, 4.0, 0.25
-HALF_WIDTH_M = 1.9 / 2 + 0.3
+LANE_MARGIN_M = 0.3  # kept between the car's side and the road's bounds
+HALF_WIDTH_M = EGO_BODY.width_m / 2 + LANE_MARGIN_M
 
 
 def pixel_to_ground(px: torch.Tensor, K: torch.Tensor, T: torch.Tensor) -> torch.Tensor:
@@ -79,7 +82,7 @@ def to_cartesian(poly: torch.Tensor, s: torch.Tensor, d: torch.Tensor, s_vertice
     return a + u[..., None] * ab + d[..., None] * n
 
 
-def build_problem(batch: dict, goal_ego: torch.Tensor, stops: torch.Tensor, horizon_s: float = 6.0,
+def build_problem(batch: dict, goal_ego: torch.Tensor, stops: torch.Tensor, horizon_s: float = PLAN_HORIZON_S,
                   max_obstacles: int = 5) -> tuple[PlanningProblem, torch.Tensor]:
     """The planning problem of each sample for a goal (B, 2) in the ego frame; also the goal's (s, d)."""
     poly = batch["lanes"][:, 0].float()

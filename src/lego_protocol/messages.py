@@ -14,8 +14,11 @@ from lego_protocol.camera import CameraModel
 from lego_protocol.snapshot import PTS, VEC, Snapshot
 
 # 2: Plan.turn; 3: Observation.track, Snapshot.next_turn; 4: the envelope says protocol_version,
-# Status carries what the agent declares (agent, track, reads_goal_hint)
-PROTOCOL_VERSION = 4
+# Status carries what the agent declares (agent, track, reads_goal_hint); 5: Plan.method
+PROTOCOL_VERSION = 5
+# the horizon the built-in agents plan over, the shipped models were trained for and the Gymnasium
+# env's trajectory actions span (the paper's 6 s); the simulator tracks a plan of any length
+PLAN_HORIZON_S = 6.0
 IMAGE_ENCODINGS = ("jpeg", "raw", "none")  # "none": the agent said it reads no frames
 TURNS = ("", "left", "right", "straight")
 
@@ -69,6 +72,10 @@ class Plan:
     # which way to go at the next junction, for an agent that is given no route (the learned one):
     # "left", "right", "straight", or "" (keep the route as it is)
     turn: str = ""
+    # how the agent made this plan, for the record (lego_drive's: "rules" the oracle's, "optimizer",
+    # "neural" the NeuralPlanner's, "two_piece" a lane change optimized to end at its goal, "braking"
+    # the oracle's braking profile near a stop, "hold" standing still); "" when it does not say
+    method: str = ""
 
 
 @dataclass

@@ -10,7 +10,9 @@ from pathlib import Path
 
 from dataclasses import dataclass, replace
 
-from cosim.episode import EpisodeConfig, TownAssets, run_episode
+from cosim.closed_loop import run_episode
+from cosim.episode import EpisodeConfig, TownAssets
+from cosim.result import EpisodeResult
 from cosim.progress import ProgressTap
 from cosim.transport import InProcTransport, ZenohSimTransport
 from lego_protocol.access import Grant, TlsFiles, dump
@@ -154,13 +156,10 @@ def refused_result(cfg: EpisodeConfig, agent: str, transport: str, reason: str,
                    termination: str = "refused") -> dict:
     """The result of an episode that never drove: refused, or (termination "crash") one whose
     worker or agent died; `reason` says why."""
-    return {"town": cfg.town if cfg.net is None else Path(cfg.net).name, "command": cfg.command,
-            "traffic": cfg.traffic, "weather": cfg.weather, "seed": cfg.seed, "agent": agent, "transport": transport,
-            "success": False, "success_2m": False, "final_goal_distance_m": None, "collisions": 0, "offroad": False,
-            "termination": termination, "refusal": reason if termination == "refused" else "", "sim_seconds": 0.0,
-            "wall_seconds": 0.0, "error": reason if termination != "refused" else "",
-            "steps": list(cfg.steps), "steps_completed": 0, "track": cfg.track or "privileged",
-            "goal_hint": cfg.goal_hint, "judged_against": cfg.judged_against}
+    r = EpisodeResult.of(cfg, agent, transport)
+    r.termination, r.steps, r.steps_completed = termination, list(cfg.steps), 0
+    r.refusal, r.error = (reason, "") if termination == "refused" else ("", reason)
+    return r.to_dict()
 
 
 @dataclass(frozen=True)
@@ -226,7 +225,7 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
         seen, stepped = hooks(on_progress)
         t = InProcTransport(_Recorded(local, recorder) if recorder is not None else local)
         result = run_episode(cfg, t, assets, out_dir, seen, agent_name=agent, transport_name="inproc",
-                             on_step=stepped, pictures=pictures, video=video)
+                             on_step=stepped, pictures=pictures, video=video).to_dict()
         for ev in t.events if recorder is not None else ():
             recorder.event(ev)
         return result
@@ -261,7 +260,7 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
             cfg, agent = with_traits(cfg, traits), traits.name
         seen, stepped = hooks(on_progress or sim.publish_progress)
         result = run_episode(cfg, sim, assets, out_dir, seen, agent_name=agent, transport_name="zenoh",
-                             on_step=stepped, pictures=pictures, video=video)
+                             on_step=stepped, pictures=pictures, video=video).to_dict()
     finally:
         if listener is not None:
             time.sleep(0.3)  # the last plan and events are on their way to it

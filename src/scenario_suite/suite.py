@@ -146,14 +146,16 @@ def command_variants(command: str, steps: list, families: list[str], seed: int) 
 
 
 def load_suite(path: str | Path) -> Suite:
-    from cosim.looks import LOOK_NAMES
-    from sumo_scenarios import list_town_names
-    from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
-
+    """A suite file (or a library suite by name), every field checked before anything runs."""
     path = Path(path)
     lib = library_suites()
     if not path.exists() and str(path) in lib:
         path = lib[str(path)]
+    return check_suite(Suite(**_read_raw(path, lib)), path)
+
+
+def _read_raw(path: Path, lib: dict) -> dict:
+    """The suite file's table, its keys and value types checked, the nets resolved."""
     try:
         raw = tomllib.loads(path.read_text())
     except FileNotFoundError:
@@ -191,7 +193,16 @@ def load_suite(path: str | Path) -> Suite:
     for nm in names:
         if names.count(nm) > 1:
             raise SuiteError(f"{path}: two places are called {nm!r}: give the nets a name = \"...\" each")
-    suite = Suite(**raw)
+    return raw
+
+
+def check_suite(suite: Suite, path: Path | str = "suite") -> Suite:
+    """Raise SuiteError naming the first field a run would fail on: names, seeds, the agent, the
+    commands' steps, the design, the track and the split."""
+    from cosim.looks import LOOK_NAMES
+    from sumo_scenarios import list_town_names
+    from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
+
     check_names(suite.towns, list_town_names(), "town", SuiteError, f"{path}: ")
     check_names(suite.traffic, DENSITIES_VEH_PER_LANE_KM, "traffic", SuiteError, f"{path}: ")
     check_names(suite.weather, LOOK_NAMES, "weather", SuiteError, f"{path}: ")
@@ -239,6 +250,33 @@ def load_suite(path: str | Path) -> Suite:
     from lego_drive.language.variants import FAMILIES
 
     check_names(suite.robustness, FAMILIES, "robustness family", SuiteError, f"{path}: ")
+    return suite
+
+
+def with_overrides(suite: Suite, where: str, seeds: str = "", agent: str = "", agent_options: dict | None = None,
+                   track: str = "") -> Suite:
+    """`suite` with the command line's choices over the file's (`suite run --seeds 0,1 --agent ...`),
+    checked again: a seed may not reach into the other split, nor an agent beyond the track."""
+    from dataclasses import replace
+
+    if seeds:
+        try:
+            suite = replace(suite, seeds=[int(x) for x in seeds.split(",") if x.strip()])
+        except ValueError:
+            raise SuiteError(f"--seeds must be comma-separated integers, not {seeds!r}") from None
+    if agent:
+        from lego_drive.agents import resolve_factory
+
+        resolve_factory(agent)  # a bad name or import path: AgentLoadError
+        suite = replace(suite, agent=agent)
+    if agent_options:
+        suite = replace(suite, agent_options={**suite.agent_options, **agent_options})
+    if track:
+        suite = replace(suite, track=track)
+    from scenario_suite.splits import check_split
+
+    check_split(suite, SuiteError, f"{where}: ")
+    check_track(suite, f"{where}: ")
     return suite
 
 

@@ -11,7 +11,8 @@ import pytest
 import zenoh
 
 from cosim import access as sim_access
-from cosim.episode import TIMING_KEYS, EpisodeConfig
+from cosim.episode import EpisodeConfig
+from cosim.result import TIMING_KEYS
 from lego_protocol import access, codec
 from lego_protocol.access import AccessError, Credential, TlsFiles
 from lego_protocol.client import MonitorClient

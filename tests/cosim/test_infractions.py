@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from cosim.episode import EpisodeConfig, run_episode
+from cosim.closed_loop import run_episode
+from cosim.episode import EpisodeConfig
 from cosim.infractions import PENALTY_FACTORS, BlockedClock, Infractions, driving_score, route_completion
 from lego_protocol.messages import Plan
 from cosim.render import RenderCache
@@ -33,18 +34,18 @@ def all_red(world, renderer=None, goal=None):
 def test_a_scripted_ego_through_a_red_light_gets_it_counted(town_assets):
     cfg = EpisodeConfig(town="arterial", command="Turn right at the next intersection", traffic="empty", seed=0,
                         max_sim_s=20.0)
-    r = run_episode(cfg, InProcTransport(Scripted()), town_assets("arterial"), on_step=all_red)
+    r = run_episode(cfg, InProcTransport(Scripted()), town_assets("arterial"), on_step=all_red).to_dict()
     assert r["red_light_runs"] >= 1 and r["infractions"]["red_light_runs"] == r["red_light_runs"]
     assert r["driving_score"] <= PENALTY_FACTORS["red_light_runs"] * r["route_completion"] + 1e-9
 
 
 def test_a_scripted_ego_that_leaves_the_road_gets_off_road_time(town_assets):
     cfg = EpisodeConfig(town="grid", command="Keep the lane", traffic="empty", seed=0, max_sim_s=15.0)
-    r = run_episode(cfg, InProcTransport(Scripted(speed_mps=6.0, drift_mps=-2.5)), town_assets("grid"))
+    r = run_episode(cfg, InProcTransport(Scripted(speed_mps=6.0, drift_mps=-2.5)), town_assets("grid")).to_dict()
     inf = r["infractions"]
     assert r["offroad"] and inf["offroad_s"] > 1.0 and 0 < inf["offroad_m"] <= inf["driven_m"]
     assert not r["success"] and r["driving_score"] < r["route_completion"]
-    lawful = run_episode(cfg, InProcTransport(Scripted(speed_mps=6.0)), town_assets("grid"))
+    lawful = run_episode(cfg, InProcTransport(Scripted(speed_mps=6.0)), town_assets("grid")).to_dict()
     assert lawful["infractions"]["offroad_s"] == 0.0 and lawful["infractions"]["wrong_way_s"] == 0.0
 
 

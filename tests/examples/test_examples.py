@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim.episode import TIMING_KEYS
+from cosim.result import TIMING_KEYS
 from scenario_suite.cli import main
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

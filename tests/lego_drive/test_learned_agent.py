@@ -167,7 +167,7 @@ def test_each_step_reads_as_the_grammar_first_wording():
 
 
 def test_over_zenoh_and_in_process_the_learned_agent_drives_the_same(agent):
-    from cosim.episode import TIMING_KEYS
+    from cosim.result import TIMING_KEYS
 
     cfg = EpisodeConfig(town="grid", command="Please get into the left lane, thanks", seed=0, max_sim_s=6.0,
                         run_id="learned-eq")

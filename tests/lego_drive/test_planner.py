@@ -185,8 +185,8 @@ def test_a_stop_nearer_than_the_car_brakes_for_comfortably_is_the_oracle_braking
     obs = replace(obs, snapshot=replace(snap, ego=fast, obstacles=[], traffic_lights=[TrafficLightAhead("J", 9.0, "r")]),
                   goal_hint=GoalHint(40.0, 3.2, 0.0, "pass", 0.0, np.zeros((0, 2))))
     agent = PlannerAgent()
-    ref = agent.oracle.plan(obs)
+    ref = agent.oracle(obs)
     plan = agent(obs)
     assert plan.stops and np.allclose(plan.speed_mps, ref.speed_mps) and np.allclose(plan.y_m, ref.y_m)
     far = replace(obs, snapshot=replace(obs.snapshot, traffic_lights=[TrafficLightAhead("J", 35.0, "r")]))
-    assert len(agent(far).t_s) != len(agent.oracle.plan(far).t_s)  # the optimizer's own plan (its own time grid)
+    assert len(agent(far).t_s) != len(agent.oracle(far).t_s)  # the optimizer's own plan (its own time grid)

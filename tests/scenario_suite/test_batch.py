@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim.episode import TIMING_KEYS, EpisodeConfig
+from cosim.episode import EpisodeConfig
+from cosim.result import TIMING_KEYS
 from scenario_suite.batch import Task, run_suite, run_task
 from scenario_suite.cli import main
 from scenario_suite.suite import SuiteError, library_suites, load_suite, summarise

@@ -2,7 +2,9 @@ import time
 
 import pytest
 
-from cosim.episode import TIMING_KEYS, EpisodeConfig, run_episode
+from cosim.closed_loop import run_episode
+from cosim.episode import EpisodeConfig
+from cosim.result import TIMING_KEYS
 from cosim.transport import InProcTransport
 from lego_drive.agents import make_agent
 from scenario_suite.runner import run_single
@@ -16,12 +18,12 @@ def comparable(r: dict) -> dict:
 
 def test_same_seed_same_result(town_assets):
     cfg = EpisodeConfig(town="arterial", command="Turn left at the next intersection", traffic="medium", seed=4)
-    a = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("arterial"))
-    b = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("arterial"))
+    a = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("arterial")).to_dict()
+    b = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("arterial")).to_dict()
     assert a["termination"] != "error", a
     assert comparable(a) == comparable(b)
     c = run_episode(EpisodeConfig(town="arterial", command=cfg.command, traffic="medium", seed=5),
-                    InProcTransport(make_agent("oracle")), town_assets("arterial"))
+                    InProcTransport(make_agent("oracle")), town_assets("arterial")).to_dict()
     assert comparable(c) != comparable(a)
 
 
@@ -57,13 +59,13 @@ def test_killing_the_agent_gives_agent_timeout_without_a_hang(town_assets):
 
 def test_unknown_command_is_an_error_result(town_assets):
     r = run_episode(EpisodeConfig(town="grid", command="Do a barrel roll"), InProcTransport(make_agent("oracle")),
-                    town_assets("grid"))
+                    town_assets("grid")).to_dict()
     assert r["termination"] == "error" and "cannot understand" in r["error"]
 
 
 def test_ungroundable_command_says_why(town_assets):
     r = run_episode(EpisodeConfig(town="suburb", command="Turn left at the next intersection"),
-                    InProcTransport(make_agent("oracle")), town_assets("suburb"))
+                    InProcTransport(make_agent("oracle")), town_assets("suburb")).to_dict()
     assert r["termination"] == "step_ungroundable" and "allows turn left" in r["error"]  # what the town cannot offer
 
 
@@ -90,9 +92,9 @@ def test_oracle_succeeds_on_the_backbone_set(oracle_run):
 
 def test_plain_lockstep_also_drives(town_assets):
     cfg = EpisodeConfig(town="grid", command="Stop at the bus stop", seed=0, plan_latency_s=0.0)
-    r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("grid"))
+    r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("grid")).to_dict()
     pipelined = run_episode(EpisodeConfig(town="grid", command="Stop at the bus stop", seed=0),
-                            InProcTransport(make_agent("oracle")), town_assets("grid"))
+                            InProcTransport(make_agent("oracle")), town_assets("grid")).to_dict()
     for res in (r, pipelined):
         assert res["termination"] == "goal_reached" and res["success_2m"]
         assert res["final_goal_distance_m"] < 1.0
@@ -119,7 +121,7 @@ def test_planner_agent_succeeds_with_less_jerk_than_the_oracle(oracle_run, tmp_p
 ])
 def test_expert_failures_found_by_the_night_sweep_are_fixed(town_assets, town, command, traffic, seed):
     cfg = EpisodeConfig(town=town, command=command, traffic=traffic, weather="night", seed=seed)
-    r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets(town))
+    r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets(town)).to_dict()
     assert r["success"] and r["collisions"] == 0 and not r["offroad"], r
 
 
@@ -137,7 +139,8 @@ def test_a_composite_command_is_done_step_by_step():
 def test_a_red_light_run_is_counted_and_the_oracle_runs_none():
     import numpy as np
 
-    from cosim.episode import EpisodeConfig, run_episode
+    from cosim.closed_loop import run_episode
+    from cosim.episode import EpisodeConfig
     from lego_protocol.messages import Plan
     from cosim.transport import InProcTransport
     from lego_drive.frenet import FrenetFrame
@@ -154,7 +157,7 @@ def test_a_red_light_run_is_counted_and_the_oracle_runs_none():
     cruise.wants_frames = False
     cfg = EpisodeConfig(town="arterial", command="Go straight at the intersection", seed=3, max_sim_s=40,
                         traffic="empty")
-    assert run_episode(cfg, InProcTransport(cruise))["red_light_runs"] == 1
+    assert run_episode(cfg, InProcTransport(cruise)).to_dict()["red_light_runs"] == 1
     assert run_single(cfg, "oracle", "inproc")["red_light_runs"] == 0
 
 
@@ -163,5 +166,5 @@ def test_a_lane_change_due_before_the_horizon_is_done_by_its_goal(town, town_ass
     """A lane change as the second step, grounded ~35 m ahead at cruise speed: the planner agent's
     optimizer ends the move at the goal (then follows the lane) instead of spreading it over 6 s."""
     cfg = EpisodeConfig(town=town, command="Keep the lane, then switch to the right lane", seed=0)
-    r = run_episode(cfg, InProcTransport(make_agent("planner")), town_assets(town))
+    r = run_episode(cfg, InProcTransport(make_agent("planner")), town_assets(town)).to_dict()
     assert r["success"] and r["steps_completed"] == 2 and r["passed_on_target_lane"], r["termination"]

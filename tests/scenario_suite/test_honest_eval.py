@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from lego_protocol.commands import AtomicCommand
-from cosim.episode import EpisodeConfig, run_episode
+from cosim.closed_loop import run_episode
+from cosim.episode import EpisodeConfig
 from lego_protocol.messages import Plan
 from lego_protocol.tracks import TrackError, observe, resolve_track
 from cosim.transport import InProcTransport
@@ -73,7 +74,7 @@ def _drive(track: str, agent_track: str | None = None) -> tuple[list, dict]:
     agent = Recorder(agent_track or track)
     cfg, _ = prepare(EpisodeConfig(town="downtown", command="Keep the lane", traffic="dense", seed=2, max_sim_s=4.0,
                                    track=track), agent)
-    res = run_episode(cfg, InProcTransport(agent), agent_name="recorder")
+    res = run_episode(cfg, InProcTransport(agent), agent_name="recorder").to_dict()
     assert res["termination"] != "error", res
     return agent.seen, res
 

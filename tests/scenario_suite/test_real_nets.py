@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 import sumo
 
-from cosim.episode import EpisodeConfig, run_episode
+from cosim.closed_loop import run_episode
+from cosim.episode import EpisodeConfig
 from cosim.transport import InProcTransport
 from lego_drive.agents import make_agent
 from scenario_suite.cli import main
@@ -44,7 +45,7 @@ def test_render_writes_a_frame_on_each_net(name, tmp_path):
 
 def test_a_missing_landmark_says_which_and_in_which_net():
     r = run_episode(EpisodeConfig(net=str(NETS["ingolstadt"]), command="Park in the parking area"),
-                    InProcTransport(make_agent("oracle")))
+                    InProcTransport(make_agent("oracle"))).to_dict()
     assert r["termination"] == "step_ungroundable"  # what a net cannot offer is no error
     assert "no parking areas" in r["error"] and "ingolstadt.net.xml.gz" in r["error"]
 
@@ -114,7 +115,7 @@ def test_an_osm_extract_imports_byte_identically_and_drives(tmp_path, monkeypatc
     assert len(assets.netmap.bus_stops) == 2
     cmds = ["Keep the lane", "Go straight at the intersection", "Stop at the bus stop"]
     results = [run_episode(EpisodeConfig(town="spreewald", command=cmds[i % 3], seed=i),
-                           InProcTransport(make_agent("oracle")), assets) for i in range(20)]
+                           InProcTransport(make_agent("oracle")), assets).to_dict() for i in range(20)]
     assert not [r["error"] for r in results if r["termination"] == "error"]
     assert sum(r["success"] for r in results) >= 17, [(r["command"], r["termination"]) for r in results]
     # a one-net suite on the imported town's files
@@ -188,5 +189,5 @@ def test_elevation_is_read_and_dropped(tmp_path):
     assert flat.lanes.keys() == hilly.lanes.keys()
     assert all(np.allclose(flat.lanes[k].shape, hilly.lanes[k].shape) for k in flat.lanes)
     r = run_episode(EpisodeConfig(net=str(elev), additional=tuple(map(str, grid.additional_files)),
-                                  command="Switch to the left lane", seed=1), InProcTransport(make_agent("oracle")))
+                                  command="Switch to the left lane", seed=1), InProcTransport(make_agent("oracle"))).to_dict()
     assert r["success"], (r["termination"], r["error"])

@@ -38,7 +38,7 @@ import torch
 
 from lego_protocol.commands import MODE_OF_KIND, AtomicCommand
 from lego_protocol.frames import decode_frame
-from lego_protocol.messages import GoalHint, Observation, Plan
+from lego_protocol.messages import PLAN_HORIZON_S, GoalHint, Observation, Plan
 from lego_protocol.snapshot import Obstacle
 from lego_drive.agents.planner import PlannerAgent
 from lego_drive.data.dataset import scene_arrays
@@ -109,8 +109,9 @@ class LearnedAgentConfig:
     approach_ahead_m: float = 14.0
     # a pass goal nearer than this ahead of the body centre is behind the car for planning: follow the lane
     passed_margin_m: float = 2.0
-    # the range at which a prediction weighs its confidence (its weight is conf * (this / range)^4)
+    # the range at which a prediction weighs its confidence (its weight is conf * (this / range)^power)
     weight_range_m: float = 10.0
+    weight_range_power: int = 4  # the inverse variance of a depth whose error grows as range^2
     # a turn's goal lies where the routed lane heads at least this far away from the car (rad)
     turn_bend_rad: float = math.pi / 4
     # a prediction contradicts its words (and is dropped) unless it is this far ahead, and for a turn
@@ -121,9 +122,11 @@ class LearnedAgentConfig:
     lane_side_m: float = 0.5
     # "park behind the car" also takes a van: the obstacle list calls some parked cars vans
     car_includes_van: bool = True
-    # a refused command or a final stop is held by braking at this rate along the lane, over this long
+    # a refused command or a final stop is held by braking at this rate along the lane, over this long,
+    # a point every hold_step_s
     hold_decel_mps2: float = 3.0
-    hold_horizon_s: float = 6.0
+    hold_horizon_s: float = PLAN_HORIZON_S
+    hold_step_s: float = 0.1
 
 
 def step_text(step: AtomicCommand) -> str:
@@ -260,18 +263,112 @@ class GoalTrack:
         self.update(p, w, cfg.fade)
 
 
+class StepProgress:
+    """Which of the command's steps is under way, and the agent's own judgement of when it is done:
+    a stop once the car has stood beside its goal, a pass goal once the body centre is beyond it
+    (for a turn, also beyond a junction)."""
+
+    def __init__(self, n_steps: int):
+        self.n_steps = n_steps
+        self.index = 0
+        self.stopped_since_s: float | None = None
+        self.through_junction = False  # since the current step began (a turn is done only after one)
+        self.step_lane = ""  # the lane the current step began in (a lane change's goal is beside it)
+        self.changed_lane = False  # the car has been on another lane of that lane's edge since
+
+    @property
+    def finished(self) -> bool:
+        return self.index >= self.n_steps
+
+    def note(self, ego) -> None:
+        """Remember where the car has been since the step began: from its first observation on, before
+        its goal is confirmed too (a turn whose junction is crossed while the goal is still being
+        found has still been made)."""
+        self.through_junction = self.through_junction or ego.lane_id.startswith(":")
+        if not self.step_lane and not ego.lane_id.startswith(":"):
+            self.step_lane = ego.lane_id
+        self.changed_lane = self.changed_lane or (ego.lane_id != self.step_lane and
+                                                  ego.lane_id.rsplit("_", 1)[0] == self.step_lane.rsplit("_", 1)[0])
+
+    def done(self, obs: Observation, goal_ego: np.ndarray, mode: str, kind: str, cfg: LearnedAgentConfig) -> bool:
+        ego = obs.snapshot.ego
+        c_off = ego.centre_offset_m
+        if mode != "stop":  # the body centre has passed the goal (for a turn: beyond the junction it turns at)
+            return goal_ego[0] < c_off and (self.through_junction or kind not in TURN_OF_KIND)
+        if math.hypot(goal_ego[0] - c_off, goal_ego[1]) <= cfg.stop_radius_m and ego.speed_mps < cfg.stopped_mps:
+            self.stopped_since_s = self.stopped_since_s if self.stopped_since_s is not None else obs.sim_time_s
+            return obs.sim_time_s - self.stopped_since_s >= cfg.stop_hold_s
+        self.stopped_since_s = None
+        return False
+
+    def next(self, ego) -> None:
+        """On to the next step (or past the last)."""
+        if self.index >= self.n_steps - 1:
+            self.index = self.n_steps
+            return
+        self.index += 1
+        self.stopped_since_s = None
+        self.through_junction = False
+        self.step_lane = "" if ego.lane_id.startswith(":") else ego.lane_id
+        self.changed_lane = False
+
+
+class GoalEstimator:
+    """Where the current step's goal is, in the world frame, from the goal network's predictions:
+    tracked (a weighted running mean), confirmed for stops and slow-downs (successive predictions
+    agree while the car moves), and frozen once near (nearer, the target leaves the frame)."""
+
+    def __init__(self, cfg: LearnedAgentConfig):
+        self.cfg = cfg
+        self.track = GoalTrack()
+
+    def freeze_if_near(self, ego, mode: str) -> bool:
+        """Freeze a lane goal after enough updates, any usable goal within `freeze_within_m`; whether frozen."""
+        track, cfg = self.track, self.cfg
+        if track.point is not None:
+            dist = float(np.hypot(*geo.world_to_local([track.point], _pose(ego))[0]))
+            if (mode == "pass" and track.updates >= cfg.lane_goal_updates) or (
+                    dist < cfg.freeze_within_m and (mode == "pass" or track.confirmed)):
+                track.frozen = True
+        return track.frozen
+
+    def add(self, goal_ego: np.ndarray, conf: float, seen: bool, kind: str, mode: str, ego) -> None:
+        """One prediction (ego frame, m) of confidence `conf`, weighed by its range and kept if its
+        words allow it (`plausible`)."""
+        track, cfg = self.track, self.cfg
+        rng = float(np.hypot(*goal_ego))
+        weight = conf * (cfg.weight_range_m / max(rng, cfg.range_floor_m)) ** cfg.weight_range_power if seen else 0.0
+        if weight > 0 and rng < cfg.freeze_within_m and track.point is not None and (mode == "pass" or track.confirmed):
+            track.frozen, weight = True, 0.0  # nearer, the prediction is pulled forward: keep the goal found from further off
+        if weight > 0 and plausible(kind, goal_ego, cfg):
+            world = geo.local_to_world([goal_ego], _pose(ego))[0]
+            if mode == "pass":
+                track.update(world, weight, cfg.fade)
+            else:
+                track.observe(world, weight, np.array([ego.x_m, ego.y_m]), cfg)
+
+
+# what the agent is doing in the step under way (LeGoDriveAgent.state)
+SEEKING = "seeking"  # no goal seen yet: keep to the lane and look
+CONFIRMING = "confirming"  # a stop or slow-down goal seen, not yet confirmed: approach at a speed that can stop
+TRACKING = "tracking"  # drive to the goal
+SETTLING = "settling"  # at a stop goal at walking pace: come to rest
+DONE = "done"  # the last step done (or the command refused): hold a final stop, else drive on
+STATES = (SEEKING, CONFIRMING, TRACKING, SETTLING, DONE)
+
+
 @dataclass
 class _Episode:
     run_id: str
     command: str
     steps: tuple[AtomicCommand, ...] = ()
     refusal: str = ""
-    step_i: int = 0
-    track: GoalTrack = field(default_factory=GoalTrack)
-    stopped_since_s: float | None = None
-    through_junction: bool = False  # since the current step began (a turn is done only after one)
-    step_lane: str = ""  # the lane the current step began in (a lane change's goal is beside it)
-    changed_lane: bool = False  # the car has been on another lane of that lane's edge since
+    progress: StepProgress = None
+    goal: GoalEstimator = None
+
+    @property
+    def step(self) -> AtomicCommand | None:
+        return None if self.progress.finished else self.steps[self.progress.index]
 
 
 def _pose(ego) -> tuple[float, float, float]:
@@ -349,7 +446,8 @@ class LeGoDriveAgent:
         ep = self.episode
         if ep is None or ep.run_id != obs.run_id or ep.command != obs.command:
             u = self.understand(obs.command)
-            ep = _Episode(obs.run_id, obs.command, u.steps, u.reason if u.refused else "")
+            ep = _Episode(obs.run_id, obs.command, u.steps, u.reason if u.refused else "",
+                          StepProgress(len(u.steps)), GoalEstimator(self.cfg))
             self.episode = ep
             self.predictions = []
         return ep
@@ -362,62 +460,75 @@ class LeGoDriveAgent:
     def __call__(self, obs: Observation) -> Plan:
         t0 = time.perf_counter()
         ep = self._sync(obs)
-        ego = obs.snapshot.ego
-        finished = ep.step_i >= len(ep.steps)
-        if ep.refusal or (finished and ep.steps[-1].mode == "stop"):
-            plan = self._hold(obs)
-        elif finished:  # the last step was passed: drive on along the lane
-            plan = self._plan(obs, self._lane_ahead(obs, self.cfg.cruise_ahead_m), "pass")
-        else:
-            step = ep.steps[ep.step_i]
-            mode = MODE_OF_KIND[step.kind]
-            speed = self.cfg.slow_mps
-            self._predict(obs, ep, step, mode)
-            self._advance(obs, ep, mode)
-            if ep.step_i < len(ep.steps) and ep.steps[ep.step_i] is not step:
-                step = ep.steps[ep.step_i]
-                mode = MODE_OF_KIND[step.kind]
-                self._predict(obs, ep, step, mode)  # the next step's goal, from this very frame
-            if ep.step_i >= len(ep.steps):  # the last step has just been done here
-                goal_ego, mode = self._lane_ahead(obs, self.cfg.cruise_ahead_m), "pass"
-            elif ep.track.point is None:  # nothing seen: keep to the lane and look
-                goal_ego, mode = self._lane_ahead(obs, self.cfg.search_ahead_m), "pass"
-            elif mode != "pass" and not ep.track.confirmed:
-                # seen but not yet confirmed: keep to the lane at a speed it can still stop from
-                goal_ego, mode, speed = self._lane_ahead(obs, self.cfg.approach_ahead_m), "slow", self.cfg.approach_mps
-            else:
-                goal_ego = self._track_goal(obs, ep)
-                if mode == "pass" and goal_ego[0] < ego.centre_offset_m + self.cfg.passed_margin_m:
-                    goal_ego = self._lane_ahead(obs, self.cfg.search_ahead_m)  # passed, the turn still ahead: follow the lane into it
-            if ep.step_i >= len(ep.steps) and ep.steps[-1].mode == "stop":
-                plan = self._hold(obs)  # a final stop is held, not driven away from
-            elif (mode == "stop" and ep.track.confirmed and ego.speed_mps <= self.cfg.settle_mps
-                  and math.hypot(goal_ego[0] - ego.centre_offset_m, goal_ego[1]) <= self.cfg.settle_radius_m
-                  and abs(goal_ego[1]) <= self.cfg.settle_lateral_m):
-                plan = self._hold(obs)  # there: come to rest
-            else:
-                kind = ep.steps[ep.step_i].kind if ep.step_i < len(ep.steps) else ""
-                plan = self._plan(obs, goal_ego, mode, speed, kind)
-            if ep.step_i < len(ep.steps):  # the simulator routes the car the way it says at the junction
-                plan.turn = TURN_OF_KIND.get(ep.steps[ep.step_i].kind, "")
-            last = self.last_prediction
-            if last is not None and last["step"] == obs.step:  # what it saw in this very frame, for the pictures
-                ok, png = cv2.imencode(".png", last["mask"] * 255)
-                plan.mask = png.tobytes() if ok else b""
+        perceived = not ep.refusal and not ep.progress.finished
+        if perceived:
+            self._perceive(obs, ep)
+        state = self.state(obs, ep)
+        plan = {SEEKING: self._seeking, CONFIRMING: self._confirming, TRACKING: self._tracking,
+                SETTLING: self._settling, DONE: self._done}[state](obs, ep)
+        if perceived and ep.step is not None:  # the simulator routes the car the way it says at the junction
+            plan.turn = TURN_OF_KIND.get(ep.step.kind, "")
+        last = self.last_prediction
+        if perceived and last is not None and last["step"] == obs.step:  # what it saw in this very frame
+            ok, png = cv2.imencode(".png", last["mask"] * 255)
+            plan.mask = png.tobytes() if ok else b""
         plan.agent = self.name
         plan.compute_ms = (time.perf_counter() - t0) * 1000.0
         return plan
 
+    def _perceive(self, obs: Observation, ep: _Episode) -> None:
+        """Predict the step's goal from this frame and judge the step; when that finishes it, the
+        next step's goal is predicted from this very frame."""
+        step = ep.step
+        self._predict(obs, ep, step)
+        self._advance(obs, ep)
+        if ep.step is not None and ep.step is not step:
+            self._predict(obs, ep, ep.step)
+
+    def state(self, obs: Observation, ep: _Episode) -> str:
+        """What the agent is doing now (one of `STATES`), from the step under way and its goal."""
+        if ep.refusal or ep.step is None:
+            return DONE
+        track, mode = ep.goal.track, MODE_OF_KIND[ep.step.kind]
+        if track.point is None:
+            return SEEKING
+        if mode != "pass" and not track.confirmed:
+            return CONFIRMING
+        if mode == "stop":
+            ego, g = obs.snapshot.ego, self._track_goal(obs, ep)
+            if (ego.speed_mps <= self.cfg.settle_mps and abs(g[1]) <= self.cfg.settle_lateral_m
+                    and math.hypot(g[0] - ego.centre_offset_m, g[1]) <= self.cfg.settle_radius_m):
+                return SETTLING
+        return TRACKING
+
+    # -- what each state plans ---------------------------------------------------------------------
+    def _seeking(self, obs: Observation, ep: _Episode) -> Plan:
+        return self._plan(obs, self._lane_ahead(obs, self.cfg.search_ahead_m), "pass", kind=ep.step.kind)
+
+    def _confirming(self, obs: Observation, ep: _Episode) -> Plan:
+        return self._plan(obs, self._lane_ahead(obs, self.cfg.approach_ahead_m), "slow", self.cfg.approach_mps,
+                          ep.step.kind)
+
+    def _tracking(self, obs: Observation, ep: _Episode) -> Plan:
+        mode, goal_ego = MODE_OF_KIND[ep.step.kind], self._track_goal(obs, ep)
+        if mode == "pass" and goal_ego[0] < obs.snapshot.ego.centre_offset_m + self.cfg.passed_margin_m:
+            goal_ego = self._lane_ahead(obs, self.cfg.search_ahead_m)  # passed, the turn still ahead: follow the lane
+        return self._plan(obs, goal_ego, mode, kind=ep.step.kind)
+
+    def _settling(self, obs: Observation, ep: _Episode) -> Plan:
+        return self._hold(obs)
+
+    def _done(self, obs: Observation, ep: _Episode) -> Plan:
+        if ep.refusal or ep.steps[-1].mode == "stop":
+            return self._hold(obs)  # a refused command is not driven; a final stop is held, not driven away from
+        return self._plan(obs, self._lane_ahead(obs, self.cfg.cruise_ahead_m), "pass")
+
+    # -- perception and progress -----------------------------------------------------------------
     @torch.no_grad()
-    def _predict(self, obs: Observation, ep: _Episode, step: AtomicCommand, mode: str) -> None:
+    def _predict(self, obs: Observation, ep: _Episode, step: AtomicCommand) -> None:
+        mode = MODE_OF_KIND[step.kind]
         ego = obs.snapshot.ego
-        track = ep.track
-        if track.point is not None:
-            dist = float(np.hypot(*geo.world_to_local([track.point], _pose(ego))[0]))
-            if (mode == "pass" and track.updates >= self.cfg.lane_goal_updates) or (
-                    dist < self.cfg.freeze_within_m and (mode == "pass" or track.confirmed)):
-                track.frozen = True
-        if track.frozen:
+        if ep.goal.freeze_if_near(ego, mode):
             return
         w, h = self.net_cfg.width_px, self.net_cfg.height_px
         batch = model_inputs(obs, decode_frame(obs), w, h)
@@ -436,66 +547,35 @@ class LeGoDriveAgent:
                                           self.cfg.park_gap_m)
             seen = seen and behind is not None
             goal = behind if behind is not None else goal
-        rng = float(np.hypot(*goal))
-        weight = conf * (self.cfg.weight_range_m / max(rng, self.cfg.range_floor_m)) ** 4 if seen else 0.0
-        if weight > 0 and rng < self.cfg.freeze_within_m and track.point is not None and (mode == "pass" or track.confirmed):
-            track.frozen, weight = True, 0.0  # nearer, the prediction is pulled forward: keep the goal found from further off
-        if weight > 0 and plausible(step.kind, goal, self.cfg):
-            world = geo.local_to_world([goal], _pose(ego))[0]
-            if mode == "pass":
-                track.update(world, weight, self.cfg.fade)
-            else:
-                track.observe(world, weight, np.array([ego.x_m, ego.y_m]), self.cfg)
+        ep.goal.add(goal, conf, seen, step.kind, mode, ego)
         scale = obs.camera.width_px / w
-        self.last_prediction = {"step": obs.step, "step_index": ep.step_i, "text": text,
+        self.last_prediction = {"step": obs.step, "step_index": ep.progress.index, "text": text,
                                 "pixel": (px[0].double().numpy() * scale).round(2).tolist(),
                                 "confidence": round(conf, 3), "goal_ego": goal.round(3).tolist(),
-                                "confirmed": bool(track.confirmed or mode == "pass"),
+                                "confirmed": bool(ep.goal.track.confirmed or mode == "pass"),
                                 "mask": (prob > self.net_cfg.mask_threshold).numpy().astype(np.uint8)}
         if self.keep_predictions:
             self.predictions.append(self.last_prediction)
 
-    def _advance(self, obs: Observation, ep: _Episode, mode: str) -> None:
+    def _advance(self, obs: Observation, ep: _Episode) -> None:
         """The agent's own judgement of whether the current step is done."""
-        ego = obs.snapshot.ego
-        # remembered from the step's first observation on, before its goal is confirmed too: a turn
-        # whose junction is crossed while the goal is still being found has still been made
-        ep.through_junction = ep.through_junction or ego.lane_id.startswith(":")
-        if not ep.step_lane and not ego.lane_id.startswith(":"):
-            ep.step_lane = ego.lane_id
-        ep.changed_lane = ep.changed_lane or (ego.lane_id != ep.step_lane and
-                                              ego.lane_id.rsplit("_", 1)[0] == ep.step_lane.rsplit("_", 1)[0])
-        if ep.track.point is None or ep.step_i >= len(ep.steps) or (mode != "pass" and not ep.track.confirmed):
+        ego, prog, track = obs.snapshot.ego, ep.progress, ep.goal.track
+        prog.note(ego)
+        mode = MODE_OF_KIND[ep.step.kind]
+        if track.point is None or (mode != "pass" and not track.confirmed):
             return
-        g = self._track_goal(obs, ep)
-        c_off = ego.centre_offset_m
-        done = False
-        if mode == "stop":
-            near = math.hypot(g[0] - c_off, g[1]) <= self.cfg.stop_radius_m
-            if near and ego.speed_mps < self.cfg.stopped_mps:
-                ep.stopped_since_s = ep.stopped_since_s if ep.stopped_since_s is not None else obs.sim_time_s
-                done = obs.sim_time_s - ep.stopped_since_s >= self.cfg.stop_hold_s
-            else:
-                ep.stopped_since_s = None
-        else:  # the body centre has passed the goal (for a turn: beyond the junction it turns at)
-            done = g[0] < c_off and (ep.through_junction or ep.steps[ep.step_i].kind not in TURN_OF_KIND)
-        if done and ep.step_i < len(ep.steps) - 1:
-            ep.step_i += 1
-            ep.track = GoalTrack()
-            ep.stopped_since_s = None
-            ep.through_junction = False
-            ep.step_lane = "" if ego.lane_id.startswith(":") else ego.lane_id
-            ep.changed_lane = False
-        elif done:
-            ep.step_i = len(ep.steps)
+        if prog.done(obs, self._track_goal(obs, ep), mode, ep.step.kind, self.cfg):
+            prog.next(ego)
+            if not prog.finished:
+                ep.goal = GoalEstimator(self.cfg)
 
     def _track_goal(self, obs: Observation, ep: _Episode) -> np.ndarray:
         """The current step's goal in the ego frame; a lane or turn goal on the lane its words name."""
-        g = geo.world_to_local([ep.track.point], _pose(obs.snapshot.ego))[0]
-        kind = ep.steps[ep.step_i].kind
+        g = geo.world_to_local([ep.goal.track.point], _pose(obs.snapshot.ego))[0]
+        kind = ep.step.kind
         if self.cfg.lane_snap_m > 0 and MODE_OF_KIND[kind] == "pass":
-            g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.through_junction, changed=ep.changed_lane,
-                             bend_rad=self.cfg.turn_bend_rad)
+            g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.progress.through_junction,
+                             changed=ep.progress.changed_lane, bend_rad=self.cfg.turn_bend_rad)
         return g
 
     def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str, slow_mps: float | None = None,
@@ -507,9 +587,9 @@ class LeGoDriveAgent:
         (sg,), _ = fr.to_frenet([tuple(goal_ego)])
         heading = float(fr.heading([sg])[0])
         slow = self.cfg.slow_mps if slow_mps is None else slow_mps
-        hint = GoalHint(float(goal_ego[0]), float(goal_ego[1]), heading, mode, slow if mode == "slow" else 0.0,
-                        np.zeros((0, 2)))
-        return self.planner(replace(obs, goal_hint=hint, atomic_command=kind))
+        target = GoalHint(float(goal_ego[0]), float(goal_ego[1]), heading, mode, slow if mode == "slow" else 0.0,
+                          np.zeros((0, 2)))
+        return replace(self.planner.plan(obs.snapshot, target, kind), run_id=obs.run_id, step=obs.step)
 
     @staticmethod
     def _lane_ahead(obs: Observation, ahead_m: float) -> np.ndarray:
@@ -522,14 +602,14 @@ class LeGoDriveAgent:
     def _hold(self, obs: Observation) -> Plan:
         """Stand still (brake to a stop on the lane): for a refused command, or after the last stop."""
         v0 = obs.snapshot.ego.speed_mps
-        t = np.linspace(0.0, self.cfg.hold_horizon_s, int(round(self.cfg.hold_horizon_s / 0.1)) + 1)
+        t = np.linspace(0.0, self.cfg.hold_horizon_s, int(round(self.cfg.hold_horizon_s / self.cfg.hold_step_s)) + 1)
         v = np.maximum(v0 - self.cfg.hold_decel_mps2 * t, 0.0)
         s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
         line = obs.snapshot.ego_lane
         fr = FrenetFrame(line.centre, float(line.s_m[0]))
         (s0,), (d0,) = fr.to_frenet([(0.0, 0.0)])
         xy, _ = fr.to_cartesian(s0 + s, np.full_like(s, d0))
-        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), v, 0.0, 0.0, True)
+        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), v, 0.0, 0.0, True, method="hold")
 
     def prediction_json(self) -> list[dict]:
         return [{k: v for k, v in p.items() if k != "mask"} for p in self.predictions]

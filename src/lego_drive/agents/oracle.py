@@ -7,14 +7,15 @@ the gap to the vehicle ahead and red lights, integrated forward in time over 6 s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lego_protocol.messages import Observation, Plan
+from lego_protocol.messages import PLAN_HORIZON_S, GoalHint, Observation, Plan
+from lego_protocol.snapshot import Snapshot
 from lego_drive.frenet import FrenetFrame, eval_quintic, quintic
 
-HORIZON_S = 6.0
+HORIZON_S = PLAN_HORIZON_S
 DT_S = 0.1
 
 
@@ -69,10 +70,11 @@ class OracleAgent:
     def __call__(self, obs: Observation) -> Plan:
         if obs.goal_hint is None:
             raise ValueError("the oracle agent needs a goal hint in the observation")
-        return self.plan(obs)
+        return replace(self.plan(obs.snapshot, obs.goal_hint), run_id=obs.run_id, step=obs.step)
 
-    def plan(self, obs: Observation) -> Plan:
-        cfg, snap, g = self.cfg, obs.snapshot, obs.goal_hint
+    def plan(self, snap: Snapshot, g: GoalHint) -> Plan:
+        """The rules' plan from `snap` to the target `g` (ego frame); its run id and step are the caller's."""
+        cfg = self.cfg
         ego = snap.ego
         line = snap.ego_lane
         fr = FrenetFrame(line.centre, float(line.s_m[0]))
@@ -109,7 +111,7 @@ class OracleAgent:
             vmax = np.minimum(vmax, np.sqrt(g.speed_limit_mps**2 + 2 * cfg.decel_mps2 *
                                             np.maximum(zone - s_grid, 0.0)))
             vmax[(s_grid >= zone) & (s_grid <= sg + cfg.slow_zone_after_m)] = min(g.speed_limit_mps, cfg.cruise_mps)
-        vmax = np.minimum(vmax, self._leader_cap(obs, fr, s_grid, d_grid, s0, front))
+        vmax = np.minimum(vmax, self._leader_cap(snap, fr, s_grid, d_grid, s0, front))
         for tl in snap.traffic_lights:
             stop_at = s0 + tl.distance_m - cfg.stop_line_margin_m  # rear axle moves as the bumper does
             if tl.state == "r" or (tl.state == "y" and tl.distance_m > v0**2 / (2 * cfg.amber_decel_mps2)):
@@ -119,7 +121,7 @@ class OracleAgent:
         d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
         xy, _ = fr.to_cartesian(s, d)
         for _ in range(2):  # yield to crossing and oncoming traffic the plan would meet
-            s_conflict = self._first_conflict(obs, t, s, xy)
+            s_conflict = self._first_conflict(snap, t, s, xy)
             if s_conflict is None:
                 break
             stop_at = s_conflict - front - cfg.yield_margin_m
@@ -130,8 +132,8 @@ class OracleAgent:
             t, s, v = self._integrate(s0, v0, s_grid, vmax)
             d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
             xy, _ = fr.to_cartesian(s, d)
-        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
-                    bool(stops and v[-1] < cfg.stopped_mps), agent=self.name)
+        return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
+                    bool(stops and v[-1] < cfg.stopped_mps), agent=self.name, method="rules")
 
     def _integrate(self, s0: float, v0: float, s_grid, vmax):
         """Speeds and positions over the horizon: accelerate up to the cap, never brake harder than
@@ -148,9 +150,9 @@ class OracleAgent:
             s[i] = s[i - 1] + 0.5 * (v[i - 1] + vi) * DT_S
         return t, s, v
 
-    def _first_conflict(self, obs, t, s, xy) -> float | None:
+    def _first_conflict(self, snap: Snapshot, t, s, xy) -> float | None:
         """Path position of the first predicted overlap with a moving vehicle ahead or crossing."""
-        ego = obs.snapshot.ego
+        ego = snap.ego
         head = np.arctan2(np.gradient(xy[:, 1]), np.gradient(xy[:, 0]) + 1e-9)
         fwd = np.stack([np.cos(head), np.sin(head)], axis=1)
         c = xy + ego.centre_offset_m * fwd
@@ -158,7 +160,7 @@ class OracleAgent:
         ego_pts = np.stack([c + q * fwd, c - q * fwd], axis=1)  # (T, 2, 2)
         r_ego = float(np.hypot(q, ego.width_m / 2)) + self.cfg.yield_clearance_m
         best = None
-        for ob in obs.snapshot.obstacles:
+        for ob in snap.obstacles:
             speed = math.hypot(ob.vx_mps, ob.vy_mps)
             if speed < self.cfg.moving_mps or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
                 continue  # parked, or coming up from behind: braking for it only invites a rear-end
@@ -178,10 +180,10 @@ class OracleAgent:
         u = np.asarray(u, float)
         return np.where(u < start, d0, eval_quintic(coeff, u - start, length))
 
-    def _leader_cap(self, obs, fr: FrenetFrame, s_grid, d_grid, s0, front) -> np.ndarray:
-        cfg, ego = self.cfg, obs.snapshot.ego
+    def _leader_cap(self, snap: Snapshot, fr: FrenetFrame, s_grid, d_grid, s0, front) -> np.ndarray:
+        cfg, ego = self.cfg, snap.ego
         cap = np.full_like(s_grid, np.inf)
-        for ob in obs.snapshot.obstacles:
+        for ob in snap.obstacles:
             (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
             if so <= s0 + cfg.ahead_min_m:
                 continue

@@ -5,6 +5,12 @@ oracle's longitudinal reasoning — the stop at the goal, the gap to the vehicle
 lights, yielding — the role LeGo-Drive gives its NeuralPlanner. The trajectory itself is the
 optimizer's: minimum jerk under speed, acceleration, curvature, lane and collision
 constraints with the 5 nearest obstacles, in the Frenet frame of the ego lane.
+
+`plan(snapshot, target, kind)` picks one of four ways, and the Plan says which (`Plan.method`):
+"braking" (a stop within braking distance at walking pace: the oracle's own profile),
+"two_piece" (a lane change due 2-4.5 s ahead: the plain optimizer over that shorter horizon,
+then the goal's lane), and otherwise "neural" (the NeuralPlanner given, as the learned agent
+gives its own) or "optimizer" (the plain optimizer).
 """
 from __future__ import annotations
 
@@ -14,12 +20,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
-from lego_protocol.messages import Observation, Plan
+from lego_protocol.messages import GoalHint, Observation, Plan
+from lego_protocol.snapshot import Snapshot
 from lego_drive.agents.oracle import OracleAgent, OracleConfig
 from lego_drive.frenet import FrenetFrame
 from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptimizer
 
-from lego_drive.model import A_MAX_MPS2, KAPPA_MAX, V_MAX_MPS
+from lego_drive.model import A_MAX_MPS2, KAPPA_MAX, LANE_MARGIN_M, V_MAX_MPS
 
 
 @dataclass(frozen=True)
@@ -40,7 +47,7 @@ class PlannerAgentConfig:
     settle_mps: float = 2.0
     settle_m: float = 4.0
     comfort_decel_mps2: float = 2.0
-    lane_margin_m: float = 0.3  # kept between the car's side and the road's bounds
+    lane_margin_m: float = LANE_MARGIN_M  # kept between the car's side and the road's bounds
     # a lane change whose goal is this far to the side and this many seconds into the plan is
     # optimized over that shorter horizon to end at its goal (the 6 s minimum-jerk move passed such
     # goals 2.2-2.5 m short); horizons are rounded to this step, so each optimizer is built once
@@ -67,13 +74,12 @@ class PlannerAgent:
         self.wants_frames = wants_frames
         self.last_violation = 0.0
 
-    def _lane_change_due(self, obs: Observation, fr: FrenetFrame, ref: Plan, s0: float, d0: float,
+    def _lane_change_due(self, g: GoalHint, kind: str, fr: FrenetFrame, ref: Plan, s0: float, d0: float,
                          sf: float) -> tuple[float, float, float, float] | None:
         """(seconds, s, d, speed) at the goal of a lane change that this plan reaches well before
         its horizon, else None. The optimizer's lateral move is minimum-jerk over its whole
         horizon: at cruise speed a change due 35 m ahead is half done when the car passes its goal."""
-        g = obs.goal_hint
-        if g is None or g.mode != "pass" or obs.atomic_command.split(":")[0] not in ("lane_left", "lane_right"):
+        if g.mode != "pass" or kind.split(":")[0] not in ("lane_left", "lane_right"):
             return None
         (sg,), (dg,) = fr.to_frenet([(g.x_m, g.y_m)])
         (lat_lo, lat_hi), (t_lo, t_hi) = self.cfg.lane_change_lateral_m, self.cfg.lane_change_due_s
@@ -98,7 +104,7 @@ class PlannerAgent:
         return (sol.t.double().numpy(), sol.x[0].double().numpy(), sol.y[0].double().numpy(),
                 np.maximum(sol.speed[0].double().numpy(), 0.0))
 
-    def _two_piece(self, obs, fr, init, obst, mask, lane, v0, due) -> Plan:
+    def _two_piece(self, g: GoalHint, fr, init, obst, mask, lane, v0, due) -> Plan:
         """The lane change optimized to end at its goal, then the goal's lane followed to 6 s."""
         t_g, sg, dg, vg = due
         opt = self._short.get(t_g)
@@ -111,20 +117,26 @@ class PlannerAgent:
         t = np.concatenate([t1, t2])
         xy, _ = fr.to_cartesian(np.concatenate([s1, s2]), np.concatenate([d1, np.full_like(s2, dg)]))
         speed = np.concatenate([v1, np.full_like(t2, vg)])
-        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(obs.goal_hint.x_m),
-                    float(obs.goal_hint.y_m), False, agent=self.name)
+        return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(g.x_m), float(g.y_m), False,
+                    agent=self.name, method="two_piece")
 
     def __call__(self, obs: Observation) -> Plan:
         if obs.goal_hint is None:
             raise ValueError("the planner agent needs a goal hint in the observation (or a goal network)")
-        ref = self.oracle.plan(obs)  # the terminal state comes from here
-        snap = obs.snapshot
+        plan = self.plan(obs.snapshot, obs.goal_hint, obs.atomic_command)
+        return replace(plan, run_id=obs.run_id, step=obs.step)
+
+    def plan(self, snap: Snapshot, target: GoalHint, kind: str = "") -> Plan:
+        """A plan from `snap` to `target` (ego frame: the goal hint, or a goal network's goal) for a
+        step of `kind` (`lane_left`, ...: lane changes are planned differently; "" if unknown). Its
+        run id and step are the caller's to fill in."""
+        ref = self.oracle.plan(snap, target)  # the terminal state comes from here
         v0 = snap.ego.speed_mps
         cfg = self.cfg
         brake_m = max(cfg.settle_m if v0 <= cfg.settle_mps else 0.0, v0 ** 2 / (2 * cfg.comfort_decel_mps2))
         if ref.stops and float(np.hypot(np.diff(ref.x_m), np.diff(ref.y_m)).sum()) <= brake_m:
             self.last_violation = 0.0
-            return replace(ref, agent=self.name)
+            return replace(ref, agent=self.name, method="braking")
         line = snap.ego_lane
         fr = FrenetFrame(line.centre, float(line.s_m[0]))
         # initial state: the rear axle at the ego-frame origin, heading +x
@@ -146,10 +158,10 @@ class PlannerAgent:
             mask[k] = 1.0
         half_w = snap.ego.width_m / 2 + cfg.lane_margin_m
         lane = [min(snap.road_right_m, d0 - half_w, df - half_w), max(snap.road_left_m, d0 + half_w, df + half_w)]
-        early = self._lane_change_due(obs, fr, ref, s0, d0, sf)
+        early = self._lane_change_due(target, kind, fr, ref, s0, d0, sf)
         if early is not None:
-            return self._two_piece(obs, fr, init, obst, mask, lane, v0, early)
+            return self._two_piece(target, fr, init, obst, mask, lane, v0, early)
         t, s, d, speed = self._solve(self.planner or self.opt, init, term, obst, mask, lane, v0)
         xy, _ = fr.to_cartesian(s, d)
-        return Plan(obs.run_id, obs.step, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(obs.goal_hint.x_m),
-                    float(obs.goal_hint.y_m), bool(ref.stops), agent=self.name)
+        return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(target.x_m), float(target.y_m),
+                    bool(ref.stops), agent=self.name, method="neural" if self.planner is not None else "optimizer")

@@ -31,6 +31,8 @@ import numpy as np
 import torch
 
 from lego_drive.planner.basis import bernstein
+from lego_protocol.ego import EGO_BODY
+from lego_protocol.messages import PLAN_HORIZON_S
 
 V0_SQ = 1.0  # (m/s)^2: the speed floor of the curvature bound
 
@@ -40,7 +42,7 @@ class OptimizerConfig:
     """Defaults from a sweep on the seeded scene set (see docs/planner.md)."""
 
     order: int = 10
-    horizon_s: float = 6.0
+    horizon_s: float = PLAN_HORIZON_S
     n_samples: int = 100
     iterations: int = 50
     rho_obstacle: float = 20.0
@@ -49,8 +51,8 @@ class OptimizerConfig:
     rho_lane: float = 20.0
     jerk_weight: float = 1.0
     partial_indices: tuple[int, ...] = ()  # coefficients of xi = (c_x, c_y) fixed by A~ xi = xi~
-    ego_length_m: float = 4.6
-    ego_width_m: float = 1.9
+    ego_length_m: float = EGO_BODY.length_m
+    ego_width_m: float = EGO_BODY.width_m
     obstacle_margin_m: float = 0.3
     collision_projection: str = "nearest"  # or "polar": Shrestha et al.'s radial projection
     projection_newton_steps: int = 3  # for "nearest": Newton steps on the ellipse's boundary

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from lego_drive.planner.optimizer import OptimizerConfig, PlanningProblem
+from lego_protocol.messages import PLAN_HORIZON_S
 
 LANE_W = 3.5
 KINDS = ("lane_change", "stop", "keep")
@@ -60,7 +61,7 @@ def _quintic(t: np.ndarray, T: float, p0: float, v0: float, p1: float, v1: float
     return h00 * p0 + h10 * T * v0 + h01 * p1 + h11 * T * v1
 
 
-def random_scenes(n: int, seed: int = 0, k_slots: int = 5, horizon_s: float = 6.0,
+def random_scenes(n: int, seed: int = 0, k_slots: int = 5, horizon_s: float = PLAN_HORIZON_S,
                   dtype=torch.float64, config: OptimizerConfig = OptimizerConfig()
                   ) -> tuple[PlanningProblem, list[str]]:
     rng = np.random.default_rng(seed)

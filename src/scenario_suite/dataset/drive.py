@@ -15,7 +15,8 @@ import numpy as np
 from cosim import labels as L
 from cosim.annotate import EgoOnMap, Goal, ego_at_goal, ground
 from lego_protocol.commands import AtomicCommand, CommandError
-from cosim.episode import EpisodeConfig, TownAssets, run_episode, tl_states
+from cosim.closed_loop import run_episode
+from cosim.episode import EpisodeConfig, TownAssets
 from cosim.scene import DrivableArea
 from cosim.transport import InProcTransport
 from lego_drive.agents.oracle import OracleAgent
@@ -23,6 +24,7 @@ from lego_drive.data.grammar import phrase
 from lego_drive.data.projection import camera_from_dict, camera_to_dict, goal_mask, goal_pixel, ground_polygon_pixels
 from lego_drive.data.records import SCHEMA_VERSION
 from lego_protocol import geometry as geo
+from lego_protocol.messages import PLAN_HORIZON_S
 
 # What the expert is asked to do on a drive (it shapes the scene: parked bikes, bus stops, turns).
 DRIVE_COMMANDS = ("Keep the lane", "Switch to the left lane", "Switch to the right lane",
@@ -57,7 +59,7 @@ class LabelRules:
     max_distance_m: float = 60.0  # beyond this a goal region is a sliver on the horizon
     min_mask_frac: float = 0.0006  # of the frame's pixels (184 px at 640x480)
     min_visible_share: float = 0.5  # of the mask not hidden behind vehicles, shelters or buildings
-    horizon_s: float = 6.0  # the planner's horizon: the goal is reachable at the legal speed
+    horizon_s: float = PLAN_HORIZON_S  # the planner's horizon: the goal is reachable at the legal speed
     max_stop_decel_mps2: float = 3.0  # a stop goal must be reachable without braking harder
     # type I goals are the rarest (a landmark in view), lane goals are almost always there:
     # types II and III are each kept with this probability, so that no type falls under 20 %
@@ -283,7 +285,7 @@ class Recorder:
         # labels are drawn through the camera exactly as stored (rounded), so they redraw identically
         cam = camera_from_dict(camera_to_dict(renderer.cam))
         vehicles = world.vehicles()
-        frame = renderer.render(pose, vehicles, tl_states(world), frame_index=world.step_index, with_labels=True)
+        frame = renderer.render(pose, vehicles, world.tl_states(), frame_index=world.step_index, with_labels=True)
         cands = self._candidates(world, pose, cam, frame.labels, vehicles)
         chosen = self._choose(cands, vehicles)
         if not chosen:
@@ -355,10 +357,10 @@ def record_drive(spec: DriveSpec, assets: TownAssets, rules: LabelRules = LabelR
         result = run_episode(cfg, InProcTransport(OracleAgent()), assets, on_step=rec, agent_name="oracle")
         for k, v in rec.stats.items():
             stats_total[k] = stats_total.get(k, 0) + v
-        if result["termination"] == "step_ungroundable" and not result["sim_seconds"]:
+        if result.termination == "step_ungroundable" and not result.sim_seconds:
             continue  # this town cannot set up that command: the next one
-        out.command, out.termination = command, result["termination"]
-        out.kept = result["termination"] not in ("collision", "error", "agent_timeout") and not result["offroad"]
+        out.command, out.termination = command, result.termination
+        out.kept = result.termination not in ("collision", "error", "agent_timeout") and not result.offroad
         out.frames = rec.frames if out.kept else []
         break
     out.stats = stats_total

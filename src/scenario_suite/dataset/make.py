@@ -24,11 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.looks import LOOK_NAMES
 from lego_drive.data.records import INDEX_FILE, MANIFEST_FILE, PAPER_TYPES, REQUEST_FILE, SCHEMA_VERSION, SPLITS
 from scenario_suite.dataset.drive import DriveSpec, LabelRules, record_drive
 from scenario_suite.names import check_names
+from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
 
-DENSITIES = ("empty", "light", "medium", "dense")
+DENSITIES = tuple(DENSITIES_VEH_PER_LANE_KM)
 SPLIT_CODE = {"train": 0, "val": 1}
 
 
@@ -45,7 +47,7 @@ class DatasetRequest:
     height_px: int = 480
     towns: tuple[str, ...] = ("grid", "arterial", "highway", "suburb", "village", "downtown")
     traffic: tuple[str, ...] = DENSITIES
-    looks: tuple[str, ...] = ("day", "dusk", "night", "fog", "rain")
+    looks: tuple[str, ...] = tuple(LOOK_NAMES)
     net: str = ""  # a user's net instead of the towns (towns then holds its one name)
     additional: tuple[str, ...] = ()
 
