@@ -205,6 +205,18 @@ def _goal_dict(goal) -> dict:
             "lane": goal.lane_id, "landmark": goal.landmark_id}
 
 
+def _with_video(on_step, vid, ep: Episode):
+    """`on_step`, then a video frame of the step (with the plan in effect), if there is a video."""
+    if vid is None:
+        return on_step
+
+    def stepped(w, rend, g):
+        if on_step is not None:
+            on_step(w, rend, g)
+        vid.add(w, rend, g, ep.trace.plans[-1] if ep.trace.plans else None)
+    return stepped
+
+
 def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets | None = None,
                 out_dir: Path | None = None, on_observation=None, agent_name: str = "",
                 transport_name: str = "", on_step=None, pictures: str = "all", video: bool = False) -> EpisodeResult:
@@ -233,18 +245,12 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
             raise _Ungroundable(str(e)) from None
         r.spawn = {"lane": ep.spawn_lane, "pos_m": round(ep.spawn_pos_m, 3)}
         r.goal = _goal_dict(ep.goal)
-        stepped = on_step
         if video and out_dir is not None:
             from cosim.video import EpisodeVideo
 
             vid = EpisodeVideo(Path(out_dir) / "episode.mp4", assets.netmap, ep.world.ego_centre(), ep.goal.region)
-
-            def stepped(w, rend, g):
-                if on_step is not None:
-                    on_step(w, rend, g)
-                vid.add(w, rend, g, ep.trace.plans[-1] if ep.trace.plans else None)
         loop0 = time.perf_counter()
-        runner = EpisodeRunner(ep, transport, on_observation, stepped)
+        runner = EpisodeRunner(ep, transport, on_observation, _with_video(on_step, vid, ep))
         runner.fill(r, runner.run())
         r.loop_wall_seconds = round(time.perf_counter() - loop0, 4)
     except _Ungroundable as e:

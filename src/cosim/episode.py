@@ -133,11 +133,6 @@ def seed_streams(seed: int) -> dict[str, np.random.Generator]:
     return {name: np.random.default_rng(c) for name, c in zip(SEED_STREAMS, children)}
 
 
-def seed_streams(seed: int) -> dict[str, np.random.Generator]:
-    children = np.random.SeedSequence(seed).spawn(len(SEED_STREAMS))
-    return {name: np.random.default_rng(c) for name, c in zip(SEED_STREAMS, children)}
-
-
 def episode_steps(cfg: EpisodeConfig) -> list[AtomicCommand]:
     """The steps success is judged against: `cfg.steps`, or those of the command's own phrasings."""
     if cfg.steps:
@@ -249,7 +244,7 @@ class Episode:
         rng = seed_streams(cfg.seed)
         scen = scenario or plan_steps(assets.scene, steps, rng["scenario"])
         trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], cfg.warmup_s + cfg.max_sim_s + 10.0)
-        world = World(assets.town, assets.scene, workdir=workdir, obstacles=assets.render_cache.obstacles())
+        world = World(assets.town, assets.scene, workdir=workdir)
         try:
             world.start(routes_xml(assets.netmap, trips, scen.parked), int(rng["sumo"].integers(2**31 - 1)))
             world.warmup(cfg.warmup_s)

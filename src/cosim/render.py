@@ -15,10 +15,12 @@ import cv2
 import numpy as np
 
 from cosim import labels as L
-from lego_protocol.camera import CameraModel
+from cosim.lighting import BOX_GAIN, GROUND_GAIN, fog_weight, headlight_beam
 from cosim.looks import Look, get_look
-from cosim.scene import POI_SIZES, StaticScene
+from cosim.scene import StaticScene
+from cosim.solids import Box, box_corners3d, vehicle_boxes
 from lego_protocol import geometry as geo
+from lego_protocol.camera import CameraModel
 
 NEAR_M = 0.5
 FAR_M = 300.0  # ground beyond this is within a couple of pixels of the horizon
@@ -28,46 +30,6 @@ LIGHT_SCALE = 60.0  # headlight gain stored as uint8 gain * LIGHT_SCALE
 SHIFT = 2
 SCALE = 1 << SHIFT
 SUN = np.array([0.45, 0.30, 0.84]) / np.linalg.norm([0.45, 0.30, 0.84])
-VEHICLE_COLOURS = {"car": [(40, 40, 170), (150, 150, 150), (160, 90, 30), (30, 30, 30), (210, 210, 210),
-                           (40, 120, 200)],
-                   "van": [(225, 225, 225)], "bus": [(150, 80, 20)], "bike": [(40, 140, 40)]}
-POI_STYLE = {  # kind: (body colour, roof/accent colour)
-    "food_stall": ((40, 40, 200), (235, 235, 235)),
-    "gas_station": ((225, 225, 225), (30, 160, 240)),
-    "cafe": ((70, 110, 160), (190, 220, 235)),
-}
-
-
-@dataclass
-class Box:
-    centre: np.ndarray  # (2,) world
-    z0: float
-    yaw: float
-    length: float
-    width: float
-    height: float
-    colour: tuple
-    label: int
-    tl: tuple | None = None  # (tl_id, link index) for traffic-light heads
-
-    def corners3d(self) -> np.ndarray:
-        return _box_corners3d(self)
-
-
-_LOCAL = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
-
-
-def _box_corners3d(b: "Box") -> np.ndarray:
-    c, s = math.cos(b.yaw), math.sin(b.yaw)
-    lx, ly = _LOCAL[:, 0] * b.length, _LOCAL[:, 1] * b.width
-    x = b.centre[0] + lx * c - ly * s
-    y = b.centre[1] + lx * s + ly * c
-    out = np.empty((8, 3))
-    out[:4, 0] = out[4:, 0] = x
-    out[:4, 1] = out[4:, 1] = y
-    out[:4, 2] = b.z0
-    out[4:, 2] = b.z0 + b.height
-    return out
 
 
 # faces of a box by corner index (corners: front-left, rear-left, rear-right, front-right; +4 on top)
@@ -163,80 +125,16 @@ def _markings(scene: StaticScene):
     return white, yellow, zebra
 
 
-def _static_objects(scene: StaticScene) -> list[list[Box]]:
-    nm = scene.netmap
-    objs: list[list[Box]] = []
-    for lm in scene.landmarks:
-        if lm.kind == "bus_stop":
-            ln = nm.lanes[lm.lane_id]
-            kerb = nm.kerb_sign * np.array([-math.sin(lm.yaw_rad), math.cos(lm.yaw_rad)])
-            c = lm.centre + (ln.width_m / 2 + 1.6) * kerb
-            objs.append([Box(c, 0.0, lm.yaw_rad, 4.0, 1.4, 2.5, (170, 140, 60), L.SHELTER),
-                         Box(c + 2.6 * np.array([math.cos(lm.yaw_rad), math.sin(lm.yaw_rad)]), 0.0, lm.yaw_rad,
-                             0.25, 0.25, 3.0, (20, 180, 230), L.SHELTER)])
-        elif lm.kind in POI_STYLE:
-            body, accent = POI_STYLE[lm.kind]
-            label = L.POI_LABEL[lm.kind]
-            length, depth, height = POI_SIZES[lm.kind]
-            c, y = lm.centre, lm.yaw_rad
-            if lm.kind == "food_stall":
-                objs.append([Box(c, 0.0, y, length, depth, height * 0.75, body, label),
-                             Box(c, height * 0.75, y, length + 0.6, depth + 0.8, 0.25, accent, label)])
-            elif lm.kind == "gas_station":
-                parts = [Box(c, height - 0.8, y, length, depth, 0.8, accent, label)]
-                for sx in (-0.4, 0.4):
-                    for sy in (-0.35, 0.35):
-                        off = geo.rot(y) @ np.array([sx * length, sy * depth])
-                        parts.append(Box(c + off, 0.0, y, 0.4, 0.4, height - 0.8, body, label))
-                back = c + geo.rot(y) @ np.array([0.0, math.copysign(depth * 0.5 + 3.0, 1.0)])
-                parts.append(Box(back, 0.0, y, 8.0, 4.0, 3.0, body, label))
-                objs.append(parts)
-            else:
-                objs.append([Box(c, 0.0, y, length, depth, height, body, label),
-                             Box(c, height, y, length * 0.9, depth * 0.9, 0.6, accent, label)])
-        else:
-            pass
-    # one traffic light per controlled approach lane, at the right kerb before the stop line
-    for lane_id, links in nm.links.items():
-        tl_links = [lk for lk in links if lk.tl_id]
-        if not tl_links:
-            continue
-        ln = nm.lanes[lane_id]
-        sibs = nm.car_lanes_of_edge(ln.edge_id)
-        # a signalised bike, bus or tram lane gets no mast of its own; the car lanes' kerb-side one does
-        if lane_id not in sibs or ln.index != min(nm.lanes[s].index for s in sibs):
-            continue
-        lk = next((k for k in tl_links if k.direction == "s"), tl_links[0])
-        p, h = nm.point_on_lane(lane_id, ln.length_m - 1.0, nm.kerb_sign * (ln.width_m / 2 + 0.8))
-        objs.append([Box(p, 0.0, h, 0.18, 0.18, 3.2, (40, 40, 40), L.TRAFFIC_LIGHT),
-                     Box(p, 3.2, h, 0.35, 0.35, 0.9, (25, 25, 25), L.TRAFFIC_LIGHT, tl=(lk.tl_id, lk.tl_index))])
-    return objs
-
-
-def static_obstacles(objects: list[list[Box]]) -> tuple[list[str], np.ndarray]:
-    """What a car can hit of the static scene's `objects`: the names (bus_shelter, traffic_light,
-    cafe, ...) and ground-level footprints (M, 4, 2) of the solid parts the renderer draws (a gas
-    station's canopy is driven under; its pillars are not)."""
-    names, corners = [], []
-    for obj in objects:
-        for b in obj:
-            if b.z0 < 0.5 and b.height >= 0.5:
-                names.append(L.NAMES.get(b.label, "static"))
-                corners.append(geo.box_corners(b.centre[0], b.centre[1], b.yaw, b.length, b.width))
-    return names, np.array(corners).reshape(-1, 4, 2)
-
-
 class RenderCache:
-    """What every Renderer of one scene shares: the look-independent geometry (road, markings,
-    bays, static objects, packed for culling) and the background of each (look, camera). Built on
-    first use and kept with the town's assets, so an episode's renderer costs almost nothing to
-    make: the geometry was 0.12 s and the background 0.05 s of each episode's start on the grid."""
+    """What every Renderer of one scene shares: the look-independent ground geometry (road,
+    markings, bays, packed for culling) and the background of each (look, camera). Built on first
+    use and kept with the town's assets, so an episode's renderer costs almost nothing to make:
+    the geometry was 0.12 s and the background 0.05 s of each episode's start on the grid. (The
+    solid objects are the scene's own: `StaticScene.solids`.)"""
 
     def __init__(self, scene: StaticScene):
         self.scene = scene
         self._packs: dict | None = None
-        self._static: list | None = None
-        self._obstacles: tuple | None = None
         self._backgrounds: dict = {}
 
     def packs(self) -> dict:
@@ -251,23 +149,11 @@ class RenderCache:
                            "zebra": _pack(zebra, MARKING_FAR_M)}
         return self._packs
 
-    def static_objects(self) -> list:
-        if self._static is None:
-            self._static = _static_objects(self.scene)
-        return self._static
-
-    def obstacles(self) -> tuple[list[str], np.ndarray, np.ndarray]:
-        """(names, footprints, centres) of `static_obstacles`: the world's static collision test."""
-        if self._obstacles is None:
-            names, corners = static_obstacles(self.static_objects())
-            self._obstacles = (names, corners, corners.mean(1) if len(corners) else np.zeros((0, 2)))
-        return self._obstacles
-
-    def background(self, renderer: "Renderer"):
-        cam = renderer.cam
-        key = (renderer.look.name, cam.width_px, cam.height_px, cam.K.tobytes(), cam.T_cam_from_ego.tobytes())
+    def background(self, look: Look, cam: CameraModel) -> tuple:
+        """`background(look, cam)`, computed once per look and camera."""
+        key = (look.name, cam.width_px, cam.height_px, cam.K.tobytes(), cam.T_cam_from_ego.tobytes())
         if key not in self._backgrounds:
-            self._backgrounds[key] = renderer._precompute()
+            self._backgrounds[key] = background(look, cam)
         return self._backgrounds[key]
 
 
@@ -284,6 +170,36 @@ def _pack(polys: list, far_m: float = FAR_M) -> dict:
     return {"verts": np.column_stack([verts, np.zeros(len(verts))]), "offs": offs,
             "lens": lens, "poly_of": np.repeat(np.arange(len(lens)), lens), "centres": centres, "radii": radii,
             "far": far_m}
+
+
+def background(lk: Look, cam: CameraModel) -> tuple:
+    """What the ground and sky look like from `cam` in look `lk`, before anything is drawn on them:
+    (image, labels, fog (keep, add) or None, headlight gain x LIGHT_SCALE or None), per pixel."""
+    H, W = cam.height_px, cam.width_px
+    vv, uu = np.mgrid[0:H, 0:W]
+    ground = cam.pixel_to_ground(np.column_stack([uu.ravel() + 0.5, vv.ravel() + 0.5]))
+    dist = np.hypot(ground[:, 0], ground[:, 1]).reshape(H, W)
+    is_ground = np.isfinite(dist) & (dist < FAR_M * 4)
+    t_sky = np.clip(vv / max(H * 0.5, 1), 0, 1)[..., None]
+    sky = np.array(lk.sky_top) * (1 - t_sky) + np.array(lk.sky_horizon) * t_sky
+    g_t = np.clip(np.where(is_ground, dist, 1e9) / 150.0, 0, 1)[..., None]
+    gr = np.array(lk.ground_near) * (1 - g_t) + np.array(lk.ground_far) * g_t
+    bg = np.where(is_ground[..., None], gr * np.array(lk.tint), sky)
+    labels = np.where(is_ground, L.GROUND, L.SKY).astype(np.uint8)
+    fog_w = None
+    if lk.fog_m > 0:
+        d = np.where(is_ground, dist, np.inf)
+        w = fog_weight(d, lk.fog_m)[..., None]
+        bg = bg * (1 - w) + np.array(lk.fog_colour) * w
+        keep = np.repeat(np.round((1 - w) * 255), 3, axis=2).astype(np.uint8)
+        add = np.round(np.array(lk.fog_colour) * w).astype(np.uint8)
+        fog_w = (keep, add)
+    light = None
+    if lk.headlights:
+        g = ground.reshape(H, W, 2)
+        beam = np.where(is_ground, headlight_beam(g[..., 0], g[..., 1]), 0.0)
+        light = np.repeat(np.round((1.0 + GROUND_GAIN * beam) * LIGHT_SCALE)[..., None], 3, axis=2).astype(np.uint8)
+    return np.clip(bg, 0, 255).astype(np.uint8), labels, fog_w, light
 
 
 class Renderer:
@@ -307,47 +223,15 @@ class Renderer:
             (_Layer(self._surface((30, 200, 235)), L.MARKING, aa=True, convex=True), packs["yellow"]),
             (_Layer(self._surface((240, 240, 240)), L.CROSSING, aa=True, convex=True), packs["zebra"]),
         ]
-        self._static = cache.static_objects()
+        self._static = scene.solids()
         self._static_centres = np.array([o[0].centre for o in self._static]) if self._static else np.zeros((0, 2))
-        self._background, self._bg_labels, self._fog_w, self._light = cache.background(self)
+        self._background, self._bg_labels, self._fog_w, self._light = cache.background(self.look, camera)
 
     # -- setup ----------------------------------------------------------------------------
     def _surface(self, colour) -> tuple:
         lk = self.look
         c = np.array(colour, float) * (lk.ambient + 0.5 * lk.diffuse) / 0.925 * np.array(lk.tint)
         return tuple(float(x) for x in np.clip(c, 0, 255))
-
-    def _precompute(self):
-        cam, lk = self.cam, self.look
-        H, W = cam.height_px, cam.width_px
-        vv, uu = np.mgrid[0:H, 0:W]
-        ground = cam.pixel_to_ground(np.column_stack([uu.ravel() + 0.5, vv.ravel() + 0.5]))
-        dist = np.hypot(ground[:, 0], ground[:, 1]).reshape(H, W)
-        is_ground = np.isfinite(dist) & (dist < FAR_M * 4)
-        t_sky = np.clip(vv / max(H * 0.5, 1), 0, 1)[..., None]
-        sky = np.array(lk.sky_top) * (1 - t_sky) + np.array(lk.sky_horizon) * t_sky
-        g_t = np.clip(np.where(is_ground, dist, 1e9) / 150.0, 0, 1)[..., None]
-        gr = np.array(lk.ground_near) * (1 - g_t) + np.array(lk.ground_far) * g_t
-        bg = np.where(is_ground[..., None], gr * np.array(lk.tint), sky)
-        labels = np.where(is_ground, L.GROUND, L.SKY).astype(np.uint8)
-        fog_w = None
-        if lk.fog_m > 0:
-            d = np.where(is_ground, dist, np.inf)
-            w = (1.0 - np.exp(-3.0 * d / lk.fog_m))[..., None]
-            bg = bg * (1 - w) + np.array(lk.fog_colour) * w
-            keep = np.repeat(np.round((1 - w) * 255), 3, axis=2).astype(np.uint8)
-            add = np.round(np.array(lk.fog_colour) * w).astype(np.uint8)
-            fog_w = (keep, add)
-        light = None
-        if lk.headlights:
-            g = ground.reshape(H, W, 2)
-            x, y = g[..., 0], g[..., 1]
-            with np.errstate(invalid="ignore"):
-                beam = np.exp(-((y / np.maximum(0.28 * x, 0.5)) ** 2)) * np.clip((x - 1.5) / 4.0, 0, 1) \
-                    * np.exp(-np.maximum(x - 8.0, 0) / 25.0)
-            beam = np.where(is_ground, np.nan_to_num(beam), 0.0)
-            light = np.repeat(np.round((1.0 + 3.2 * beam) * LIGHT_SCALE)[..., None], 3, axis=2).astype(np.uint8)
-        return np.clip(bg, 0, 255).astype(np.uint8), labels, fog_w, light
 
     # -- projection -----------------------------------------------------------------------
     def _world_to_cam(self, pose):
@@ -427,46 +311,19 @@ class Renderer:
         return mask
 
     # -- drawing --------------------------------------------------------------------------
-    def _vehicle_boxes(self, v, colour_pick: int) -> list[Box]:
-        cols = VEHICLE_COLOURS.get(v.cls, VEHICLE_COLOURS["car"])
-        col = cols[colour_pick % len(cols)]
-        label = L.VEHICLE_LABEL.get(v.cls, L.CAR)
-        c = np.array([v.x_m, v.y_m])
-        fwd = np.array([math.cos(v.yaw_rad), math.sin(v.yaw_rad)])
-        if v.cls == "car":
-            parts = [Box(c, 0.15, v.yaw_rad, v.length_m, v.width_m, 0.75, col, label),
-                     Box(c - 0.25 * fwd, 0.9, v.yaw_rad, v.length_m * 0.55, v.width_m * 0.85, 0.6,
-                         tuple(0.55 * np.array(col) + 20), label)]
-        elif v.cls == "bike":
-            parts = [Box(c, 0.3, v.yaw_rad, v.length_m, 0.12, 0.6, (30, 30, 30), label),
-                     Box(c, 0.9, v.yaw_rad, 0.4, 0.45, 0.75, col, label)]
-        else:
-            h = v.height_m
-            parts = [Box(c, 0.3, v.yaw_rad, v.length_m, v.width_m, h - 0.3, col, label),
-                     Box(c, h * 0.55, v.yaw_rad, v.length_m + 0.02, v.width_m + 0.02, h * 0.25,
-                         (70, 50, 40), label)]
-        if self.look.headlights and v.cls != "bike":
-            side = np.array([-fwd[1], fwd[0]]) * (v.width_m / 2 - 0.3)
-            for sgn in (-1, 1):
-                parts.append(Box(c - fwd * (v.length_m / 2) + sgn * side, 0.55, v.yaw_rad, 0.06, 0.35, 0.18,
-                                 (40, 40, 255), label))
-                parts.append(Box(c + fwd * (v.length_m / 2) + sgn * side, 0.55, v.yaw_rad, 0.06, 0.35, 0.18,
-                                 (220, 250, 255), label))
-        return parts
-
-    def _shade(self, colour, ndotl: float, dist, cam_local_x, cam_local_y, emissive: bool) -> tuple:
+    def _shade(self, colour, ndotl: float, fog: float, beam: float, emissive: bool) -> tuple:
+        """A face's colour: lit by the sun (`ndotl`) and the headlights' `beam`, then `fog`."""
         lk = self.look
         if emissive:
             k = 1.0
         else:
             k = lk.ambient + lk.diffuse * max(ndotl, 0.0)
-            if lk.headlights and cam_local_x > 1.0:
-                beam = math.exp(-(cam_local_y / max(0.3 * cam_local_x, 0.5)) ** 2) * math.exp(-max(cam_local_x - 8, 0) / 25)
-                k += 1.2 * beam
+            if lk.headlights:
+                k += BOX_GAIN * beam
         tb, tg, tr = lk.tint
         b, g, r = colour[0] * k * tb, colour[1] * k * tg, colour[2] * k * tr
         if lk.fog_m > 0:
-            f = 1.0 - math.exp(-3.0 * dist / lk.fog_m)
+            f = fog
             fb, fg, fr = lk.fog_colour
             b, g, r = b * (1 - f) + fb * f, g * (1 - f) + fg * f, r * (1 - f) + fr * f
         return (min(b, 255.0), min(g, 255.0), min(r, 255.0))
@@ -512,13 +369,13 @@ class Renderer:
         for v in vehicles:
             d = math.hypot(v.x_m - cam_xy[0], v.y_m - cam_xy[1])
             if d < OBJECT_FAR_M:
-                objs.append((d, self._vehicle_boxes(v, sum(map(ord, v.id)))))
+                objs.append((d, vehicle_boxes(v, sum(map(ord, v.id)), self.look.headlights)))
         if not objs:
             return
         objs.sort(key=lambda o: -o[0])
         boxes = [(dist, b) for dist, parts in objs for b in parts]
         # all corners of all boxes projected in one go
-        V = np.concatenate([_box_corners3d(b) for _, b in boxes])
+        V = np.concatenate([box_corners3d(b) for _, b in boxes])
         P = (V @ M.T + t).reshape(len(boxes), 8, 3)
         # frustum culling: a box wholly behind the near plane or wholly left/right of the view
         z = P[:, :, 2]
@@ -539,6 +396,9 @@ class Renderer:
             st = tl_states.get(box.tl)
             if st:
                 colour, emissive = {"r": (30, 30, 235), "y": (30, 200, 245), "g": (80, 220, 60)}[st], True
+        lk = self.look
+        beam = float(headlight_beam(lx, ly)) if lk.headlights else 0.0  # once per box: its faces share it
+        fog = float(fog_weight(dist, lk.fog_m)) if lk.fog_m > 0 else 0.0
         cy, sy = math.cos(box.yaw), math.sin(box.yaw)
         hl, hw = box.length / 2, box.width / 2
         ex, ey, ez = cam_pos[0] - box.centre[0], cam_pos[1] - box.centre[1], cam_pos[2]
@@ -556,7 +416,7 @@ class Renderer:
                     continue
             px = self._to_px(Pf)
             ndotl = nx * SUN[0] + ny * SUN[1] + nz * SUN[2]
-            cv2.fillConvexPoly(img, px, self._shade(colour, ndotl, dist, lx, ly, emissive), cv2.LINE_AA, shift=SHIFT)
+            cv2.fillConvexPoly(img, px, self._shade(colour, ndotl, fog, beam, emissive), cv2.LINE_AA, shift=SHIFT)
             if lab is not None:
                 cv2.fillConvexPoly(lab, px, box.label, cv2.LINE_8, shift=SHIFT)
 

@@ -1,20 +1,18 @@
-"""Static 3D scene of a town: landmark footprints and sizes, derived once from the `NetMap`.
+"""Static 3D scene of a town: landmark footprints and sizes, and its solid objects (shelters,
+masts, pumps, kiosks: `cosim.solids`), derived once from the `NetMap`.
 
-Shared by the world (landmarks in the Snapshot), the renderer and the annotator, so all
-three agree on where a cafe stands.
+Shared by the world (landmarks in the Snapshot, the static collision test), the renderer and the
+annotator, so all three agree on where a cafe stands and what of it a car can hit.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from cosim.solids import DEFAULT_POI_SIZE, POI_SIZES, Box, footprints, town_solids
 from lego_protocol import geometry as geo
 from sumo_scenarios.netmap import NetMap
-
-# kind: (length_m along the road, depth_m, height_m)
-POI_SIZES = {"food_stall": (3.5, 2.5, 2.6), "gas_station": (16.0, 10.0, 5.0), "cafe": (10.0, 8.0, 4.0)}
-DEFAULT_POI_SIZE = (4.0, 4.0, 3.0)
 
 
 @dataclass
@@ -33,6 +31,22 @@ class StaticScene:
     netmap: NetMap
     landmarks: list[LandmarkGeom]
     centres: np.ndarray  # (M, 2) landmark centres, for range queries
+    _solids: list | None = field(default=None, init=False, repr=False)
+    _obstacles: tuple | None = field(default=None, init=False, repr=False)
+
+    def solids(self) -> list[list[Box]]:
+        """The town's solid objects, groups of boxes (built on first use, then kept)."""
+        if self._solids is None:
+            self._solids = town_solids(self)
+        return self._solids
+
+    def obstacles(self) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """(names, ground footprints (M, 4, 2), centres (M, 2)) of what a car can hit of the solids:
+        the parts standing on the ground (a gas station's canopy is driven under; its pillars are not)."""
+        if self._obstacles is None:
+            names, corners = footprints(self.solids())
+            self._obstacles = (names, corners, corners.mean(1) if len(corners) else np.zeros((0, 2)))
+        return self._obstacles
 
     def landmarks_near(self, xy, radius_m: float) -> list[LandmarkGeom]:
         if not self.landmarks:

@@ -84,7 +84,7 @@ class EgoPose:
 
 class World:
     def __init__(self, town: Town, scene: StaticScene, ego: EgoParams = EgoParams(),
-                 workdir: Path | None = None, obstacles: tuple | None = None):
+                 workdir: Path | None = None):
         import libsumo
 
         self.sumo = libsumo
@@ -98,9 +98,6 @@ class World:
         self.route: list[str] = []
         self._lane = ""
         self._lane_pos = 0.0
-        # (names, footprints, centres) of what the ego can hit of the static scene: the town's shared
-        # ones (cosim.render.RenderCache.obstacles), or built on first use
-        self._static = obstacles
         self._vehicles: list[VehicleState] | None = None
         self._started = False
         self._tmp: tempfile.TemporaryDirectory | None = None
@@ -348,11 +345,7 @@ class World:
     def ego_static_hits(self) -> list[str]:
         """What of the static scene the ego's body overlaps (buildings, kiosks, shelters, signal masts),
         as `static:<kind>`."""
-        if self._static is None:
-            from cosim.render import RenderCache
-
-            self._static = RenderCache(self.scene).obstacles()
-        names, corners, centres = self._static
+        names, corners, centres = self.scene.obstacles()
         if not names:
             return []
         c = self.ego_centre()

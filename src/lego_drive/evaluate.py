@@ -27,7 +27,7 @@ import torch.nn.functional as F
 
 from lego_drive.data.dataset import LANE_S_M
 from lego_drive.data.projection import camera_from_dict, goal_mask, scaled_camera
-from lego_drive.model import LeGoDrive, to_cartesian, to_frenet
+from lego_drive.model import LeGoDrive, to_cartesian
 from lego_protocol import geometry as geo
 
 TYPES = ("I", "II", "III")

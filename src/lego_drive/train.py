@@ -248,6 +248,106 @@ def quick_val(model: LeGoDrive, val: SplitTensors, batch: int = 64) -> dict:
     return {"val_mask_iou": round(inter / max(union, 1.0), 4), "val_goal_px_err": round(float(torch.cat(errs).mean()), 3)}
 
 
+@dataclass
+class _Optimizers:
+    """The goal network's optimizer and schedule, and the planner's (None for a cascade)."""
+
+    goal: torch.optim.Optimizer
+    goal_sched: object
+    plan: torch.optim.Optimizer | None = None
+    plan_sched: object = None
+
+    @staticmethod
+    def build(model, cfg: TrainConfig, phases: list[str], steps_per_epoch: int) -> "_Optimizers":
+        goal = torch.optim.Adam(model.goal_net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        opts = _Optimizers(goal, _poly(goal, steps_per_epoch * sum(p != "planner" for p in phases), cfg.poly_power))
+        if model.planner is not None:
+            opts.plan = torch.optim.Adam(model.planner.parameters(), lr=cfg.planner_lr, weight_decay=cfg.weight_decay)
+            opts.plan_sched = _poly(opts.plan, steps_per_epoch * sum(p in ("planner", "joint") for p in phases),
+                                    cfg.poly_power)
+        return opts
+
+    def state(self) -> dict:
+        return {"goal_opt": self.goal.state_dict(), "goal_sched": self.goal_sched.state_dict(),
+                "plan_opt": self.plan.state_dict() if self.plan else None,
+                "plan_sched": self.plan_sched.state_dict() if self.plan_sched else None}
+
+    def load(self, ck: dict) -> None:
+        self.goal.load_state_dict(ck["goal_opt"])
+        self.goal_sched.load_state_dict(ck["goal_sched"])
+        if self.plan is not None and ck.get("plan_opt"):
+            self.plan.load_state_dict(ck["plan_opt"])
+            self.plan_sched.load_state_dict(ck["plan_sched"])
+
+
+def _train_step(model, phase: str, b: dict, e, cfg: TrainConfig, opts: _Optimizers) -> tuple[torch.Tensor, dict]:
+    """One batch of `phase` ("mask"/"goal": the goal network; "planner": the planner on frozen goals;
+    "joint": both, end to end); the loss and its parts."""
+    if phase in ("mask", "goal"):
+        o = model(b, e, plan=False)
+        loss, parts = goal_module_loss(o, b, cfg, with_goal=phase == "goal")
+        opts.goal.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.goal_net.parameters(), cfg.grad_clip)
+        opts.goal.step()
+        opts.goal_sched.step()
+    elif phase == "planner":
+        with torch.no_grad():
+            g = model(b, e, plan=False)
+        prob, _ = build_problem(b, g.goal_ego, torch.as_tensor(b["stops"]))
+        sol = model.planner(prob, gate=False)
+        loss = model.planner.opt.violation_norm(sol.coeffs, prob).mean()
+        parts = {"l_planner": float(loss.detach())}
+        opts.plan.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.planner.parameters(), cfg.grad_clip)
+        opts.plan.step()
+        opts.plan_sched.step()
+    else:  # joint
+        o = model(b, e)
+        sup, parts = goal_module_loss(o, b, cfg, with_goal=True)
+        l_goal, l_plan = planner_losses(o)
+        loss = sup + l_goal + l_plan
+        parts.update(l_goal=float(l_goal.detach()), l_planner=float(l_plan.detach()))
+        opts.goal.zero_grad()
+        opts.plan.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        opts.goal.step()
+        opts.plan.step()
+        opts.goal_sched.step()
+        opts.plan_sched.step()
+    return loss, parts
+
+
+def _resume(last: Path, model, mode: str, cfg: TrainConfig, opts: _Optimizers) -> tuple[list, int, float]:
+    """(history, first epoch to run, seconds spent) from `last` if it is this run's, else a fresh start."""
+    if not last.is_file():
+        return [], 0, 0.0
+    ck = torch.load(last, map_location="cpu", weights_only=True)
+    if ck.get("config") != json.loads(json.dumps(asdict(cfg))) or ck.get("mode") != mode:
+        return [], 0, 0.0
+    model.goal_net.load_state_dict(ck["goal_net"])
+    if model.planner is not None and ck["planner"] is not None:
+        model.planner.load_state_dict(ck["planner"])
+    opts.load(ck)
+    torch.set_rng_state(ck["rng"])
+    return ck["history"], ck["epoch"] + 1, ck["train_seconds"]
+
+
+def _initial_model(mode: str, cfg: TrainConfig, init: str | None) -> tuple[LeGoDrive, float]:
+    """The model to train, its goal network from `init`'s if given; the seconds `init` took to train."""
+    model = build_model(mode, cfg)
+    init_seconds = 0.0
+    if init:
+        src, src_ck = load_checkpoint(init)
+        model.goal_net.load_state_dict(src.goal_net.state_dict())
+        init_seconds = float(src_ck.get("total_train_seconds", src_ck.get("train_seconds", 0.0)))
+    if mode == "e2e" and cfg.e2e_px_grad_clip > 0:
+        model.planner_px_grad_max = cfg.e2e_px_grad_clip * SMOOTH_L1_PULL_PER_CELL / HEAD_STRIDE
+    return model, init_seconds
+
+
 def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = TrainConfig(), init: str | None = None,
           resume: bool = True, progress: bool = True, text_encoder=None, limit: int | None = None,
           val_limit: int | None = 400, max_epochs: int | None = None) -> dict:
@@ -270,37 +370,12 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
     tr = SplitTensors(data, "train", cfg, text_encoder, limit)
     va = SplitTensors(data, "val", cfg, text_encoder, val_limit)
     load_s = time.perf_counter() - t_load
-    model = build_model(mode, cfg)
-    init_seconds = 0.0
-    if init:
-        src, src_ck = load_checkpoint(init)
-        model.goal_net.load_state_dict(src.goal_net.state_dict())
-        init_seconds = float(src_ck.get("total_train_seconds", src_ck.get("train_seconds", 0.0)))
-    if mode == "e2e" and cfg.e2e_px_grad_clip > 0:
-        model.planner_px_grad_max = cfg.e2e_px_grad_clip * SMOOTH_L1_PULL_PER_CELL / HEAD_STRIDE
+    model, init_seconds = _initial_model(mode, cfg, init)
     phases = _epochs_plan(mode, cfg, init is not None)
     steps_per_epoch = math.ceil(len(tr) / cfg.batch)
-    goal_opt = torch.optim.Adam(model.goal_net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    goal_sched = _poly(goal_opt, steps_per_epoch * sum(p != "planner" for p in phases), cfg.poly_power)
-    plan_opt = plan_sched = None
-    if model.planner is not None:
-        plan_opt = torch.optim.Adam(model.planner.parameters(), lr=cfg.planner_lr, weight_decay=cfg.weight_decay)
-        plan_sched = _poly(plan_opt, steps_per_epoch * sum(p in ("planner", "joint") for p in phases), cfg.poly_power)
-    history, start, spent = [], 0, 0.0
+    opts = _Optimizers.build(model, cfg, phases, steps_per_epoch)
     last = out / "last.pt"
-    if resume and last.is_file():
-        ck = torch.load(last, map_location="cpu", weights_only=True)
-        if ck.get("config") == json.loads(json.dumps(asdict(cfg))) and ck.get("mode") == mode:
-            model.goal_net.load_state_dict(ck["goal_net"])
-            if model.planner is not None and ck["planner"] is not None:
-                model.planner.load_state_dict(ck["planner"])
-            goal_opt.load_state_dict(ck["goal_opt"])
-            goal_sched.load_state_dict(ck["goal_sched"])
-            if plan_opt is not None and ck.get("plan_opt"):
-                plan_opt.load_state_dict(ck["plan_opt"])
-                plan_sched.load_state_dict(ck["plan_sched"])
-            torch.set_rng_state(ck["rng"])
-            history, start, spent = ck["history"], ck["epoch"] + 1, ck["train_seconds"]
+    history, start, spent = _resume(last, model, mode, cfg, opts) if resume else ([], 0, 0.0)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -320,57 +395,19 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
         if phase == "planner":
             model.goal_net.eval()
         for k in range(steps_per_epoch):
-            idx = order[k * cfg.batch:(k + 1) * cfg.batch]
-            b, e = tr.batch(idx)
-            if phase in ("mask", "goal"):
-                o = model(b, e, plan=False)
-                loss, parts = goal_module_loss(o, b, cfg, with_goal=phase == "goal")
-                goal_opt.zero_grad()
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(model.goal_net.parameters(), cfg.grad_clip)
-                goal_opt.step()
-                goal_sched.step()
-            elif phase == "planner":
-                with torch.no_grad():
-                    g = model(b, e, plan=False)
-                prob, _ = build_problem(b, g.goal_ego, torch.as_tensor(b["stops"]))
-                sol = model.planner(prob, gate=False)
-                loss = model.planner.opt.violation_norm(sol.coeffs, prob).mean()
-                parts = {"l_planner": float(loss.detach())}
-                plan_opt.zero_grad()
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(model.planner.parameters(), cfg.grad_clip)
-                plan_opt.step()
-                plan_sched.step()
-            else:  # joint
-                o = model(b, e)
-                sup, parts = goal_module_loss(o, b, cfg, with_goal=True)
-                l_goal, l_plan = planner_losses(o)
-                loss = sup + l_goal + l_plan
-                parts.update(l_goal=float(l_goal.detach()), l_planner=float(l_plan.detach()))
-                goal_opt.zero_grad()
-                plan_opt.zero_grad()
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-                goal_opt.step()
-                plan_opt.step()
-                goal_sched.step()
-                plan_sched.step()
+            b, e = tr.batch(order[k * cfg.batch:(k + 1) * cfg.batch])
+            loss, parts = _train_step(model, phase, b, e, cfg, opts)
             for key, v in parts.items():
                 sums[key] = sums.get(key, 0.0) + v
             if bar:
                 bar.set_postfix(phase=phase, loss=f"{float(loss):.3f}")
                 bar.update()
         spent += time.perf_counter() - t0
-        row = {"epoch": epoch, "phase": phase, **{k: round(v / steps_per_epoch, 5) for k, v in sums.items()},
-               **quick_val(model, va), "epoch_seconds": round(time.perf_counter() - t0, 1)}
-        history.append(row)
+        history.append({"epoch": epoch, "phase": phase, **{k: round(v / steps_per_epoch, 5) for k, v in sums.items()},
+                        **quick_val(model, va), "epoch_seconds": round(time.perf_counter() - t0, 1)})
         _write_csv(out / "metrics.csv", history)
-        save_checkpoint(last, model, mode, cfg, {
-            "epoch": epoch, "history": history, "train_seconds": spent, "rng": torch.get_rng_state(),
-            "goal_opt": goal_opt.state_dict(), "goal_sched": goal_sched.state_dict(),
-            "plan_opt": plan_opt.state_dict() if plan_opt else None,
-            "plan_sched": plan_sched.state_dict() if plan_sched else None})
+        save_checkpoint(last, model, mode, cfg, {"epoch": epoch, "history": history, "train_seconds": spent,
+                                                 "rng": torch.get_rng_state(), **opts.state()})
     if bar:
         bar.close()
     if stop < len(phases):

@@ -229,6 +229,15 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
         for ev in t.events if recorder is not None else ():
             recorder.event(ev)
         return result
+    return _run_zenoh(cfg, agent, out_dir, assets, agent_options, zenoh, on_sim_ready, on_agent_started,
+                      on_progress, hooks, pictures, recorder, video)
+
+
+def _run_zenoh(cfg: EpisodeConfig, agent: str, out_dir, assets, agent_options, zenoh: ZenohOptions, on_sim_ready,
+               on_agent_started, on_progress, hooks, pictures: str, recorder, video: bool) -> dict:
+    """`run_single` over zenoh: the simulator's session, the agent's process (unless it is remote),
+    the wait for its ready status, the episode, and the clean-up whatever happened."""
+    remote = zenoh.remote_agent
     sim = ZenohSimTransport(cfg.run_id, zenoh.listen, secure=zenoh.secure, tls=zenoh.tls, insecure=zenoh.insecure)
     proc = listener = None
     try:
@@ -245,14 +254,7 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
                                     on_message=recorder.on_message)
         if not zenoh.remote_agent:
             proc = start_agent_process(cfg.run_id, sim.endpoint, agent, agent_options, sim.grant("agent"))
-        t0 = time.monotonic()
-        while not sim.wait_agent_ready(0.2):
-            if proc is not None and proc.poll() is not None:
-                err = proc.stderr.read().decode(errors="replace")[-2000:] if proc.stderr else ""
-                raise RunError(f"the agent process exited with code {proc.returncode} before it was ready:\n{err}")
-            if time.monotonic() - t0 > zenoh.agent_wait_s:
-                who = "no agent joined" if proc is None else "the agent process did not report ready"
-                raise RunError(f"{who} within {zenoh.agent_wait_s:.0f} s")
+        _wait_for_agent(sim, proc, zenoh.agent_wait_s)
         if on_agent_started is not None and proc is not None:
             on_agent_started(proc)
         if remote:  # what the agent that joined declares is all this side knows of it
@@ -276,6 +278,18 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
         if out_dir is not None:
             (Path(out_dir) / "result.json").write_text(json.dumps(result, indent=2, sort_keys=True))
     return result
+
+
+def _wait_for_agent(sim: ZenohSimTransport, proc, wait_s: float) -> None:
+    """Until the agent reports ready; RunError if its process dies first, or after `wait_s`."""
+    t0 = time.monotonic()
+    while not sim.wait_agent_ready(0.2):
+        if proc is not None and proc.poll() is not None:
+            err = proc.stderr.read().decode(errors="replace")[-2000:] if proc.stderr else ""
+            raise RunError(f"the agent process exited with code {proc.returncode} before it was ready:\n{err}")
+        if time.monotonic() - t0 > wait_s:
+            who = "no agent joined" if proc is None else "the agent process did not report ready"
+            raise RunError(f"{who} within {wait_s:.0f} s")
 
 
 class _Recorded:

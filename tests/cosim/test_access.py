@@ -2,6 +2,7 @@
 import datetime
 import ipaddress
 import json
+import queue
 import secrets
 import time
 from dataclasses import replace
@@ -51,9 +52,9 @@ def test_forged_plans_from_a_third_session_are_never_executed(keep_lane, town_as
     def on_ready(sim):
         ep = sim.endpoint
         # no credentials, or a guessed password: the simulator refuses the connection
-        with pytest.raises(Exception, match="connect"):
+        with pytest.raises(zenoh.ZError, match="connect"):
             _open({**access.client_config(ep, None), "mode": "client"})
-        with pytest.raises(Exception, match="connect"):
+        with pytest.raises(zenoh.ZError, match="connect"):
             _open(access.client_config(ep, Credential(sim.secrets.agent.user, "password123")))
         # a leaked monitor grant joins, reads, and has every put dropped by the access rules
         box["mon"] = MonitorClient(sim.grant("monitor"))
@@ -130,7 +131,7 @@ def test_a_monitor_sees_every_observation_and_status(town_assets):
     while time.monotonic() < deadline and (done_at is None or time.monotonic() < done_at + 0.5):
         try:  # until the simulator's "done", and half a second more for what the agent sent last
             name, msg = mon.messages.get(timeout=0.1)
-        except Exception:
+        except queue.Empty:
             continue
         seen.setdefault(name, []).append(msg)
         if name == "sim_status" and msg.state == "done" and done_at is None:
@@ -193,10 +194,10 @@ def test_tls_episode_equals_the_plain_one_and_a_client_without_the_ca_is_refused
         box["endpoint"] = sim.endpoint
         # the right password over a CA that did not sign the simulator's certificate: refused
         cred = sim.grant("agent").credential()
-        with pytest.raises(Exception, match="connect"):
+        with pytest.raises(zenoh.ZError, match="connect"):
             _open(access.client_config(sim.endpoint, cred, TlsFiles(ca=other.ca)))
         # plain tcp to a tls listener: refused too
-        with pytest.raises(Exception, match="connect"):
+        with pytest.raises(zenoh.ZError, match="connect"):
             _open(access.client_config("tcp/" + sim.endpoint.split("/", 1)[1], cred))
 
     r = run_single(cfg, "oracle", "zenoh", tmp_path / "run", assets=town_assets("grid"), on_sim_ready=on_ready,
@@ -290,7 +291,7 @@ def test_mutual_tls_needs_a_client_certificate(tmp_path):
     sim = ZenohSimTransport("t-mtls", tls=TlsFiles(pki.certificate, pki.key, str(both), mutual=True))
     try:
         grant = sim.grant("agent")
-        with pytest.raises(Exception, match="connect"):  # password and CA, no certificate
+        with pytest.raises(zenoh.ZError, match="connect"):  # password and CA, no certificate
             _open(access.client_config(sim.endpoint, grant.credential(), TlsFiles(ca=str(both))))
         agent = AgentClient("t-mtls", sim.endpoint, grant,
                                     TlsFiles(str(tmp_path / "agent.pem"), str(tmp_path / "agent.key"), str(both), True))

@@ -60,3 +60,24 @@ def test_any_agent_by_import_path_drives_the_env_with_plans():
         assert info["success"], info
     finally:
         env.close()
+
+
+def test_the_env_ends_a_blocked_episode_as_the_closed_loop_does():
+    """The same checks as the loop (cosim.checks): standing still 30 s, not at a red light, is blocked."""
+    from lego_protocol.messages import Plan
+
+    # the village has no signals: waiting at a red light would pause the clock
+    env = gymnasium.make("LegoDrive-v0", town="village", command="Keep the lane", traffic="empty", action="plan")
+    try:
+        env.reset(seed=0)
+        t = np.linspace(0.0, 6.0, 13)
+        stand = Plan("gym", 0, t, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), stops=True)
+        for n in range(1, 100):
+            _, _, terminated, truncated, info = env.step(stand)
+            if terminated or truncated:
+                break
+        assert terminated and info["termination"] == "blocked" and not info["success"], info
+        assert info["infractions"]["blocked"] == 1 and ("blocked", "") in info["events"]
+        assert 60 <= n <= 65  # 30 s at two env steps a second, from when the car came to rest
+    finally:
+        env.close()

@@ -6,7 +6,6 @@ from cosim.closed_loop import run_episode
 from cosim.episode import EpisodeConfig
 from cosim.infractions import PENALTY_FACTORS, BlockedClock, Infractions, driving_score, route_completion
 from lego_protocol.messages import Plan
-from cosim.render import RenderCache
 from cosim.scene import DrivableArea
 from cosim.transport import InProcTransport
 
@@ -54,8 +53,12 @@ def test_no_town_puts_a_solid_object_on_the_road(town_assets):
     for town in ("grid", "arterial", "highway", "suburb", "village", "downtown"):
         scene = town_assets(town).scene
         area = DrivableArea(scene, margin_m=0.0)
-        names, corners, _ = RenderCache(scene).obstacles()
-        assert len(names) > 0
+        names, corners, _ = scene.obstacles()
+        # every bus stop has its shelter and sign pole, every POI its building, in the collision test
+        shelters = sum(lm.kind == "bus_stop" for lm in scene.landmarks)
+        assert names.count("bus_shelter") == 2 * shelters, (town, names.count("bus_shelter"), shelters)
+        for kind in {lm.kind for lm in scene.landmarks} & {"cafe", "food_stall", "gas_station"}:
+            assert kind in names, (town, kind)
         on_road = [n for n, c in zip(names, corners) if any(area.contains(p) for p in [*c, c.mean(0)])]
         assert not on_road, (town, on_road)
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from cosim.annotate import EgoOnMap, ground
-from lego_protocol.commands import parse_steps
+from lego_protocol.commands import CommandError, parse_steps
 from cosim.episode import seed_streams
 from cosim.scenario import plan_steps
 
@@ -19,7 +19,7 @@ def test_a_turn_starts_well_before_the_junction_it_is_judged_at(town_assets, com
         for seed in range(6):
             try:
                 sc = plan_steps(assets.scene, parse_steps(command), seed_streams(seed)["scenario"])
-            except Exception as e:  # highway and suburb have no left turn: a clear refusal
+            except CommandError as e:  # highway and suburb have no left turn: a clear refusal
                 assert "no junction" in str(e), (town, seed, e)
                 continue
             lane = nm.lanes[sc.spawn_lane]

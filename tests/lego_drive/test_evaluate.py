@@ -1,5 +1,6 @@
 """Evaluation metrics against values computed by hand on hand-made records."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,3 +71,16 @@ def test_aggregate_by_type_and_wording():
     assert a["I"]["n"] == 1 and a["II"]["n"] == 1 and a["III"]["n"] == 0 and a["all"]["n"] == 2
     assert a["all"]["sr_3m"] == 0.5 and a["all"]["goal_obstacle_m"] == 1.0 and a["III"]["sr_3m"] is None
     assert a["wording"]["seen"]["sr_3m"] == 1.0 and a["wording"]["val_only"]["sr_3m"] == 0.0
+
+
+def test_model_names_and_paths_resolve_to_checkpoints(tmp_path):
+    from lego_drive.evaluate import resolve_models
+    from lego_drive.train import SHIPPED_DIR
+
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "checkpoint.pt").write_bytes(b"")
+    got = resolve_models("runs/x/decoupled/checkpoint.pt, other.pt,mine,e2e,nowhere", tmp_path)
+    assert got == {"decoupled": Path("runs/x/decoupled/checkpoint.pt"), "other": Path("other.pt"),
+                   "mine": tmp_path / "mine" / "checkpoint.pt",
+                   "e2e": SHIPPED_DIR / "lego_drive_e2e.pt",  # a name not under runs: the shipped model
+                   "nowhere": tmp_path / "nowhere" / "checkpoint.pt"}  # neither: evaluate says it is missing

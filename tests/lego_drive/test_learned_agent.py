@@ -208,3 +208,59 @@ def test_the_agent_parks_with_the_gap_the_benchmark_goal_leaves():
     from cosim.annotate import PARK_GAP_M
 
     assert LearnedAgentConfig().park_gap_m == PARK_GAP_M
+
+
+class _Watched:
+    """The learned agent, its state at every replan written down."""
+
+    def __init__(self, agent):
+        self.agent, self.states = agent, []
+        self.wants_frames, self.understand = True, agent.understand
+        self.name, self.track, self.reads_goal_hint = agent.name, agent.track, agent.reads_goal_hint
+
+    def __call__(self, obs):
+        plan = self.agent(obs)
+        self.states.append(self.agent.last_state)
+        return plan
+
+
+def test_the_learned_agent_goes_through_its_states_in_order(agent, town_assets):
+    """A stop: looking, then a goal seen and confirmed, driven to, settled at, done (held)."""
+    from cosim.closed_loop import run_episode
+    from cosim.transport import InProcTransport
+    from lego_drive.agents.learned import STATES
+
+    watched = _Watched(agent)
+    cfg = EpisodeConfig(town="grid", command="Could you drop me off at the bus stop?", steps=("stop_bus_stop",),
+                        seed=0, judged_against="agent_understanding", goal_hint=False)
+    r = run_episode(cfg, InProcTransport(watched), town_assets("grid")).to_dict()
+    assert r["success"], r["termination"]
+    seen = [s for i, s in enumerate(watched.states) if i == 0 or s != watched.states[i - 1]]
+    assert set(seen) <= set(STATES) and seen[-1] in ("settling", "done"), seen
+    assert {"tracking", "settling"} <= set(seen), seen
+    order = [STATES.index(s) for s in seen]
+    assert order == sorted(order), seen  # never back: a confirmed goal stays confirmed
+
+
+def test_step_progress_finishes_a_stop_only_after_standing_by_its_goal():
+    from types import SimpleNamespace as NS
+
+    from lego_drive.agents.learned_progress import StepProgress
+
+    cfg = LearnedAgentConfig()
+    prog = StepProgress(2)
+    ego = NS(lane_id="e1_0", centre_offset_m=1.4, speed_mps=0.0)
+    goal = np.array([1.4 + 1.0, 0.2])  # 1 m ahead of the body centre, within stop_radius_m
+    for t, want in ((0.0, False), (1.0, False), (cfg.stop_hold_s, True)):
+        obs = NS(snapshot=NS(ego=ego), sim_time_s=t)
+        assert prog.done(obs, goal, "stop", "stop_bus_stop", cfg) is want, t
+    ego.lane_id = ":j_0"
+    prog.next(ego)
+    assert prog.index == 1 and not prog.finished and prog.step_lane == "" and prog.stopped_since_s is None
+    # a turn is passed only once the car has been through a junction
+    obs = NS(snapshot=NS(ego=NS(lane_id="e2_0", centre_offset_m=1.4, speed_mps=8.0)), sim_time_s=9.0)
+    assert not prog.done(obs, np.array([0.5, 0.0]), "pass", "turn_right", cfg)
+    prog.note(ego)  # on the junction lane
+    assert prog.done(obs, np.array([0.5, 0.0]), "pass", "turn_right", cfg)
+    prog.next(ego)
+    assert prog.finished

@@ -188,5 +188,30 @@ def test_a_stop_nearer_than_the_car_brakes_for_comfortably_is_the_oracle_braking
     ref = agent.oracle(obs)
     plan = agent(obs)
     assert plan.stops and np.allclose(plan.speed_mps, ref.speed_mps) and np.allclose(plan.y_m, ref.y_m)
+    assert (ref.method, plan.method) == ("rules", "braking")  # and the plan says so
     far = replace(obs, snapshot=replace(obs.snapshot, traffic_lights=[TrafficLightAhead("J", 35.0, "r")]))
-    assert len(agent(far).t_s) != len(agent.oracle(far).t_s)  # the optimizer's own plan (its own time grid)
+    planned = agent(far)
+    assert len(planned.t_s) != len(agent.oracle(far).t_s)  # the optimizer's own plan (its own time grid)
+    assert planned.method == "optimizer" and (planned.run_id, planned.step) == (obs.run_id, obs.step)
+
+
+def test_plan_from_a_snapshot_and_a_target_is_the_observation_plan():
+    """`plan(snapshot, target, kind)` is what `__call__` does with the goal hint, less the ids; a lane
+    change due within the horizon is planned in two pieces, and says so."""
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import GoalHint
+    from lego_drive.agents.planner import PlannerAgent
+
+    obs = example_observation("none", 64, 48)
+    obs = replace(obs, snapshot=replace(obs.snapshot, obstacles=[], traffic_lights=[]),
+                  goal_hint=GoalHint(30.0, 3.2, 0.0, "pass", 0.0, np.zeros((0, 2))), atomic_command="lane_left")
+    agent = PlannerAgent()
+    via_obs = agent(obs)
+    direct = agent.plan(obs.snapshot, obs.goal_hint, "lane_left")
+    assert np.array_equal(via_obs.x_m, direct.x_m) and np.array_equal(via_obs.speed_mps, direct.speed_mps)
+    assert direct.run_id == "" and via_obs.run_id == obs.run_id
+    assert via_obs.method == "two_piece"  # due about 3 s into the plan at 5 m/s
+    keep = agent.plan(obs.snapshot, obs.goal_hint, "keep_lane")  # the same point, not a lane change: one piece
+    assert keep.method == "optimizer"

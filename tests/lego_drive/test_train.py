@@ -4,7 +4,7 @@ import json
 import pytest
 import torch
 
-from lego_drive.train import (SplitTensors, TrainError, _epochs_plan, goal_module_loss, load_checkpoint, preset,
+from lego_drive.train import (SplitTensors, TrainError, _epochs_plan, load_checkpoint, preset,
                               train)
 
 

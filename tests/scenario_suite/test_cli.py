@@ -115,3 +115,31 @@ def test_simulator_and_a_remote_agent_joined_with_its_grant(tmp_path):
 def test_a_listener_off_loopback_without_tls_is_refused(capsys):
     assert main(["run", "--town", "grid", "--listen", "tcp/0.0.0.0:47111", "--out", "/tmp/never"]) == 2
     assert "without TLS" in capsys.readouterr().err
+
+
+def test_every_command_is_a_module_with_register_and_run():
+    """One module per command: its arguments (`register`) beside what it does (`run`)."""
+    import argparse
+
+    from scenario_suite.cli import COMMANDS, build_parser
+
+    ap = build_parser()
+    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
+    assert len(COMMANDS) == len(sub.choices) == 14
+    for module in COMMANDS:
+        name = module.__name__.rsplit(".", 1)[1]
+        assert callable(module.register) and callable(module.run), name
+        assert sub.choices[name].get_default("fn") is module.run, name
+
+
+def test_suite_overrides_are_checked_by_the_library(tmp_path):
+    from scenario_suite.suite import SuiteError, load_suite, with_overrides
+
+    smoke = load_suite("smoke")
+    s = with_overrides(smoke, "smoke", seeds="3, 4", agent="planner", agent_options={"iterations": 5})
+    assert s.seeds == [3, 4] and s.agent == "planner" and s.agent_options == {"iterations": 5}
+    assert smoke.seeds == [0, 1]  # the loaded suite is left as it was
+    with pytest.raises(SuiteError, match="comma-separated integers"):
+        with_overrides(smoke, "smoke", seeds="0,x")
+    assert main(["suite", "run", "smoke", "--seeds", "0,x", "--out", str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad").exists()  # refused before anything was written

@@ -11,7 +11,6 @@ from cosim.episode import EpisodeConfig
 from lego_protocol.messages import Plan
 from lego_protocol.tracks import TrackError, observe, resolve_track
 from cosim.transport import InProcTransport
-from lego_drive.agents import make_agent
 from lego_drive.language.understand import Understanding
 from scenario_suite.cli import main
 from scenario_suite.runner import prepare, run_single

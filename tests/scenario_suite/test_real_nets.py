@@ -135,7 +135,6 @@ def test_left_hand_traffic(tmp_path):
     left lane" is a lower index, parking lies left of its lane, and the oracle still drives it."""
     import subprocess
 
-    import numpy as np
 
     from scenario_suite.suite import Suite
     from lego_protocol import geometry as geo

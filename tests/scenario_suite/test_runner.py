@@ -1,0 +1,78 @@
+"""One episode through the runner: over zenoh with the agent in its own process, and suites of them."""
+import time
+
+import pytest
+
+from cosim.episode import EpisodeConfig
+from cosim.result import TIMING_KEYS
+from scenario_suite.batch import run_suite
+from scenario_suite.runner import run_single
+from scenario_suite.suite import load_suite, summarise
+
+
+def comparable(r: dict) -> dict:
+    return {k: v for k, v in r.items() if k not in TIMING_KEYS + ("transport",)}
+
+
+def test_zenoh_lockstep_episode_matches_inproc(town_assets, tmp_path):
+    cfg = EpisodeConfig(town="grid", command="Stop at the bus stop", traffic="light", seed=0, run_id="t-zenoh")
+    z = run_single(cfg, "oracle", "zenoh", tmp_path / "z", assets=town_assets("grid"))
+    i = run_single(cfg, "oracle", "inproc", tmp_path / "i", assets=town_assets("grid"))
+    assert z["transport"] == "zenoh" and z["success"] and z["rejected_messages"] == 0
+    assert comparable(z) == comparable(i)
+    for name in ("result.json", "config.json", "camera_strip.png", "topdown.png"):
+        assert (tmp_path / "z" / name).stat().st_size > 0
+
+
+def test_killing_the_agent_gives_agent_timeout_without_a_hang(town_assets):
+    cfg = EpisodeConfig(town="village", command="Keep the lane", traffic="empty", seed=1, run_id="t-kill",
+                        max_sim_s=60.0)
+    box = {}
+
+    def started(proc):
+        box["proc"] = proc
+
+    def on_obs(obs):
+        if obs.step >= 215 and "killed_at" not in box:
+            box["proc"].kill()
+            box["killed_at"] = time.monotonic()
+
+    r = run_single(cfg, "oracle", "zenoh", assets=town_assets("village"), on_observation=on_obs,
+                   on_agent_started=started)
+    took = time.monotonic() - box["killed_at"]
+    assert r["termination"] == "agent_timeout"
+    assert took < 6.0
+
+
+@pytest.fixture(scope="module")
+def oracle_run(tmp_path_factory):
+    suite = load_suite("suites/backbone_oracle.toml")
+    out = tmp_path_factory.mktemp("oracle")
+    return suite, out, run_suite(suite, out, workers=2, progress=False)
+
+
+def test_oracle_succeeds_on_the_backbone_set(oracle_run):
+    suite, tmp_path, results = oracle_run
+    assert len(suite.episodes()) >= 36 and len(suite.towns) == 6 and len(suite.commands) >= 6
+    s = summarise(results)
+    assert s["errors"] == 0, [r["error"] for r in results if r["error"]]
+    assert s["success_rate"] >= 0.9, s
+    stopped_hits = [r for r in results if r["collisions"]]
+    assert not stopped_hits
+    # resuming finds every episode done and runs nothing new
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    run_suite(suite, tmp_path, workers=1, progress=False, resume=True)
+    assert (tmp_path / "results.jsonl").read_text().splitlines() == lines
+
+
+def test_planner_agent_succeeds_with_less_jerk_than_the_oracle(oracle_run, tmp_path):
+    import statistics
+
+    _, _, oracle = oracle_run
+    suite = load_suite("suites/backbone_planner.toml")
+    planner = run_suite(suite, tmp_path, workers=2, progress=False)
+    s = summarise(planner)
+    assert s["errors"] == 0 and s["collisions"] == 0
+    assert s["success_rate"] >= 0.9, s
+    for metric in ("mean_abs_jerk_mps3", "smoothness_mps2"):
+        assert statistics.mean(r[metric] for r in planner) < statistics.mean(r[metric] for r in oracle), metric
