@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test bench gallery clean
+.PHONY: setup demo test test-fast bench gallery clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest
+
+# the unit tests and the quick episodes: what none of the sim, training and slow marks covers
+test-fast: setup
+	$(BIN)/python -m pytest -m "not sim and not training and not slow"
 
 bench: setup
 	$(BIN)/python bench/render.py

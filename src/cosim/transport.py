@@ -20,7 +20,7 @@ from typing import Protocol
 from cosim import access
 from lego_protocol import codec
 from lego_protocol.access import AccessError, Grant, TlsFiles, endpoint_host, to_zenoh, verify
-from lego_protocol.client import Agent, payload
+from lego_protocol.client import Agent, payload, reads_frames
 from lego_protocol.keys import TransportError, check_run_id, keys
 from lego_protocol.messages import EpisodeEvent, Observation, Plan, Progress, Status
 
@@ -48,7 +48,7 @@ class InProcTransport:
 
     def __init__(self, agent: Agent):
         self.agent = agent
-        self.wants_frames = bool(getattr(agent, "wants_frames", True))
+        self.wants_frames = reads_frames(agent)
         self.decoder = codec.Decoder()
         self.events: list[EpisodeEvent] = []
         self._pending: dict[int, bytes] = {}

@@ -38,6 +38,12 @@ def payload(sample) -> bytes:
     return sample.payload.to_bytes()
 
 
+def reads_frames(agent) -> bool:
+    """Whether an agent reads camera frames (its `wants_frames`, default True): one that does not
+    lets the simulator skip rendering and sends it observations without a frame."""
+    return bool(getattr(agent, "wants_frames", True))
+
+
 def declared(agent) -> tuple[str, bool]:
     """(track, reads_goal_hint) an agent (or its factory) declares by its attributes; undeclared,
     it reads the privileged track and no goal hint."""
@@ -47,7 +53,7 @@ def declared(agent) -> tuple[str, bool]:
 def ready_status(run_id: str, agent) -> Status:
     """The "ready" status that tells the simulator what `agent` declares."""
     track, hint = declared(agent)
-    return Status(run_id, "agent", "ready", wants_frames=bool(getattr(agent, "wants_frames", True)),
+    return Status(run_id, "agent", "ready", wants_frames=reads_frames(agent),
                   agent=str(getattr(agent, "name", "") or type(agent).__name__), track=track, reads_goal_hint=hint)
 
 

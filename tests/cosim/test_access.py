@@ -44,6 +44,7 @@ def keep_lane(town_assets):
     return cfg, run_single(cfg, "oracle", "zenoh", assets=town_assets("grid"))
 
 
+@pytest.mark.sim
 def test_forged_plans_from_a_third_session_are_never_executed(keep_lane, town_assets, tmp_path):
     cfg, plain = keep_lane
     assert plain["success"] and plain["rejected_messages"] == 0
@@ -88,6 +89,7 @@ def test_forged_plans_from_a_third_session_are_never_executed(keep_lane, town_as
     assert json.loads((tmp_path / "result.json").read_text())["rejected_messages"] == box["sent"]
 
 
+@pytest.mark.sim
 def test_a_plan_of_another_protocol_version_is_rejected_with_its_reason(keep_lane, town_assets):
     """An agent built for protocol 3, holding the run's real login and plan key: its plans pass the
     signature check, fail the version check, are counted with the reason, and never drive."""
@@ -114,6 +116,7 @@ def test_a_plan_of_another_protocol_version_is_rejected_with_its_reason(keep_lan
     assert reason == f"protocol version 3, this build speaks {PROTOCOL_VERSION}" and box["sent"] - 1 <= count <= box["sent"]
 
 
+@pytest.mark.sim
 def test_a_monitor_sees_every_observation_and_status(town_assets):
     cfg = EpisodeConfig(town="village", command="Keep the lane", traffic="light", seed=2, run_id="t-monitor",
                         max_sim_s=20.0)
@@ -183,6 +186,7 @@ def _certificates(folder, common_name="127.0.0.1"):
     return TlsFiles(str(folder / "cert.pem"), str(folder / "key.pem"), str(folder / "ca.pem"))
 
 
+@pytest.mark.sim
 def test_tls_episode_equals_the_plain_one_and_a_client_without_the_ca_is_refused(keep_lane, town_assets, tmp_path):
     cfg, plain = keep_lane
     tls = _certificates(tmp_path / "pki")

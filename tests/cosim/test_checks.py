@@ -59,7 +59,7 @@ def test_a_check_that_ends_the_episode_stops_the_later_ones_and_the_judge(town_a
     try:
         before, end, after = _Counts(ep.world), _Ends(ep.world), _Counts(ep.world)
         ep.checks = [before, end, after]
-        out = ep.step(None)
+        out = ep.step(_drifting_plan(ep, 5.0, 0.0))
         assert out.termination == "blocked" and out.events == [("test_end", "")] and out.verdict == ""
         assert (before.calls, end.calls, after.calls) == (1, 1, 0)
         assert ep.infractions.blocked == 1 and ep.infractions.driven_m == out.infractions["driven_m"]

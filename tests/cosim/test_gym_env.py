@@ -7,6 +7,7 @@ from gymnasium.utils.env_checker import check_env
 import cosim.gym_env  # noqa: F401  (registers LegoDrive-v0)
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("action", ["goal", "trajectory"])
 def test_the_env_passes_the_checker(action):
     env = gymnasium.make("LegoDrive-v0", town="grid", command="Stop at the bus stop", action=action,

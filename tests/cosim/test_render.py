@@ -71,6 +71,7 @@ def test_vehicle_straddling_the_near_plane_is_clipped_not_garbled(town_assets):
     assert bus[:, :320].sum() > 10 * bus[:, 320:].sum()  # on the left, not smeared across the frame
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("look", LOOK_NAMES)
 def test_every_look_renders_deterministically_at_both_sizes(town_assets, look):
     a = town_assets("grid")
@@ -83,6 +84,7 @@ def test_every_look_renders_deterministically_at_both_sizes(town_assets, look):
         assert np.array_equal(f1.image, f2.image)
 
 
+@pytest.mark.sim
 def test_looks_differ(town_assets):
     a = town_assets("grid")
     (x, y), h = a.netmap.point_on_lane("A1A2_0", 40.0)

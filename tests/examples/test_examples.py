@@ -12,6 +12,7 @@ from scenario_suite.cli import main
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("agent, command, track", [
     ("examples.lane_keeper:make", "Keep the lane", "sensors"),
     ("examples.planner_agent:make", "Switch to the left lane", "privileged"),
@@ -38,6 +39,7 @@ def test_the_examples_stay_short_and_import_only_the_protocol_and_lego_drive():
         assert "import cosim" not in text and "from cosim" not in text and "scenario_suite" not in text
 
 
+@pytest.mark.sim
 def test_the_lane_keeper_runs_from_the_lego_drive_script_in_a_checkout(tmp_path):
     """`lego-drive` puts its own folder first on the path, not the checkout: the agent is found anyway."""
     script = Path(sys.executable).parent / "lego-drive"

@@ -64,6 +64,7 @@ def test_bad_split_and_empty_intent_are_refused():
         phrase([], np.random.default_rng(0))
 
 
+@pytest.mark.slow
 def test_grammar_and_loader_import_no_simulator():
     code = ("import sys, lego_drive.data.grammar, lego_drive.data.dataset, lego_drive.data.records; "
             "assert 'libsumo' not in sys.modules and 'cosim.world' not in sys.modules, sorted(sys.modules)")

@@ -17,6 +17,7 @@ def understand(minilm):
     return CommandUnderstanding(minilm)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", [HELDOUT, BLIND], ids=["heldout", "blind"])
 def test_held_out_phrasings_meet_the_bar(understand, path):
     cases = load_cases(path)
@@ -118,6 +119,7 @@ def test_llm_decomposer_checks_what_the_model_says():
         assert parse_reply("x", bad).refused
 
 
+@pytest.mark.slow
 def test_command_cli_prints_what_it_understood(capsys):
     from scenario_suite.cli import main
 

@@ -18,6 +18,7 @@ def agent(minilm):
     return LeGoDriveAgent(text_encoder=minilm)
 
 
+@pytest.mark.sim
 def test_the_learned_agent_gets_no_goal_hint_and_no_step_and_still_plans(agent, tmp_path):
     seen = []
     cfg = EpisodeConfig(town="grid", command="Please pull over at the bus stop", seed=0, max_sim_s=4.0)
@@ -37,6 +38,7 @@ def test_the_oracle_still_gets_its_hint(agent):
     assert seen and all(o.goal_hint is not None and o.atomic_command == "stop_bus_stop" for o in seen)
 
 
+@pytest.mark.sim
 def test_a_refused_command_ends_before_any_simulation(agent, tmp_path):
     cfg = EpisodeConfig(town="grid", command="Park on the roof of the building", max_sim_s=5.0)
     res = run_single(cfg, "lego-drive", "zenoh", tmp_path, understand=agent.understand)
@@ -53,6 +55,7 @@ def test_free_text_for_the_oracle_is_judged_against_what_was_understood(agent):
     assert cfg.steps == ("park_area",) and not cfg.goal_hint  # given steps are the truth
 
 
+@pytest.mark.sim
 def test_run_cli_refuses_with_exit_2_and_a_bad_checkpoint_is_a_clear_error(tmp_path, capsys):
     assert main(["run", "--town", "grid", "--agent", "lego-drive", "--command", "Fly over the traffic",
                  "--transport", "inproc"]) == 2
@@ -147,6 +150,7 @@ def test_park_behind_moves_the_predicted_point_behind_the_named_vehicle():
     assert behind_named_vehicle(obs, "bus", np.array([28.0, -3.0]), 40.0) is None
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("town, command", [("grid", "Could you drop me off at the bus stop?"),
                                            ("village", "Park behind the bike in front"),
                                            ("downtown", "Find a spot in the parking area"),
@@ -166,6 +170,7 @@ def test_each_step_reads_as_the_grammar_first_wording():
     assert step_text(AtomicCommand("keep_lane", "bus")) == "Keep a safe distance to the car in front"
 
 
+@pytest.mark.sim
 def test_over_zenoh_and_in_process_the_learned_agent_drives_the_same(agent):
     from cosim.result import TIMING_KEYS
 
@@ -179,6 +184,7 @@ def test_over_zenoh_and_in_process_the_learned_agent_drives_the_same(agent):
     assert {k: v for k, v in a.items() if k not in drop} == {k: v for k, v in b.items() if k not in drop}
 
 
+@pytest.mark.sim
 def test_the_learned_agent_chooses_its_own_way_at_the_junction(agent):
     """No route leaks from the true goal: told "left" while success is judged on "right", it goes left."""
     opts = {"text_encoder": agent.encoder, "understand": agent.understand}
@@ -224,6 +230,7 @@ class _Watched:
         return plan
 
 
+@pytest.mark.sim
 def test_the_learned_agent_goes_through_its_states_in_order(agent, town_assets):
     """A stop: looking, then a goal seen and confirmed, driven to, settled at, done (held)."""
     from cosim.closed_loop import run_episode

@@ -1,3 +1,4 @@
+import pytest
 import torch
 
 from lego_drive.planner.neural import CHECKPOINT, NeuralPlanner, evaluate_iterations, iterations_to_converge, load
@@ -75,6 +76,7 @@ def test_iterations_to_converge_reads_the_last_violation():
     assert iterations_to_converge(trace, 0.05).tolist() == [0, 1, 2, 4]
 
 
+@pytest.mark.slow
 def test_shipped_model_beats_the_plain_start_at_its_iteration_count():
     """What the learned p_term, warm start and duals buy: more feasible scenes after the few
     iterations it was trained for (the validation set, not seen in training)."""

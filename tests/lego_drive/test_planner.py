@@ -101,6 +101,7 @@ def test_obstacle_slots_are_checked():
         opt(bad)
 
 
+@pytest.mark.slow
 def test_seeded_scenes_meet_every_constraint():
     """The acceptance set: 200 seeded scenes (2-5 obstacles, lane changes, stops), default config."""
     prob, kinds = random_scenes(200, seed=0)
@@ -117,6 +118,7 @@ def test_seeded_scenes_meet_every_constraint():
     assert float(sol.residuals["boundary"].max()) < 1e-4
 
 
+@pytest.mark.slow
 def test_cost_is_within_five_percent_of_ipopt_where_it_succeeds():
     from lego_drive.planner.reference import IpoptSolver
 
@@ -138,6 +140,7 @@ def test_cost_is_within_five_percent_of_ipopt_where_it_succeeds():
     assert max(ratios) <= 1.05, ratios  # on every scene, not only in the median
 
 
+@pytest.mark.slow
 def test_compiled_iterations_match_eager():
     prob, _ = random_scenes(4, seed=6)
     eager = TrajectoryOptimizer(OptimizerConfig(iterations=7))

@@ -19,6 +19,7 @@ def _dense_boundary(ab, m=200_000):
     return np.stack([ab[0, 0] * np.cos(th), ab[1, 0] * np.sin(th)])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("steps, tol_m", [(3, 5e-3), (10, 1e-6)])
 def test_nearest_projection_finds_the_closest_boundary_point(steps, tol_m):
     """The default 3 Newton steps are within millimetres of the closest point; more converge."""

@@ -18,6 +18,7 @@ def tiny_e2e(small_dataset, minilm, tmp_path_factory):
     return out, cfg, summary
 
 
+@pytest.mark.training
 def test_tiny_e2e_training_lowers_both_planner_losses_and_the_goal_module_loss(tiny_e2e):
     out, _, summary = tiny_e2e
     rows = [r for r in json.loads(json.dumps(torch.load(out / "checkpoint.pt", weights_only=True)["metrics"]))
@@ -29,6 +30,7 @@ def test_tiny_e2e_training_lowers_both_planner_losses_and_the_goal_module_loss(t
     assert summary["train_seconds"] > 0 and (out / "metrics.csv").read_text().count("\n") == 7
 
 
+@pytest.mark.training
 def test_checkpoint_round_trip_gives_the_same_outputs(tiny_e2e, small_dataset, minilm):
     out, cfg, _ = tiny_e2e
     model, ck = load_checkpoint(out / "checkpoint.pt")
@@ -41,6 +43,7 @@ def test_checkpoint_round_trip_gives_the_same_outputs(tiny_e2e, small_dataset, m
     assert torch.equal(a.goal_px, c.goal_px) and torch.equal(a.end_sd, c.end_sd)
 
 
+@pytest.mark.training
 def test_a_checkpoint_of_another_schema_or_kind_is_refused(tiny_e2e, tmp_path):
     out, _, _ = tiny_e2e
     ck = torch.load(out / "checkpoint.pt", weights_only=True)
@@ -53,6 +56,7 @@ def test_a_checkpoint_of_another_schema_or_kind_is_refused(tiny_e2e, tmp_path):
         load_checkpoint(tmp_path / "other.pt")
 
 
+@pytest.mark.training
 def test_resume_after_an_interruption_matches_an_uninterrupted_run(small_dataset, minilm, tmp_path):
     cfg = preset("tiny", mask_only_epochs=1, goal_epochs=2, planner_epochs=0, threads=1)
     kw = dict(progress=False, text_encoder=minilm, limit=32, val_limit=8)
@@ -77,6 +81,7 @@ def test_epoch_plans_give_every_goal_module_the_same_supervised_epochs():
         preset("huge")
 
 
+@pytest.mark.training
 def test_eval_cli_writes_the_report_and_stable_metrics(tiny_e2e, small_dataset, tmp_path):
     from scenario_suite.cli import main
 
@@ -95,6 +100,7 @@ def test_eval_cli_writes_the_report_and_stable_metrics(tiny_e2e, small_dataset, 
                  str(dest)]) == 2
 
 
+@pytest.mark.training
 def test_the_shipped_e2e_checkpoint_loads_and_plans(small_dataset, minilm):
     from lego_drive.train import SHIPPED_DIR
 

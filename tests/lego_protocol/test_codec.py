@@ -137,6 +137,7 @@ def test_random_bytes_never_escape_as_other_errors(data):
 _GOOD = codec.encode(observation())
 
 
+@pytest.mark.slow
 @settings(max_examples=400, deadline=None)
 @given(st.lists(st.tuples(st.integers(0, len(_GOOD) - 1), st.integers(0, 255)), min_size=1, max_size=6))
 def test_mutated_messages_decode_whole_or_are_rejected(edits):
@@ -158,6 +159,7 @@ def _json_like():
                                                                                              max_size=4)), max_leaves=12)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(st.sampled_from(["t_s", "x_m", "step", "run_id", "stops", "goal_x_m", "mask"]), _json_like())
 def test_wrong_field_values_are_rejected_with_a_reason(field, value):

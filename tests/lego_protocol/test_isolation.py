@@ -3,6 +3,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 # imports every module of a package in a fresh interpreter and prints the top-level names of the
 # third-party and project modules that are then loaded (the standard library aside)
 WALK = """
@@ -26,6 +28,7 @@ def test_the_protocol_imports_numpy_msgpack_and_zenoh_only():
     assert loaded_by("lego_protocol") <= {"lego_protocol", "numpy", "msgpack", "zenoh", "cython_runtime"}
 
 
+@pytest.mark.slow
 def test_the_agent_side_imports_no_simulator():
     loaded = loaded_by("lego_drive")
     assert "lego_protocol" in loaded and "torch" in loaded  # it did import the agents

@@ -83,6 +83,7 @@ class Collect:
         self.payloads.append(("events", codec.encode(ev)))
 
 
+@pytest.mark.sim
 def test_a_real_episodes_messages_validate():
     """Downtown in dense traffic: obstacles, landmarks, lights and lanes all on the wire."""
     from cosim.episode import EpisodeConfig

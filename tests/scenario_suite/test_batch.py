@@ -41,6 +41,7 @@ def test_the_library_ships_smoke_regression_and_full(capsys):
     assert len(reg.towns) == 6 and len(reg.traffic) == 4 and len(reg.weather) == 5 and len(reg.seeds) >= 2
 
 
+@pytest.mark.sim
 def test_the_smoke_suite_runs_end_to_end(smoke_run):
     out, results = smoke_run
     s = json.loads((out / "summary.json").read_text())
@@ -51,6 +52,7 @@ def test_the_smoke_suite_runs_end_to_end(smoke_run):
     assert meta["code_hash"] and meta["suite_hash"] and meta["tolerances"]
 
 
+@pytest.mark.sim
 def test_resume_after_sigkill_equals_an_uninterrupted_run(smoke_run, tmp_path):
     _, whole = smoke_run
     out = tmp_path / "killed"
@@ -78,6 +80,7 @@ def test_resume_after_sigkill_equals_an_uninterrupted_run(smoke_run, tmp_path):
     assert summarise(lines) == summarise(whole)
 
 
+@pytest.mark.sim
 def test_a_resume_refuses_a_changed_suite_or_code(smoke_run, tmp_path):
     src, _ = smoke_run
     out = tmp_path / "copy"
@@ -97,6 +100,7 @@ def test_a_resume_refuses_a_changed_suite_or_code(smoke_run, tmp_path):
     assert len(rs) == len(changed.episodes()) and json.loads((out / "suite.json").read_text())["mixed_with"]
 
 
+@pytest.mark.sim
 def test_a_cut_line_is_dropped_and_rerun(smoke_run, tmp_path):
     src, whole = smoke_run
     out = tmp_path / "cut"
@@ -153,6 +157,7 @@ def test_compare_exits_1_on_an_injected_regression_and_0_on_a_clean_run(smoke_ru
     assert "success_rate" in out and "collisions" in out and broken[0]["episode_id"] in out
 
 
+@pytest.mark.sim
 def test_the_report_has_tables_and_plots(smoke_run, tmp_path):
     src, _ = smoke_run
     assert main(["suite", "report", str(src), "--out", str(tmp_path / "rep")]) == 0
@@ -167,6 +172,7 @@ def test_a_crashing_agent_is_recorded_and_the_suite_goes_on():
     assert r["termination"] == "crash" and "unknown agent 'pilot'" in r["error"] and r["episode_id"] == "x|1"
 
 
+@pytest.mark.sim
 def test_a_monitor_started_mid_run_sees_the_later_episodes(tmp_path):
     from lego_protocol.access import Grant
     from lego_protocol.client import MonitorClient
@@ -196,6 +202,7 @@ def test_a_monitor_started_mid_run_sees_the_later_episodes(tmp_path):
     assert any(getattr(m, "state", "") == "done" for m in seen)
 
 
+@pytest.mark.sim
 def test_ray_on_a_local_2_cpu_cluster_equals_the_pool(smoke_run, tmp_path):
     pytest.importorskip("ray")
     from lego_protocol.access import Grant
@@ -237,6 +244,7 @@ def _pool_workers() -> list[int]:
     return out
 
 
+@pytest.mark.sim
 def test_a_worker_killed_mid_suite_is_replaced_and_nothing_is_lost(smoke_run, tmp_path):
     _, whole = smoke_run
     out = tmp_path / "killed-worker"

@@ -44,6 +44,7 @@ def test_run_inproc_writes_result(tmp_path, capsys):
     assert r["termination"] in ("goal_reached", "timeout", "collision", "agent_timeout", "error")
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("argv,msg", [
     (["run", "--town", "atlantis", "--transport", "inproc"], "unknown town"),
     (["run", "--command", "Fly", "--transport", "inproc"], "refused: not a driving command"),
@@ -71,6 +72,7 @@ CLI_RECORDING_IMPORTS = ("import atexit, json, sys\nfrom scenario_suite.cli impo
                          "sys.exit(main(sys.argv[2:]))")
 
 
+@pytest.mark.sim
 def test_simulator_and_a_remote_agent_joined_with_its_grant(tmp_path):
     """The two-machine recipe of the README, on one machine: `run --remote-agent` writes the agent's
     grant, `agent --join` drives with it; a monitor joins with its own grant, read-only. The

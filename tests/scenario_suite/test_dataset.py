@@ -24,6 +24,7 @@ def small(small_dataset):
     return small_dataset
 
 
+@pytest.mark.training
 def test_small_dataset_has_its_sizes_and_checks_clean(small, capsys):
     m = read_manifest(small)
     assert m["counts"]["train"]["frames"] == 64 and m["counts"]["val"]["frames"] == 16
@@ -79,6 +80,7 @@ def test_dataset_loads_at_two_resolutions(small):
     assert batch["image"].shape == (4, 3, 120, 160) and len(batch["text"]) == 4
 
 
+@pytest.mark.training
 def test_same_seed_same_hash_with_one_worker(small, tmp_path):
     m = make_dataset(tmp_path / "again", DatasetRequest(train=64, val=16, seed=3), workers=1, progress=False)
     assert m["content_hash"] == read_manifest(small)["content_hash"]
@@ -86,6 +88,7 @@ def test_same_seed_same_hash_with_one_worker(small, tmp_path):
     assert other["content_hash"] != m["content_hash"]
 
 
+@pytest.mark.training
 def test_sigkill_then_resume_gives_the_same_hash(small, tmp_path):
     root = tmp_path / "killed"
     cmd = [sys.executable, "-m", "scenario_suite.cli", "dataset", "make", "--out", str(root), *SMALL,
@@ -127,6 +130,7 @@ def test_a_folder_with_another_dataset_needs_force(small, tmp_path, capsys):
     assert main(["dataset", "check", str(tmp_path / "nowhere")]) == 2
 
 
+@pytest.mark.training
 def test_check_lists_bad_records(small, tmp_path, capsys):
     root = tmp_path / "broken"
     shutil.copytree(small, root)

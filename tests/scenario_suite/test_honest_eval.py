@@ -28,6 +28,7 @@ def misreading_agent(minilm):
     return {"text_encoder": minilm, "understand": WrongUnderstanding()}
 
 
+@pytest.mark.sim
 def test_an_agent_that_misreads_its_command_fails_the_episode_it_used_to_pass(misreading_agent):
     # the old runner judged a learned agent against its own understanding: a lane kept counted as the bus stop.
     # Free text only the agent can read is still judged that way, and says so: the episode passes
@@ -78,6 +79,7 @@ def _drive(track: str, agent_track: str | None = None) -> tuple[list, dict]:
     return agent.seen, res
 
 
+@pytest.mark.sim
 def test_each_track_strips_what_it_does_not_give(town_assets):
     full, res = _drive("privileged")
     assert res["track"] == "privileged"

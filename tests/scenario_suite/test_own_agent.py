@@ -11,6 +11,7 @@ from scenario_suite.runner import run_single
 STEADY = "tests.agents.steady:make"
 
 
+@pytest.mark.sim
 def test_an_agent_by_import_path_drives_on_its_declared_track_in_process_and_over_zenoh(tmp_path):
     cfg = EpisodeConfig(town="grid", command="Keep the lane", seed=3, max_sim_s=8.0, run_id="t-own")
     a = run_single(cfg, STEADY, "inproc", agent_options={"speed_mps": 6.0})
@@ -20,6 +21,7 @@ def test_an_agent_by_import_path_drives_on_its_declared_track_in_process_and_ove
     assert abs(a["mean_speed_mps"] - z["mean_speed_mps"]) < 1e-9 and a["final_goal_distance_m"] == z["final_goal_distance_m"]
 
 
+@pytest.mark.sim
 def test_options_reach_the_factory_from_the_command_line(tmp_path, capsys):
     speeds = {}
     for v in ("3.5", "9"):
@@ -48,6 +50,7 @@ def test_a_bad_agent_is_a_clear_error_with_exit_2(name, message, capsys, tmp_pat
     assert message.split("'")[0] in capsys.readouterr().err and not out.exists()
 
 
+@pytest.mark.sim
 def test_a_suite_names_its_own_agent_and_options(tmp_path, capsys):
     f = tmp_path / "own.toml"
     f.write_text(f'name = "own"\nagent = "{STEADY}"\ntowns = ["village"]\ncommands = ["Keep the lane"]\n'

@@ -18,6 +18,7 @@ NETS = {"ingolstadt": GAME / "fkk_in" / "ingolstadt.net.xml.gz", "braunschweig":
         "berlin-a10": GAME / "A10KW" / "osm.net.xml", "drt": GAME / "DRT" / "osm.net.xml"}
 
 
+@pytest.mark.sim
 def test_the_oracle_drives_the_wheel_nets(tmp_path):
     """20 seeded episodes of groundable commands per net: >= 85 % each, no error termination."""
     suite = load_suite("suites/real_nets_oracle.toml")
@@ -33,6 +34,7 @@ def test_the_oracle_drives_the_wheel_nets(tmp_path):
     assert s["collisions"] == 0
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("name", sorted(NETS))
 def test_render_writes_a_frame_on_each_net(name, tmp_path):
     import cv2
@@ -65,6 +67,7 @@ def test_suite_nets_are_validated(tmp_path):
             load_suite(f)
 
 
+@pytest.mark.sim
 def test_towns_list_shows_what_a_net_offers(capsys):
     import json
 
@@ -78,6 +81,7 @@ def test_towns_list_shows_what_a_net_offers(capsys):
     assert "cannot ground: stop_bus_stop, park_area, park_behind" in out
 
 
+@pytest.mark.training
 def test_a_small_dataset_made_on_a_real_net_passes_its_check(tmp_path, capsys):
     # the nets above are held out for the test split (no dataset draws them): the wheel's 3D Braunschweig demo
     out = tmp_path / "bs3d"
@@ -91,6 +95,7 @@ def test_a_small_dataset_made_on_a_real_net_passes_its_check(tmp_path, capsys):
     assert len(recs) == 16 and {r["town"] for r in recs} == {"bs"}
 
 
+@pytest.mark.sim
 def test_an_osm_extract_imports_byte_identically_and_drives(tmp_path, monkeypatch, capsys):
     """The wheel's spreewaldring.osm (a racing circuit: its car roads offer lane keeping, going
     straight and two bus stops) through `towns import-osm`, twice; then 20 oracle episodes."""
@@ -130,6 +135,7 @@ def test_an_osm_extract_imports_byte_identically_and_drives(tmp_path, monkeypatc
     assert "built-in town" in capsys.readouterr().err
 
 
+@pytest.mark.sim
 def test_left_hand_traffic(tmp_path):
     """The grid converted to left-hand traffic: lane 0 is the kerb lane on the driver's left, so "the
     left lane" is a lower index, parking lies left of its lane, and the oracle still drives it."""

@@ -7,6 +7,8 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
+
 from cosim.episode import EpisodeConfig
 from scenario_suite.cli import main
 from scenario_suite.record import TOPICS, summarise_mcap
@@ -15,6 +17,7 @@ from scenario_suite.runner import ZenohOptions, run_single
 ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2] / "src")}
 
 
+@pytest.mark.sim
 def test_record_joins_a_live_run_and_reads_back(tmp_path, capsys):
     box = {}
 
@@ -78,6 +81,7 @@ def test_run_record_inproc(tmp_path):
     assert img["format"] == "jpeg" and base64.b64decode(img["data"])[:2] == b"\xff\xd8"
 
 
+@pytest.mark.sim
 def test_run_video_writes_camera_beside_top_down(tmp_path):
     import cv2
 

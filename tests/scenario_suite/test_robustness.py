@@ -21,6 +21,7 @@ def test_variants_are_deterministic_and_keep_the_original_steps(tmp_path):
         load_suite(f)
 
 
+@pytest.mark.sim
 def test_misleading_and_ambiguous_variants_are_refused_and_counted(tmp_path):
     f = tmp_path / "rob.toml"
     f.write_text('name = "rob"\nagent = "lego-drive"\ntowns = ["grid"]\ncommands = ["Switch to the left lane"]\n'

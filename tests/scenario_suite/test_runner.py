@@ -14,6 +14,7 @@ def comparable(r: dict) -> dict:
     return {k: v for k, v in r.items() if k not in TIMING_KEYS + ("transport",)}
 
 
+@pytest.mark.sim
 def test_zenoh_lockstep_episode_matches_inproc(town_assets, tmp_path):
     cfg = EpisodeConfig(town="grid", command="Stop at the bus stop", traffic="light", seed=0, run_id="t-zenoh")
     z = run_single(cfg, "oracle", "zenoh", tmp_path / "z", assets=town_assets("grid"))
@@ -24,6 +25,7 @@ def test_zenoh_lockstep_episode_matches_inproc(town_assets, tmp_path):
         assert (tmp_path / "z" / name).stat().st_size > 0
 
 
+@pytest.mark.sim
 def test_killing_the_agent_gives_agent_timeout_without_a_hang(town_assets):
     cfg = EpisodeConfig(town="village", command="Keep the lane", traffic="empty", seed=1, run_id="t-kill",
                         max_sim_s=60.0)
@@ -51,6 +53,7 @@ def oracle_run(tmp_path_factory):
     return suite, out, run_suite(suite, out, workers=2, progress=False)
 
 
+@pytest.mark.sim
 def test_oracle_succeeds_on_the_backbone_set(oracle_run):
     suite, tmp_path, results = oracle_run
     assert len(suite.episodes()) >= 36 and len(suite.towns) == 6 and len(suite.commands) >= 6
@@ -65,6 +68,7 @@ def test_oracle_succeeds_on_the_backbone_set(oracle_run):
     assert (tmp_path / "results.jsonl").read_text().splitlines() == lines
 
 
+@pytest.mark.sim
 def test_planner_agent_succeeds_with_less_jerk_than_the_oracle(oracle_run, tmp_path):
     import statistics
 

@@ -93,6 +93,7 @@ def test_no_dataset_draws_a_test_net(tmp_path, capsys):
     assert "held out for the test split" in capsys.readouterr().err and not out.exists()
 
 
+@pytest.mark.sim
 def test_an_osm_entry_is_imported_when_the_suite_runs(tmp_path, monkeypatch):
     monkeypatch.setenv("LEGO_DRIVE_CACHE", str(tmp_path / "cache"))  # the import lands in this cache
     f = _suite(tmp_path, 'split = "test"\nseeds = [0]\nmax_sim_s = 15.0\n[[nets]]\nname = "spreewaldring"\n'

@@ -18,6 +18,7 @@ def test_six_towns_are_listed():
     assert list_town_names() == SIX
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SIX)
 def test_build_is_byte_identical_across_caches(name, tmp_path):
     a = build_town(town_source(name), cache_dir=tmp_path / "a")
