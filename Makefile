@@ -36,6 +36,7 @@ bench: setup
 	$(BIN)/python bench/dataset.py
 	$(BIN)/python bench/goalnet.py
 	$(BIN)/python bench/suite.py
+	$(BIN)/python bench/pedestrians.py
 	$(BIN)/python bench/benchmark.py
 
 gallery: setup

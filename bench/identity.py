@@ -34,17 +34,29 @@ SUITES = {  # name -> how `lego-drive suite run` names it
 MAIN = "import sys; from scenario_suite.cli import main; sys.exit(main())"
 
 
-def load(run: Path) -> dict[str, dict]:
+def load(run: Path, ignore: tuple[str, ...] = ()) -> dict[str, dict]:
+    """Each episode's result by id, less the timings and the `ignore`d fields (`a.b`: field b of a)."""
     f = run / "results.jsonl"
     if not f.exists():
         raise SystemExit(f"{run}: no results.jsonl (a suite run's folder)")
     rows = [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
-    return {r["episode_id"]: {k: v for k, v in r.items() if k not in IGNORED} for r in rows}
+    out = {}
+    for r in rows:
+        r = {k: v for k, v in r.items() if k not in IGNORED}
+        for dotted in ignore:
+            *path, last = dotted.split(".")
+            d = r
+            for p in path:
+                d = d.get(p, {}) if isinstance(d, dict) else {}
+            if isinstance(d, dict):
+                d.pop(last, None)
+        out[r["episode_id"]] = r
+    return out
 
 
-def compare(a: Path, b: Path) -> dict:
+def compare(a: Path, b: Path, ignore: tuple[str, ...] = ()) -> dict:
     """Episodes only in one run, and those whose fields differ (with the first few fields)."""
-    ra, rb = load(a), load(b)
+    ra, rb = load(a, ignore), load(b, ignore)
     differ = {}
     for eid in sorted(ra.keys() & rb.keys()):
         x, y = ra[eid], rb[eid]
@@ -92,11 +104,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--base-out", type=Path, default=ROOT / "runs" / "identity", help="where the runs are kept")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--only-base", action="store_true", help="only run (or finish) the reference's suites")
+    ap.add_argument("--ignore", default="", help="comma-separated fields a change adds on purpose, "
+                    "e.g. infractions.collisions_pedestrian (a.b: field b of a)")
     a = ap.parse_args(argv)
+    ignore = tuple(x.strip() for x in a.ignore.split(",") if x.strip())
     if a.runs:
         if a.runs[0] != "compare" or len(a.runs) != 3:
             ap.error("positional use: compare RUN_A RUN_B")
-        rep = compare(Path(a.runs[1]), Path(a.runs[2]))
+        rep = compare(Path(a.runs[1]), Path(a.runs[2]), ignore)
         print(json.dumps({"bench": "identity", **rep}))
         return int(bool(rep["differ"] or rep["only_a"] or rep["only_b"]))
     if not a.against:
@@ -113,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         if a.only_base:
             continue
         run_suite(ROOT / "src", SUITES[name], new, a.workers, reuse=False)
-        rep = compare(base, new)
+        rep = compare(base, new, ignore)
         n_bad = len(rep["differ"]) + len(rep["only_a"]) + len(rep["only_b"])
         bad, total = bad + n_bad, total + rep["episodes"]
         print(json.dumps({"bench": "identity", "suite": name, "against": a.against, "episodes": rep["episodes"],

@@ -1,5 +1,5 @@
 """What is checked after every simulation step: collisions, leaving the road, wrong-way driving, a
-blocked ego, red lights run.
+blocked ego, red lights run, crossings driven over while someone was on them.
 
 Each check reads the world and returns a `CheckOutcome`: the events to publish, what to add
 to the episode's `Infractions`, and a termination when it ends the episode. The closed loop and
@@ -9,8 +9,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from cosim.infractions import BLOCKED_AFTER_S, BlockedClock
 from cosim.world import STEP_S, World
+from lego_protocol import geometry as geo
 
 
 @dataclass
@@ -39,19 +42,20 @@ class RedLightCheck:
 
 
 class CollisionCheck:
-    """Contact with a vehicle (moving or parked) or a static object; ends the episode."""
+    """Contact with a person, a vehicle (moving or parked) or a static object; ends the episode."""
 
     def __init__(self, world: World):
         self.hits: list[str] = []  # what the ego touched, when it did
 
     def update(self, world: World, moved_m: float) -> CheckOutcome:
-        hits, static_hits = world.ego_collisions(), world.ego_static_hits()
-        if not (hits or static_hits):
+        hits, static_hits, people = world.ego_collisions(), world.ego_static_hits(), world.ego_person_hits()
+        if not (hits or static_hits or people):
             return NOTHING
         parked = {v.id for v in world.vehicles() if v.parked}
-        self.hits = hits + static_hits
+        self.hits = people + hits + static_hits
         return CheckOutcome([("collision", ",".join(self.hits))],
-                            {"collisions_parked": sum(h in parked for h in hits),
+                            {"collisions_pedestrian": len(people),
+                             "collisions_parked": sum(h in parked for h in hits),
                              "collisions_vehicle": sum(h not in parked for h in hits),
                              "collisions_static": len(static_hits)}, "collision")
 
@@ -96,8 +100,45 @@ class BlockedCheck:
         return CheckOutcome([("blocked", "")], {"blocked": 1}, "blocked")
 
 
+class CrossingCheck:
+    """The ego's body on a pedestrian crossing while a person is on it: one infraction per crossing
+    driven over (people walking on it when the car entered, or stepping on while it is there)."""
+
+    def __init__(self, world: World):
+        rows = []
+        for ln in world.nm.lanes.values():
+            if ln.function != "crossing" or len(ln.shape) < 2:
+                continue
+            a, b = ln.shape[0], ln.shape[-1]
+            d = b - a
+            rows.append((ln.edge_id, geo.box_corners(*(a + b) / 2, float(np.arctan2(d[1], d[0])),
+                                                     float(np.hypot(*d)), ln.width_m)))
+        self.crossings = rows
+        self.centres = np.array([c.mean(0) for _, c in rows]) if rows else np.zeros((0, 2))
+        self.on: set[str] = set()  # the crossings the ego is on now
+        self.counted: set[str] = set()  # ... and of those, the ones already counted this time over
+
+    def update(self, world: World, moved_m: float) -> CheckOutcome:
+        if not self.crossings:
+            return NOTHING
+        c = world.ego_centre()
+        near = np.flatnonzero(np.hypot(*(self.centres - c).T) < 15.0)
+        mine = world.ego_corners()
+        on = {self.crossings[i][0] for i in near if geo.boxes_overlap(mine, self.crossings[i][1])}
+        self.counted &= on
+        self.on = on
+        if not on - self.counted:
+            return NOTHING
+        walking = {p.road_id for p in world.persons()}
+        ran = sorted((on - self.counted) & walking)
+        if not ran:
+            return NOTHING
+        self.counted |= set(ran)
+        return CheckOutcome([("crossing_not_yielded", ",".join(ran))], {"crossing_not_yielded": len(ran)})
+
+
 # in the order they run: a check that ends the episode stops the ones after it
-CHECKS = (RedLightCheck, CollisionCheck, OffroadCheck, WrongWayCheck, BlockedCheck)
+CHECKS = (RedLightCheck, CollisionCheck, OffroadCheck, WrongWayCheck, BlockedCheck, CrossingCheck)
 
 
 def default_checks(world: World) -> list:

@@ -3,7 +3,8 @@ that the closed loop (`cosim.closed_loop`), the Gymnasium env and the preview st
 
 Seeds: one episode seed is split with numpy's SeedSequence into independent streams, in
 this order: scenario (spawn, parked vehicles), demand (traffic), sumo (SUMO's --seed),
-render (rain streaks). Adding a stream at the end never changes the others' draws.
+render (rain streaks), pedestrians (who walks where). Adding a stream at the end never changes
+the others' draws.
 """
 from __future__ import annotations
 
@@ -32,11 +33,11 @@ from lego_protocol.commands import AtomicCommand, CommandError, parse_step_spec,
 from lego_protocol.messages import GoalHint, Observation, Plan
 from lego_protocol.snapshot import Snapshot
 from lego_protocol.tracks import TRACKS, observe
-from sumo_scenarios.demand import routes_xml, traffic_trips
+from sumo_scenarios.demand import pedestrian_walks, routes_xml, traffic_trips
 from sumo_scenarios.netmap import NetMap, load_netmap
 from sumo_scenarios.towns import Town, resolve_town
 
-SEED_STREAMS = ("scenario", "demand", "sumo", "render")
+SEED_STREAMS = ("scenario", "demand", "sumo", "render", "pedestrians")
 
 
 @dataclass
@@ -55,6 +56,9 @@ class EpisodeConfig:
     # what the agent may read (lego_protocol.tracks): "sensors", "map" or "privileged"; "" = the agent's own
     track: str = ""
     traffic: str = "light"
+    # people walking at the traffic's level on a net with sidewalks (sumo_scenarios.demand); False:
+    # nobody walks (a benchmark's reference without them)
+    pedestrians: bool = True
     weather: str = "day"
     seed: int = 0
     width_px: int = 640
@@ -243,10 +247,12 @@ class Episode:
         closes the episode; the world is closed here if starting fails."""
         rng = seed_streams(cfg.seed)
         scen = scenario or plan_steps(assets.scene, steps, rng["scenario"])
-        trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], cfg.warmup_s + cfg.max_sim_s + 10.0)
+        horizon_s = cfg.warmup_s + cfg.max_sim_s + 10.0
+        trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], horizon_s)
+        walks = pedestrian_walks(assets.netmap, cfg.traffic, rng["pedestrians"], horizon_s) if cfg.pedestrians else []
         world = World(assets.town, assets.scene, workdir=workdir)
         try:
-            world.start(routes_xml(assets.netmap, trips, scen.parked), int(rng["sumo"].integers(2**31 - 1)))
+            world.start(routes_xml(assets.netmap, trips, scen.parked, walks), int(rng["sumo"].integers(2**31 - 1)))
             world.warmup(cfg.warmup_s)
             world.spawn_ego(scen.spawn_lane, scen.spawn_pos_m, scen.spawn_speed_mps, scen.route)
             goal = ground_with_room(steps[0], assets.scene, world)
@@ -276,7 +282,7 @@ class Episode:
     def render(self, with_labels: bool = False) -> Frame:
         """The front camera now."""
         w, e = self.world, self.world.ego
-        return self.renderer.render((e.x_m, e.y_m, e.yaw_rad), w.vehicles(), w.tl_states(),
+        return self.renderer.render((e.x_m, e.y_m, e.yaw_rad), w.road_users(), w.tl_states(),
                                     frame_index=w.step_index, with_labels=with_labels)
 
     def observe(self, snap: Snapshot, image: np.ndarray | None, track: str) -> Observation:

@@ -5,10 +5,12 @@
                        of the driven distance that was on the road and the right way round
     penalty = product over infractions of factor ** count
 
-The factors are the leaderboard's: a collision with a moving vehicle 0.60, with a parked vehicle
-or a static object (a building, a kiosk) 0.65, a red light run 0.70, a blocked ego (no progress
-for `BLOCKED_AFTER_S` seconds, not counting time spent waiting at a red light) 0.70 and the
-episode ends. Off-road and wrong-way driving are not factors; as in the leaderboard, the
+The factors are the leaderboard's: a collision with a person 0.50, with a moving vehicle (a
+cyclist too) 0.60, with a parked vehicle or a static object (a building, a kiosk) 0.65, a red
+light run 0.70, a blocked ego (no progress for `BLOCKED_AFTER_S` seconds, not counting time spent
+waiting at a red light) 0.70 and the episode ends. Ours: a crossing driven over while a person
+was on it 0.80 (the leaderboard's factor for not stopping at a stop sign, the nearest failure to
+yield it counts). Off-road and wrong-way driving are not factors; as in the leaderboard, the
 distance driven so is taken out of the route completion.
 """
 from __future__ import annotations
@@ -16,14 +18,15 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-PENALTY_FACTORS = {"collisions_vehicle": 0.60, "collisions_parked": 0.65, "collisions_static": 0.65,
-                   "red_light_runs": 0.70, "blocked": 0.70}
+PENALTY_FACTORS = {"collisions_pedestrian": 0.50, "collisions_vehicle": 0.60, "collisions_parked": 0.65,
+                   "collisions_static": 0.65, "red_light_runs": 0.70, "blocked": 0.70, "crossing_not_yielded": 0.80}
 BLOCKED_AFTER_S = 30.0
 PROGRESS_M = 1.0  # moving this far counts as progress
 
 
 @dataclass
 class Infractions:
+    collisions_pedestrian: int = 0
     collisions_vehicle: int = 0
     collisions_parked: int = 0
     collisions_static: int = 0
@@ -31,6 +34,7 @@ class Infractions:
     offroad_s: float = 0.0
     wrong_way_s: float = 0.0
     blocked: int = 0
+    crossing_not_yielded: int = 0  # crossings driven over while a person was on them
     driven_m: float = 0.0
     offroad_m: float = 0.0
     wrong_way_m: float = 0.0

@@ -1,11 +1,11 @@
 """Semantic ids of the label image drawn alongside every frame."""
 
 SKY, GROUND, ROAD, SIDEWALK, MARKING, CROSSING, PARKING, BUS_STOP = 0, 1, 2, 3, 4, 5, 6, 7
-CAR, VAN, BUS, BIKE, EGO = 10, 11, 12, 13, 14
+CAR, VAN, BUS, BIKE, EGO, PEDESTRIAN = 10, 11, 12, 13, 14, 15
 FOOD_STALL, GAS_STATION, CAFE, SHELTER, TRAFFIC_LIGHT, POI_OTHER = 20, 21, 22, 23, 24, 25
 NAMES = {SKY: "sky", GROUND: "ground", ROAD: "road", SIDEWALK: "sidewalk", MARKING: "lane_marking",
          CROSSING: "crossing", PARKING: "parking_bay", BUS_STOP: "bus_stop_area", CAR: "car", VAN: "van",
-         BUS: "bus", BIKE: "bike", EGO: "ego", FOOD_STALL: "food_stall", GAS_STATION: "gas_station",
+         BUS: "bus", BIKE: "bike", EGO: "ego", PEDESTRIAN: "pedestrian", FOOD_STALL: "food_stall", GAS_STATION: "gas_station",
          CAFE: "cafe", SHELTER: "bus_shelter", TRAFFIC_LIGHT: "traffic_light", POI_OTHER: "poi"}
-VEHICLE_LABEL = {"car": CAR, "van": VAN, "bus": BUS, "bike": BIKE}
+VEHICLE_LABEL = {"car": CAR, "van": VAN, "bus": BUS, "bike": BIKE, "pedestrian": PEDESTRIAN}
 POI_LABEL = {"food_stall": FOOD_STALL, "gas_station": GAS_STATION, "cafe": CAFE}

@@ -42,7 +42,7 @@ def preview(assets: TownAssets, command: str = "Keep the lane", traffic: str = "
         world.step()
         e = world.ego
         pose = (e.x_m, e.y_m, e.yaw_rad)
-        vehicles = list(world.vehicles())
+        vehicles = list(world.road_users())  # the people walking too
         frame = ep.renderer.render(pose, vehicles, world.tl_states(), frame_index=world.step_index)
         return Preview(frame, ep.renderer.goal_mask(pose, goal.region), goal, pose, vehicles)
     finally:

@@ -17,6 +17,7 @@ DEFAULT_POI_SIZE = (4.0, 4.0, 3.0)
 VEHICLE_COLOURS = {"car": [(40, 40, 170), (150, 150, 150), (160, 90, 30), (30, 30, 30), (210, 210, 210),
                            (40, 120, 200)],
                    "van": [(225, 225, 225)], "bus": [(150, 80, 20)], "bike": [(40, 140, 40)]}
+PERSON_COLOURS = [(40, 40, 200), (200, 120, 40), (60, 160, 60), (30, 30, 30), (220, 220, 220), (0, 170, 230)]
 POI_STYLE = {  # kind: (body colour, roof/accent colour)
     "food_stall": ((40, 40, 200), (235, 235, 235)),
     "gas_station": ((225, 225, 225), (30, 160, 240)),
@@ -120,8 +121,24 @@ def footprints(objects: list[list[Box]]) -> tuple[list[str], np.ndarray]:
     return names, np.array(corners).reshape(-1, 4, 2)
 
 
+def person_boxes(p, colour_pick: int) -> list[Box]:
+    """A walking person (a VehicleState of class "pedestrian"): legs, body in one of a few clothing
+    colours, head; people differ a little in height."""
+    label = L.PEDESTRIAN
+    c = np.array([p.x_m, p.y_m])
+    scale = 0.92 + 0.04 * (colour_pick % 5)
+    h = p.height_m * scale
+    shirt = PERSON_COLOURS[colour_pick % len(PERSON_COLOURS)]
+    return [Box(c, 0.0, p.yaw_rad, 0.25, 0.34, 0.47 * h, (60, 50, 45), label),
+            Box(c, 0.47 * h, p.yaw_rad, 0.28, 0.46 * scale, 0.36 * h, shirt, label),
+            Box(c, 0.85 * h, p.yaw_rad, 0.2, 0.2, 0.15 * h, (120, 160, 210), label)]
+
+
 def vehicle_boxes(v, colour_pick: int, headlights: bool) -> list[Box]:
-    """The boxes a vehicle (a VehicleState) is drawn as; with `headlights`, its lamps too."""
+    """The boxes a vehicle (a VehicleState) is drawn as; with `headlights`, its lamps too; a person
+    as `person_boxes`."""
+    if v.cls == "pedestrian":
+        return person_boxes(v, colour_pick)
     cols = VEHICLE_COLOURS.get(v.cls, VEHICLE_COLOURS["car"])
     col = cols[colour_pick % len(cols)]
     label = L.VEHICLE_LABEL.get(v.cls, L.CAR)

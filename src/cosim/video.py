@@ -51,7 +51,7 @@ class EpisodeVideo:
     def add(self, world, renderer, goal, plan_xy: np.ndarray | None) -> None:
         e = world.ego
         pose = (e.x_m, e.y_m, e.yaw_rad)
-        vehicles = world.vehicles()
+        vehicles = world.road_users()
         cam = renderer.render(pose, vehicles, world.tl_states(), frame_index=world.step_index, with_labels=False).image
         cam = shade_goal(cam, renderer.goal_mask(pose, goal.region))
         if plan_xy is not None and len(plan_xy) >= 2:

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.route import Piece, centre_line, pieces_ahead
+from cosim.route import pieces_ahead
 from cosim.scene import StaticScene
-from lego_protocol.snapshot import EgoState, LaneLine, Landmark, Obstacle, Snapshot, TrafficLightAhead
+from lego_protocol.snapshot import Snapshot
 from lego_protocol import geometry as geo
 from lego_protocol.ego import EGO_BODY
 from sumo_scenarios.demand import VTYPES
@@ -22,6 +22,8 @@ from sumo_scenarios.towns import Town
 
 STEP_S = 0.1
 EGO_ID = "ego"
+PERSON_BOX_M = (0.5, 0.6, 1.75)
+SIDEWALK_RANGE_M = 25.0  # people on the sidewalks are listed in the snapshot this near  # length (front to back), width (shoulders), height of a walking person
 
 
 class WorldError(RuntimeError):
@@ -67,6 +69,7 @@ class VehicleState:
     width_m: float
     height_m: float
     parked: bool
+    road_id: str = ""  # people: the edge they walk on (a sidewalk's, a crossing, a walking area)
 
     def corners(self) -> np.ndarray:
         return geo.box_corners(self.x_m, self.y_m, self.yaw_rad, self.length_m, self.width_m)
@@ -104,6 +107,7 @@ class World:
         tc = libsumo.constants
         self._vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE]
         self._dims: dict[str, tuple] = {}
+        self._persons: list[VehicleState] | None = None
 
     # -- lifecycle --------------------------------------------------------------------
     def start(self, routes_xml: str, seed: int) -> None:
@@ -161,7 +165,7 @@ class World:
             self._push_ego()
         self.sumo.simulationStep()
         self.step_index += 1
-        self._vehicles = None
+        self._vehicles = self._persons = None
         self._subscribe_departed()
         if self.ego is not None:
             self._update_ego_lane()
@@ -265,6 +269,34 @@ class World:
             except self.sumo.TraCIException:
                 continue  # departed and already gone (removed or arrived) within the step
 
+        tc = self.sumo.constants
+        for pid in self.sumo.simulation.getDepartedPersonIDList():
+            try:
+                self.sumo.person.subscribe(pid, [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID])
+            except self.sumo.TraCIException:
+                continue
+
+    def persons(self) -> list[VehicleState]:
+        """Everyone walking, as boxes of a person's size centred where SUMO has them (class "pedestrian")."""
+        if self._persons is None:
+            tc = self.sumo.constants
+            results = self.sumo.person.getAllSubscriptionResults()
+            out = []
+            for pid in sorted(results):
+                r = results[pid]
+                if tc.VAR_POSITION not in r:
+                    continue
+                x, y = r[tc.VAR_POSITION]
+                out.append(VehicleState(pid, "pedestrian", x, y, geo.sumo_angle_to_yaw(r[tc.VAR_ANGLE]),
+                                        r[tc.VAR_SPEED], *PERSON_BOX_M, False, r.get(tc.VAR_ROAD_ID, "")))
+            self._persons = out
+        return self._persons
+
+    def road_users(self) -> list[VehicleState]:
+        """The other vehicles and the people walking: what the snapshot, the renderer and the
+        collision test see."""
+        return self.vehicles() + self.persons()
+
     def _vehicle_dims(self, vid: str) -> tuple:
         vt = self.sumo.vehicle.getTypeID(vid)
         if vt in VTYPES:
@@ -309,6 +341,15 @@ class World:
                 self.remove_vehicle(veh.id)
 
     # -- checks ---------------------------------------------------------------------------
+    def ego_person_hits(self) -> list[str]:
+        """Ids of the people the ego's body overlaps."""
+        c = self.ego_centre()
+        near = [p for p in self.persons() if abs(p.x_m - c[0]) < 5.0 and abs(p.y_m - c[1]) < 5.0]
+        if not near:
+            return []
+        mine = self.ego_corners()
+        return [p.id for p in near if geo.boxes_overlap(mine, p.corners())]
+
     def ego_collisions(self) -> list[str]:
         """Ids of vehicles whose body overlaps the ego's (oriented-box test)."""
         c = self.ego_centre()
@@ -399,72 +440,16 @@ class World:
     # -- read-out ---------------------------------------------------------------------------
     def snapshot(self, ahead_m: float = 50.0, behind_m: float = 50.0, max_obstacles: int = 5,
                  obstacle_range_m: float = 50.0, landmark_range_m: float = 100.0) -> Snapshot:
-        e, p = self.ego, self.ego_params
-        pose = (e.x_m, e.y_m, e.yaw_rad)
-        lane = self._lane
-        # the lane position tracks the body centre; the window is measured from the rear axle
-        behind_m, ahead_m = behind_m + p.centre_m, ahead_m - p.centre_m
-        centre, s_ego, fwd = centre_line(self.nm, lane, self._lane_pos, self.route, behind_m, ahead_m)
-        ego_line = self._lane_line(lane, centre, pose)
-        left, right = [], []
-        ln = self.nm.lanes[lane]
-        if not lane.startswith(":"):
-            siblings = self.nm.car_lanes_of_edge(ln.edge_id)
-            for sib in siblings:
-                if sib == lane:
-                    continue
-                poly, _, _ = centre_line(self.nm, sib, self._lane_pos, self.route, behind_m, ahead_m)
-                line = self._lane_line(sib, poly, pose)
-                step = (self.nm.lanes[sib].index - ln.index) * self.nm.left_index_step
-                (left if step > 0 else right).append(line)
-        # nearest first
-        left.sort(key=lambda l: self.nm.lanes[l.lane_id].index * self.nm.left_index_step)
-        right.sort(key=lambda l: -self.nm.lanes[l.lane_id].index * self.nm.left_index_step)
-        road_left = ln.width_m / 2 + sum(l.width_m for l in left)
-        road_right = -(ln.width_m / 2 + sum(l.width_m for l in right))
-        return Snapshot(self.step_index, round(self.sim_time_s, 6),
-                        EgoState(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, e.accel_mps2, e.steer_rad,
-                                 p.length_m, p.width_m, p.wheelbase_m, p.rear_overhang_m, lane),
-                        ego_line, left, right, road_left, road_right,
-                        self._obstacles(pose, max_obstacles, obstacle_range_m),
-                        self._landmarks(pose, landmark_range_m), self._lights(fwd))
+        """What the ego's sensors and map give now, in its frame (`cosim.readout`)."""
+        from cosim.readout import snapshot
 
-    def _lane_line(self, lane: str, poly: np.ndarray, pose) -> LaneLine:
-        local = geo.world_to_local(poly, pose)
-        s_all = geo.cumulative_length(local)
-        s0, _ = geo.project(local, [(0.0, 0.0)])
-        return LaneLine(lane, local, s_all - s0[0], self.nm.lanes[lane].width_m)
+        return snapshot(self, ahead_m, behind_m, max_obstacles, obstacle_range_m, landmark_range_m)
 
-    def _obstacles(self, pose, k: int, rng: float) -> list[Obstacle]:
-        vehicles = self.vehicles()
-        if not vehicles:
-            return []
-        local_all = geo.world_to_local(np.array([(v.x_m, v.y_m) for v in vehicles]), pose)
-        dist_all = np.hypot(local_all[:, 0], local_all[:, 1])
-        rows = [(float(dist_all[i]), vehicles[i], local_all[i]) for i in np.flatnonzero(dist_all <= rng)]
-        rows.sort(key=lambda r: (r[0], r[1].id))
-        out = []
-        for _, veh, local in rows[:k]:
-            rel_yaw = float(geo.wrap_angle(veh.yaw_rad - pose[2]))
-            out.append(Obstacle(veh.id, veh.cls, float(local[0]), float(local[1]), rel_yaw,
-                                veh.speed_mps * math.cos(rel_yaw), veh.speed_mps * math.sin(rel_yaw),
-                                veh.length_m, veh.width_m, veh.parked))
-        return out
-
-    def _landmarks(self, pose, rng: float) -> list[Landmark]:
-        out = []
-        for lm in self.scene.landmarks_near(pose[:2], rng):
-            c = geo.world_to_local([lm.centre], pose)[0]
-            out.append(Landmark(lm.id, lm.kind, float(c[0]), float(c[1]), geo.world_to_local(lm.footprint, pose)))
-        return out
-
-    def _lights(self, fwd: list[Piece]) -> list[TrafficLightAhead]:
-        front = self.ego_params.length_m / 2  # pieces start at the body centre's lane position
-        for piece in fwd:
-            lk = piece.link
-            if lk is not None and lk.tl_id:
-                dist = piece.start_s_m + (piece.to_m - piece.from_m) - front
-                if dist < -2.0:
-                    continue
-                return [TrafficLightAhead(lk.tl_id, float(dist), self.tl_state(lk.tl_id, lk.tl_index))]
-        return []
+    def in_road(self, person: VehicleState) -> bool:
+        """Whether a person is where cars drive: on a crossing, or on an edge without a sidewalk."""
+        lanes = [self.nm.lanes[ln] for ln in self.nm.edges_lanes.get(person.road_id, ())]
+        if any(ln.function == "crossing" for ln in lanes):
+            return True
+        # on a normal edge SUMO walks people on its sidewalk when it has one
+        return any(ln.function == "normal" for ln in lanes) and not any(
+            ln.allows_pedestrian and not ln.allows_car for ln in lanes)

@@ -38,7 +38,7 @@ VALUES = {
     ("Status", "track"): ("",) + TRACKS,
     ("Progress", "state"): ("running", "finished", "done"),
     ("GoalHint", "mode"): ("stop", "pass", "slow"),
-    ("Obstacle", "cls"): ("car", "van", "bus", "bike"),
+    ("Obstacle", "cls"): ("car", "van", "bus", "bike", "pedestrian"),
     ("Landmark", "kind"): ("bus_stop", "parking_area", "food_stall", "gas_station", "cafe"),
     ("TrafficLightAhead", "state"): ("r", "y", "g"),
 }

@@ -50,7 +50,7 @@ class Obstacle:
     """Another road user or a parked vehicle near the ego (privileged track only), ego frame."""
 
     id: str
-    cls: str  # car, van, bus, bike
+    cls: str  # car, van, bus, bike, pedestrian
     x_m: float  # centre of the body
     y_m: float
     heading_rad: float  # relative to the ego's heading

@@ -1,7 +1,10 @@
-"""Traffic demand from a seed, and the parked or dwelling vehicles a scenario places.
+"""Traffic demand from a seed, the people walking, and the parked or dwelling vehicles a scenario places.
 
 Trips are drawn between car-reachable edges; SUMO routes them at insertion. Densities are
 vehicles per lane-kilometre present in steady state, so towns of any size feel alike.
+Pedestrians walk between the sidewalks of a net that has them (SUMO routes each walk over
+sidewalks, walking areas and crossings at insertion, and moves them with its striping model);
+their densities are persons per kilometre of sidewalk present in steady state.
 """
 from __future__ import annotations
 
@@ -14,6 +17,9 @@ from sumo_scenarios.netmap import NetMap
 
 DENSITIES_VEH_PER_LANE_KM = {"empty": 0.0, "light": 1.0, "medium": 2.5, "dense": 5.0}
 TRIP_DURATION_GUESS_S = 45.0
+# persons per km of sidewalk at each traffic level: light, a few people per block; dense, a busy high street
+PEDESTRIANS_PER_SIDEWALK_KM = {"empty": 0.0, "light": 4.0, "medium": 10.0, "dense": 20.0}
+WALK_DURATION_GUESS_S = 150.0  # a walk of about 200 m at SUMO's default 1.39 m/s
 
 VTYPES = {
     # id: (vClass, length_m, width_m, height_m, max_speed_mps, colour)
@@ -96,8 +102,39 @@ def traffic_trips(nm: NetMap, density: str, rng: np.random.Generator, horizon_s:
     return out
 
 
-def routes_xml(nm: NetMap, trips, parked: list[ParkedVehicle]) -> str:
-    """A SUMO route file with the vehicle types, the parked vehicles and the traffic trips."""
+def sidewalk_edges(nm: NetMap) -> list[str]:
+    """The normal edges with a lane only people may use (a sidewalk), sorted."""
+    return sorted({ln.edge_id for ln in nm.lanes.values()
+                   if ln.function == "normal" and ln.allows_pedestrian and not ln.allows_car})
+
+
+def pedestrian_walks(nm: NetMap, density: str, rng: np.random.Generator,
+                     horizon_s: float) -> list[tuple[float, str, str, str]]:
+    """(depart_s, from_edge, to_edge, depart_pos) of the people walking at `density` (a traffic
+    level), sorted by time; none on a net without sidewalks. The steady-state crowd sets off at
+    once from random places along their first sidewalk (depart_pos "random"), so a town is as busy
+    after a short warm-up as it will be; others set off from a sidewalk's start as people arrive."""
+    if density not in PEDESTRIANS_PER_SIDEWALK_KM:
+        raise DemandError(f"unknown traffic density {density!r}; use one of "
+                          f"{', '.join(PEDESTRIANS_PER_SIDEWALK_KM)}")
+    edges = sidewalk_edges(nm)
+    km = sum(nm.lanes[l].length_m for e in edges for l in nm.edges_lanes[e]
+             if nm.lanes[l].allows_pedestrian and not nm.lanes[l].allows_car) / 1000.0
+    crowd = PEDESTRIANS_PER_SIDEWALK_KM[density] * km
+    if crowd <= 0 or len(edges) < 2:
+        return []
+    n0 = rng.poisson(crowd)
+    times = np.sort(rng.uniform(0.0, horizon_s, rng.poisson(crowd / WALK_DURATION_GUESS_S * horizon_s)))
+    out = []
+    for k, t in enumerate(np.concatenate([np.zeros(n0), times])):
+        i, j = rng.choice(len(edges), 2, replace=False)
+        out.append((round(float(t), 1), edges[i], edges[j], "random" if k < n0 else ""))
+    return out
+
+
+def routes_xml(nm: NetMap, trips, parked: list[ParkedVehicle], walks=()) -> str:
+    """A SUMO route file with the vehicle types, the parked vehicles, the traffic trips and the
+    pedestrians' walks (interleaved by departure: SUMO reads a route file in time order)."""
     rows = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>", vtype_xml()]
     for pv in parked:
         if pv.vtype not in VTYPES:
@@ -110,8 +147,10 @@ def routes_xml(nm: NetMap, trips, parked: list[ParkedVehicle]) -> str:
         rows.append(f'    <vehicle id={quoteattr(pv.id)} type="{pv.vtype}" depart="0" departLane="{idx}" '
                     f'departPos="{max(pv.pos_m - 0.5, 0.0):.2f}" departSpeed="0">'
                     f'<route edges="{edge}"/><stop {where} duration="1000000" parking="true"/></vehicle>')
-    for i, (t, vt, frm, to) in enumerate(trips):
-        rows.append(f'    <trip id="t{i}" type="{vt}" depart="{t:.1f}" from="{frm}" to="{to}" '
-                    'departLane="best" departSpeed="max"/>')
+    timed = [(t, 0, i, f'    <trip id="t{i}" type="{vt}" depart="{t:.1f}" from="{frm}" to="{to}" '
+                       'departLane="best" departSpeed="max"/>') for i, (t, vt, frm, to) in enumerate(trips)]
+    timed += [(t, 1, i, f'    <person id="p{i}" depart="{t:.1f}"' + (f' departPos="{pos}"' if pos else "")
+                       + f'><walk from="{frm}" to="{to}"/></person>') for i, (t, frm, to, pos) in enumerate(walks)]
+    rows += [row for *_, row in sorted(timed)]
     rows.append("</routes>")
     return "\n".join(rows) + "\n"

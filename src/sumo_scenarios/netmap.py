@@ -31,6 +31,7 @@ class Lane:
     speed_mps: float
     allows_car: bool
     function: str  # "normal", "internal", "crossing", "walkingarea"
+    allows_pedestrian: bool = False  # a sidewalk, a crossing, a walking area (or a shared lane)
 
 
 @dataclass
@@ -171,6 +172,13 @@ def _shape(text: str | None) -> np.ndarray:
     return np.array(pts, dtype=np.float64)
 
 
+def _allows_pedestrian(allow: str | None, disallow: str | None) -> bool:
+    """SUMO's default lane allows everything, pedestrians included, unless told otherwise."""
+    if allow is not None:
+        return bool(set(allow.split()) & {"pedestrian", "all"})
+    return disallow is None or not ({"pedestrian", "all"} & set(disallow.split()))
+
+
 def _allows_car(allow: str | None, disallow: str | None) -> bool:
     if allow is not None:
         return bool(set(allow.split()) & (CAR_CLASSES | {"all"}))
@@ -205,7 +213,7 @@ def load_netmap(town: Town) -> NetMap:
                 float(ln.get("width", DEFAULT_LANE_WIDTH_M)), float(ln.get("length", 0.0)),
                 float(ln.get("speed", 13.89)),
                 func in ("normal", "internal") and _allows_car(ln.get("allow"), ln.get("disallow")),
-                func,
+                func, _allows_pedestrian(ln.get("allow"), ln.get("disallow")),
             )
             ids.append(ln.get("id"))
         edges_lanes[eid] = ids

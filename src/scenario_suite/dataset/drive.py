@@ -285,7 +285,8 @@ class Recorder:
         # labels are drawn through the camera exactly as stored (rounded), so they redraw identically
         cam = camera_from_dict(camera_to_dict(renderer.cam))
         vehicles = world.vehicles()
-        frame = renderer.render(pose, vehicles, world.tl_states(), frame_index=world.step_index, with_labels=True)
+        frame = renderer.render(pose, world.road_users(), world.tl_states(), frame_index=world.step_index,
+                                with_labels=True)
         cands = self._candidates(world, pose, cam, frame.labels, vehicles)
         chosen = self._choose(cands, vehicles)
         if not chosen:

@@ -1,0 +1,93 @@
+"""The ego's read-out: a `Snapshot` of the world in its frame (lanes, road users, landmarks, the light ahead)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cosim.route import Piece, centre_line
+from cosim.world import SIDEWALK_RANGE_M, VehicleState, World
+from lego_protocol import geometry as geo
+from lego_protocol.snapshot import EgoState, Landmark, LaneLine, Obstacle, Snapshot, TrafficLightAhead
+
+
+def snapshot(w: World, ahead_m: float = 50.0, behind_m: float = 50.0, max_obstacles: int = 5,
+             obstacle_range_m: float = 50.0, landmark_range_m: float = 100.0) -> Snapshot:
+    e, p = w.ego, w.ego_params
+    pose = (e.x_m, e.y_m, e.yaw_rad)
+    lane = w.ego_lane
+    # the lane position tracks the body centre; the window is measured from the rear axle
+    behind_m, ahead_m = behind_m + p.centre_m, ahead_m - p.centre_m
+    centre, s_ego, fwd = centre_line(w.nm, lane, w.ego_lane_pos_m, w.route, behind_m, ahead_m)
+    ego_line = _lane_line(w, lane, centre, pose)
+    left, right = [], []
+    ln = w.nm.lanes[lane]
+    if not lane.startswith(":"):
+        siblings = w.nm.car_lanes_of_edge(ln.edge_id)
+        for sib in siblings:
+            if sib == lane:
+                continue
+            poly, _, _ = centre_line(w.nm, sib, w.ego_lane_pos_m, w.route, behind_m, ahead_m)
+            line = _lane_line(w, sib, poly, pose)
+            step = (w.nm.lanes[sib].index - ln.index) * w.nm.left_index_step
+            (left if step > 0 else right).append(line)
+    # nearest first
+    left.sort(key=lambda l: w.nm.lanes[l.lane_id].index * w.nm.left_index_step)
+    right.sort(key=lambda l: -w.nm.lanes[l.lane_id].index * w.nm.left_index_step)
+    road_left = ln.width_m / 2 + sum(l.width_m for l in left)
+    road_right = -(ln.width_m / 2 + sum(l.width_m for l in right))
+    return Snapshot(w.step_index, round(w.sim_time_s, 6),
+                    EgoState(e.x_m, e.y_m, e.yaw_rad, e.speed_mps, e.accel_mps2, e.steer_rad,
+                             p.length_m, p.width_m, p.wheelbase_m, p.rear_overhang_m, lane),
+                    ego_line, left, right, road_left, road_right,
+                    _obstacles(w, pose, max_obstacles, obstacle_range_m),
+                    _landmarks(w, pose, landmark_range_m), _lights(w, fwd))
+
+def _lane_line(w, lane: str, poly: np.ndarray, pose) -> LaneLine:
+    local = geo.world_to_local(poly, pose)
+    s_all = geo.cumulative_length(local)
+    s0, _ = geo.project(local, [(0.0, 0.0)])
+    return LaneLine(lane, local, s_all - s0[0], w.nm.lanes[lane].width_m)
+
+def _obstacles(w, pose, k: int, rng: float) -> list[Obstacle]:
+    """The `k` nearest road users within `rng`: vehicles and the people in the road; then up to `k`
+    people on the sidewalks within `SIDEWALK_RANGE_M`, after them (a planner that reads the first
+    `k` sees the road first)."""
+    people = w.persons()
+    in_road = [p for p in people if w.in_road(p)]
+    kerb = [p for p in people if not w.in_road(p)]
+    return _nearest(w.vehicles() + in_road, pose, k, rng) + _nearest(kerb, pose, k,
+                                                                              min(rng, SIDEWALK_RANGE_M))
+
+def _nearest(vehicles: list[VehicleState], pose, k: int, rng: float) -> list[Obstacle]:
+    if not vehicles:
+        return []
+    local_all = geo.world_to_local(np.array([(v.x_m, v.y_m) for v in vehicles]), pose)
+    dist_all = np.hypot(local_all[:, 0], local_all[:, 1])
+    rows = [(float(dist_all[i]), vehicles[i], local_all[i]) for i in np.flatnonzero(dist_all <= rng)]
+    rows.sort(key=lambda r: (r[0], r[1].id))
+    out = []
+    for _, veh, local in rows[:k]:
+        rel_yaw = float(geo.wrap_angle(veh.yaw_rad - pose[2]))
+        out.append(Obstacle(veh.id, veh.cls, float(local[0]), float(local[1]), rel_yaw,
+                            veh.speed_mps * math.cos(rel_yaw), veh.speed_mps * math.sin(rel_yaw),
+                            veh.length_m, veh.width_m, veh.parked))
+    return out
+
+def _landmarks(w, pose, rng: float) -> list[Landmark]:
+    out = []
+    for lm in w.scene.landmarks_near(pose[:2], rng):
+        c = geo.world_to_local([lm.centre], pose)[0]
+        out.append(Landmark(lm.id, lm.kind, float(c[0]), float(c[1]), geo.world_to_local(lm.footprint, pose)))
+    return out
+
+def _lights(w, fwd: list[Piece]) -> list[TrafficLightAhead]:
+    front = w.ego_params.length_m / 2  # pieces start at the body centre's lane position
+    for piece in fwd:
+        lk = piece.link
+        if lk is not None and lk.tl_id:
+            dist = piece.start_s_m + (piece.to_m - piece.from_m) - front
+            if dist < -2.0:
+                continue
+            return [TrafficLightAhead(lk.tl_id, float(dist), w.tl_state(lk.tl_id, lk.tl_index))]
+    return []

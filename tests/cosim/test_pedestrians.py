@@ -1,0 +1,167 @@
+"""People walking (SUMO's striping model on a net's sidewalks and crossings): seeded demand, in the
+snapshot and the frame, hit as an infraction, yielded to by the oracle."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from cosim import labels as L
+from cosim.episode import Episode, EpisodeConfig, plan_to_world, seed_streams
+from cosim.infractions import PENALTY_FACTORS
+from cosim.world import EgoPose
+from lego_protocol.commands import parse_steps
+from lego_protocol.messages import Plan
+from sumo_scenarios.demand import PEDESTRIANS_PER_SIDEWALK_KM, pedestrian_walks, routes_xml, sidewalk_edges
+
+
+def test_walks_are_seeded_scaled_by_traffic_and_only_where_there_are_sidewalks(town_assets):
+    down, grid = town_assets("downtown").netmap, town_assets("grid").netmap
+    assert sidewalk_edges(down) and not sidewalk_edges(grid)
+    assert pedestrian_walks(grid, "dense", seed_streams(0)["pedestrians"], 100.0) == []
+    assert pedestrian_walks(down, "empty", seed_streams(0)["pedestrians"], 100.0) == []
+    a = pedestrian_walks(down, "medium", seed_streams(3)["pedestrians"], 100.0)
+    assert a == pedestrian_walks(down, "medium", seed_streams(3)["pedestrians"], 100.0)
+    dense = pedestrian_walks(down, "dense", seed_streams(3)["pedestrians"], 100.0)
+    ratio = PEDESTRIANS_PER_SIDEWALK_KM["dense"] / PEDESTRIANS_PER_SIDEWALK_KM["medium"]
+    assert 0.7 * ratio < len(dense) / len(a) < 1.3 * ratio
+    assert all(f != t and f in sidewalk_edges(down) and t in sidewalk_edges(down) for _, f, t, _ in a)
+    xml = routes_xml(down, [(5.0, "car", "J00_J10", "J10_J20")], [], a)
+    departs = [float(x.split('depart="')[1].split('"')[0]) for x in xml.splitlines() if 'depart="' in x]
+    assert departs == sorted(departs)  # SUMO reads a route file in time order: people and cars interleaved
+
+
+def _start(town_assets, traffic="dense", seed=0, command="Keep the lane"):
+    cfg = EpisodeConfig(town="downtown", command=command, traffic=traffic, seed=seed)
+    return Episode.start(cfg, town_assets("downtown"), parse_steps(command))
+
+
+def test_nobody_walks_when_the_episode_says_so(town_assets):
+    cfg = EpisodeConfig(town="downtown", command="Keep the lane", traffic="dense", seed=4, pedestrians=False)
+    ep = Episode.start(cfg, town_assets("downtown"), parse_steps(cfg.command))
+    try:
+        assert ep.world.persons() == [] and ep.world.road_users() == ep.world.vehicles()
+    finally:
+        ep.close()
+
+
+def test_same_seed_same_people(town_assets):
+    where = []
+    for _ in range(2):
+        ep = _start(town_assets, seed=4)
+        try:
+            where.append([(p.id, round(p.x_m, 6), round(p.y_m, 6), p.road_id) for p in ep.world.persons()])
+        finally:
+            ep.close()
+    assert len(where[0]) > 40 and where[0] == where[1]
+
+
+def test_a_person_in_view_is_drawn_and_labelled_pedestrian(town_assets):
+    from cosim.preview import preview
+
+    pv = preview(town_assets("downtown"), "Keep the lane", "dense", "day", 1, 640, 480)
+    people = [v for v in pv.vehicles if v.cls == "pedestrian"]
+    assert people and (pv.frame.labels == L.PEDESTRIAN).sum() > 1000
+    ep = _start(town_assets, seed=2)  # two people on the sidewalk beside the spawn
+    try:
+        people = [o for o in ep.world.snapshot().obstacles if o.cls == "pedestrian"]
+    finally:
+        ep.close()
+    assert people and all(abs(o.y_m) > 3.0 and not o.parked for o in people)  # beside the lane, walking
+
+
+def test_hitting_a_person_is_a_pedestrian_collision_at_half_the_score(town_assets):
+    ep = _start(town_assets)
+    try:
+        w = ep.world
+        person = min(w.persons(), key=lambda p: np.hypot(p.x_m - w.ego.x_m, p.y_m - w.ego.y_m))
+        c = w.ego_params.centre_m  # the ego's body centre onto the person
+        w.set_ego(EgoPose(person.x_m - c * np.cos(w.ego.yaw_rad), person.y_m - c * np.sin(w.ego.yaw_rad),
+                          w.ego.yaw_rad, 0.0))
+        t = np.linspace(0.0, 6.0, 13)
+        stand = Plan("t", 0, t, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), stops=True)
+        out = ep.step(plan_to_world(stand, w.ego, w.sim_time_s, True))
+        assert out.termination == "collision" and out.infractions["collisions_pedestrian"] >= 1
+        assert person.id in ep.collided_with and ep.infractions.collisions_vehicle == 0
+        assert ep.infractions.penalty() == pytest.approx(PENALTY_FACTORS["collisions_pedestrian"] **
+                                                         ep.infractions.collisions_pedestrian)
+    finally:
+        ep.close()
+
+
+def test_the_oracle_stops_for_a_person_in_its_lane_and_yields_to_one_crossing():
+    from lego_drive.agents.oracle import OracleAgent
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import GoalHint
+    from lego_protocol.snapshot import Obstacle
+
+    obs = example_observation("none", 64, 48)
+    fast = replace(obs.snapshot.ego, speed_mps=8.0, accel_mps2=0.0)
+    free = replace(obs, snapshot=replace(obs.snapshot, ego=fast, obstacles=[], traffic_lights=[]),
+                   goal_hint=GoalHint(60.0, 0.0, 0.0, "pass", 0.0, np.zeros((0, 2))))
+    oracle = OracleAgent()
+    assert oracle(free).speed_mps[-1] > 5.0
+    standing = Obstacle("p1", "pedestrian", 25.0, 0.0, 1.57, 0.0, 0.0, 0.5, 0.6, False)
+    plan = oracle(replace(free, snapshot=replace(free.snapshot, obstacles=[standing])))
+    front = fast.length_m - fast.rear_overhang_m
+    assert plan.speed_mps[-1] < 0.05 and plan.x_m.max() + front < 25.0 - 0.5  # at rest, its bumper short of them
+    crossing = Obstacle("p2", "pedestrian", 22.0, -4.0, 1.57, 0.0, 1.4, 0.5, 0.6, False)  # walking into the lane
+    yielding = oracle(replace(free, snapshot=replace(free.snapshot, obstacles=[crossing])))
+    assert yielding.speed_mps.min() < 1.0 and yielding.x_m.max() + front < 22.0
+    kerb = Obstacle("p3", "pedestrian", 22.0, -6.0, 0.0, 1.4, 0.0, 0.5, 0.6, False)  # walking along the kerb
+    assert oracle(replace(free, snapshot=replace(free.snapshot, obstacles=[kerb]))).speed_mps[-1] > 5.0
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("command", ["Go straight at the intersection", "Turn right at the next intersection",
+                                     "Stop at the bus stop"])
+def test_the_oracle_hits_nobody_in_a_busy_downtown(town_assets, command):
+    from cosim.closed_loop import run_episode
+    from cosim.transport import InProcTransport
+    from lego_drive.agents import make_agent
+
+    for seed in (0, 1):
+        cfg = EpisodeConfig(town="downtown", command=command, traffic="dense", seed=seed)
+        r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("downtown")).to_dict()
+        assert r["infractions"]["collisions_pedestrian"] == 0, (command, seed, r["collided_with"] if
+                                                                 "collided_with" in r else "")
+        assert r["termination"] != "error", r["error"]
+
+
+def test_driving_onto_a_crossing_someone_is_on_is_not_yielding(town_assets):
+    """The ego's body put on a crossing a person walks on, away from them: one infraction (not two
+    for staying there), no collision."""
+    for seed in range(8):
+        ep = _start(town_assets, seed=seed)
+        w = ep.world
+        on = [p for p in w.persons() if w.nm.lanes.get(p.road_id + "_0") and
+              w.nm.lanes[p.road_id + "_0"].function == "crossing"]
+        if on:
+            break
+        ep.close()
+    else:
+        pytest.fail("no one on a crossing in eight seeds of a dense downtown")
+    try:
+        person = on[0]
+        ln = w.nm.lanes[person.road_id + "_0"]
+        a, b = ln.shape[0], ln.shape[-1]
+        # the end of the crossing farther from the person, the car across it (along the road)
+        far = a if np.hypot(*(a - (person.x_m, person.y_m))) > np.hypot(*(b - (person.x_m, person.y_m))) else b
+        across = (b - a) / np.hypot(*(b - a))
+        spot = far - 1.2 * across * (1 if far is b else -1)
+        yaw = float(np.arctan2(across[0], -across[1]))
+        c = w.ego_params.centre_m
+        w.set_ego(EgoPose(spot[0] - c * np.cos(yaw), spot[1] - c * np.sin(yaw), yaw, 0.0))
+        t = np.linspace(0.0, 6.0, 13)
+        stand = Plan("t", 0, t, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), stops=True)
+        events = []
+        for _ in range(3):
+            out = ep.step(plan_to_world(stand, w.ego, w.sim_time_s, True))
+            events += out.events
+            assert out.termination == "", out
+        assert [e for e in events if e[0] == "crossing_not_yielded"] == [("crossing_not_yielded", person.road_id)]
+        assert ep.infractions.crossing_not_yielded == 1 and ep.infractions.collisions_pedestrian == 0
+        # (moved onto the junction, the car may also have crossed a stop line at red)
+        assert ep.infractions.penalty() == pytest.approx(PENALTY_FACTORS["crossing_not_yielded"] *
+                                                         PENALTY_FACTORS["red_light_runs"] ** ep.infractions.red_light_runs)
+    finally:
+        ep.close()
