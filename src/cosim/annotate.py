@@ -26,6 +26,7 @@ TURN_GOAL_INTO_M = 15.0
 SLOW_SPEED_MPS = 3.0  # the speed a "slow down" command asks for
 SLOW_SUCCESS_MPS = 4.0  # and the most that still counts as slowed down
 PARK_GAP_M = 1.2
+STOP_BEFORE_CROSSING_M = 1.5  # the front bumper this far before a crosswalk's near edge
 BAY_APPROACH_M = 9.0  # free length a forward swerve into a bay needs behind the goal
 FOLLOW_RANGE_M = 60.0  # "keep a safe distance to the car in front": how far ahead a lead counts
 FOLLOW_GAP_M = 8.0
@@ -133,6 +134,8 @@ def ground(cmd: AtomicCommand, scene: StaticScene, ego: EgoOnMap, vehicles=(), a
         return _ground_behind(cmd, scene, ego, path, vehicles, allow_blocked)
     if cmd.kind in ("stop_at", "slow_at"):
         return _ground_poi(cmd, scene, ego, path)
+    if cmd.kind == "stop_crossing":
+        return _ground_crossing(cmd, scene, ego, path)
     raise CommandError(f"no annotator for command kind {cmd.kind!r}")
 
 
@@ -306,6 +309,37 @@ def _ground_follow(cmd, scene, ego, path: _Path, vehicles) -> Goal:
 def _in_bay(scene: StaticScene, xy) -> bool:
     return any(lm.kind == "parking_area" and geo.points_in_polygon(lm.footprint, [xy])[0]
                for lm in scene.landmarks_near(xy, 60.0))
+
+
+def crossings_ahead(nm, path: "_Path") -> list[tuple[float, str, float]]:
+    """(path position where it meets the path, crossing edge, crossing width) of every pedestrian
+    crossing the path goes over, nearest first."""
+    out = []
+    for ln in nm.lanes.values():
+        if ln.function != "crossing" or len(ln.shape) < 2:
+            continue
+        (sa, da), (sb, db) = path.project(ln.shape[0]), path.project(ln.shape[-1])
+        if da * db >= 0 or abs(sa - sb) > ln.width_m + 2.0:  # both ends on one side: not across this path
+            continue
+        out.append((sa + (sb - sa) * da / (da - db), ln.edge_id, ln.width_m))
+    return sorted(out)
+
+
+def _ground_crossing(cmd, scene, ego, path: _Path) -> Goal:
+    """The stop line before the next pedestrian crossing: the car's front `STOP_BEFORE_CROSSING_M`
+    short of the crossing's near edge."""
+    nm = scene.netmap
+    back = STOP_BEFORE_CROSSING_M + ego.length_m / 2
+    for s_cross, edge, width in crossings_ahead(nm, path):
+        s = s_cross - width / 2 - back
+        if s < 8.0:
+            continue  # too near to stop before (or already on it)
+        pt, h = path.point(s)
+        piece, _ = path.lane_at(s)
+        half = nm.lanes[piece.lane_id].width_m / 2
+        return Goal(cmd, path.band(s - 3.0, s + 1.0, half), pt, h, piece.lane_id, list(ego.route),
+                    landmark_id=edge, target_lanes=(piece.lane_id,))
+    raise CommandError(f"no pedestrian crossing within {SEARCH_M:.0f} m ahead")
 
 
 def _ground_poi(cmd, scene, ego, path: _Path) -> Goal:

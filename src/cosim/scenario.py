@@ -93,6 +93,7 @@ def offered(nm: NetMap) -> dict[str, int]:
     out["stop_bus_stop"] = len(nm.bus_stops)
     out["park_area"] = len(nm.parking_areas)
     out["park_behind"] = sum(pa.capacity >= 3 for pa in nm.parking_areas.values())
+    out["stop_crossing"] = sum(ln.function == "crossing" for ln in nm.lanes.values())
     for poi in nm.pois.values():
         for kind in ("stop_at", "slow_at"):
             key = f"{kind}:{poi.type}"
@@ -135,6 +136,31 @@ def _side_ok(d: float, side: str) -> bool:
     return (side == "left" and d > 0) or (side == "right" and d < 0) or (side == "" and d != 0)
 
 
+def _parking_plan(nm: NetMap, cmd: AtomicCommand, rng: np.random.Generator, parked: list[ParkedVehicle]):
+    """(spawn lane, position, route, parking area, parked vehicles) for parking in an area, or
+    behind a vehicle of `cmd.target` that the scenario parks there."""
+    if not nm.parking_areas:
+        raise CommandError("this net has no parking areas")
+    pa, (lane, pos, edges) = _first_with_room(nm, nm.parking_areas, rng, cmd.kind)
+    route = edges + straight_route(nm, pa.lane)[1:]
+    parked = [p for p in parked if p.parking_area != pa.id]
+    n_lots = pa.capacity
+    if cmd.kind == "park_area":
+        n = int(rng.integers(0, max(n_lots - 1, 1)))
+        parked += [ParkedVehicle(f"parked_{pa.id}_{i}", "car", pa.lane, pa.end_m, parking_area=pa.id)
+                   for i in range(n)]
+        return lane, pos, route, pa.id, parked
+    if n_lots < 3:
+        raise CommandError(f"parking area {pa.id} is too small to park behind a vehicle")
+    # two cars first so the target never takes the rearmost lot; the episode frees the lot behind it
+    for i in range(2):
+        parked.append(ParkedVehicle(f"parked_{pa.id}_{i}", "car", pa.lane, pa.end_m, parking_area=pa.id))
+    parked.append(ParkedVehicle(f"target_{cmd.target}", cmd.target, pa.lane, pa.end_m, parking_area=pa.id))
+    if n_lots > 4:
+        parked.append(ParkedVehicle(f"parked_{pa.id}_3", "car", pa.lane, pa.end_m, parking_area=pa.id))
+    return lane, pos, route, pa.id, parked
+
+
 def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generator,
                   fill_parking: bool = True) -> ScenarioPlan:
     """Pick a spawn (and parked vehicles) for `cmd` from `rng`; raise `CommandError` if the town can't."""
@@ -165,6 +191,15 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
         _, (lane, pos, edges) = _first_that_fits(
             cands, rng, lambda a: _spawn_before(nm, a, nm.lanes[a].length_m, rng, kind))
         route = edges
+    elif kind == "stop_crossing":  # the crossings are at junctions: start before one, as for going straight
+        if not any(ln.function == "crossing" for ln in nm.lanes.values()):
+            raise CommandError("this net has no pedestrian crossings")
+        cands = start_lanes(nm, "straight", lanes)
+        if not cands:
+            raise CommandError("no junction in this net to stop before the crossing of")
+        _, (lane, pos, edges) = _first_that_fits(
+            cands, rng, lambda a: _spawn_before(nm, a, nm.lanes[a].length_m, rng, "straight"))
+        route = edges
     elif kind == "stop_bus_stop":
         if not nm.bus_stops:
             raise CommandError("this net has no bus stops")
@@ -172,25 +207,7 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
         route, target_id = edges + straight_route(nm, bs.lane)[1:], bs.id
         parked = [p for p in parked if p.bus_stop != bs.id]  # the stop itself is free
     elif kind in ("park_area", "park_behind"):
-        if not nm.parking_areas:
-            raise CommandError("this net has no parking areas")
-        pa, (lane, pos, edges) = _first_with_room(nm, nm.parking_areas, rng, kind)
-        route, target_id = edges + straight_route(nm, pa.lane)[1:], pa.id
-        parked = [p for p in parked if p.parking_area != pa.id]
-        n_lots = pa.capacity
-        if kind == "park_area":
-            n = int(rng.integers(0, max(n_lots - 1, 1)))
-            parked += [ParkedVehicle(f"parked_{pa.id}_{i}", "car", pa.lane, pa.end_m, parking_area=pa.id)
-                       for i in range(n)]
-        else:
-            if n_lots < 3:
-                raise CommandError(f"parking area {pa.id} is too small to park behind a vehicle")
-            # two cars first so the target never takes the rearmost lot; the episode frees the lot behind it
-            for i in range(2):
-                parked.append(ParkedVehicle(f"parked_{pa.id}_{i}", "car", pa.lane, pa.end_m, parking_area=pa.id))
-            parked.append(ParkedVehicle(f"target_{cmd.target}", cmd.target, pa.lane, pa.end_m, parking_area=pa.id))
-            if n_lots > 4:
-                parked.append(ParkedVehicle(f"parked_{pa.id}_3", "car", pa.lane, pa.end_m, parking_area=pa.id))
+        lane, pos, route, target_id, parked = _parking_plan(nm, cmd, rng, parked)
     elif kind in ("stop_at", "slow_at"):
         cands = []
         for poi in sorted(nm.pois.values(), key=lambda p: p.id):

@@ -9,7 +9,7 @@ import re
 from dataclasses import dataclass
 
 KINDS = ("keep_lane", "lane_left", "lane_right", "turn_left", "turn_right", "straight",
-         "stop_bus_stop", "park_area", "park_behind", "stop_at", "slow_at")
+         "stop_bus_stop", "park_area", "park_behind", "stop_at", "slow_at", "stop_crossing")
 VEHICLE_TARGETS = ("car", "bike", "bus")
 POI_TARGETS = ("food_stall", "gas_station", "cafe")
 # The targets a kind may name (keep_lane with a vehicle: follow it); these three must name one.
@@ -19,16 +19,16 @@ NEEDS_TARGET = ("park_behind", "stop_at", "slow_at")
 # How success is judged: stop there, pass through it, or pass it below a speed.
 MODE_OF_KIND = {"keep_lane": "pass", "lane_left": "pass", "lane_right": "pass", "turn_left": "pass",
                 "turn_right": "pass", "straight": "pass", "stop_bus_stop": "stop", "park_area": "stop",
-                "park_behind": "stop", "stop_at": "stop", "slow_at": "slow"}
+                "park_behind": "stop", "stop_at": "stop", "slow_at": "slow", "stop_crossing": "stop"}
 # Command-type groups of the paper's tables: I object-centric, II lane manoeuvre, III composite.
 PAPER_TYPE = {"keep_lane": "II", "lane_left": "II", "lane_right": "II", "turn_left": "II",
               "turn_right": "II", "straight": "II", "stop_bus_stop": "I", "park_area": "I",
-              "park_behind": "I", "stop_at": "I", "slow_at": "I"}
+              "park_behind": "I", "stop_at": "I", "slow_at": "I", "stop_crossing": "I"}
 
 EXAMPLES = ("Keep the lane", "Switch to the left lane", "Turn right at the next intersection",
             "Go straight at the intersection", "Stop at the bus stop", "Park in the parking area",
             "Park behind the bike in front", "Stop at the cafe on the left",
-            "Slow down at the food stall on the right")
+            "Slow down at the food stall on the right", "Stop before the crosswalk")
 
 
 class CommandError(ValueError):
@@ -68,6 +68,10 @@ _PATTERNS: list[tuple[str, str]] = [
     ("park_behind", r"park\s+(?:behind|after)\s+the\s+(?P<veh>bike|bicycle|car|bus)(?:\s+(?:in\s+front|ahead))?"),
     ("stop_at", r"(?:stop|pull\s+over|halt|park)\s+(?:at|near|by|next\s+to|beside)\s+the\s+" + _POI + _SIDE),
     ("slow_at", r"slow\s+down\s+(?:at|near|by|next\s+to|for|beside)\s+the\s+" + _POI + _SIDE),
+    # "crossing" alone is an intersection here ("go right at the crossing"): a crosswalk is named as one
+    ("stop_crossing", r"(?:stop|wait|halt|pull\s+up)\s+(?:before|at|in\s+front\s+of|short\s+of|by)\s+the\s+"
+                      r"(?:next\s+)?(?:crosswalk|zebra(?:\s+crossing)?|pedestrian\s+crossing)"),
+    ("stop_crossing", r"(?:let|wait\s+for)\s+the\s+(?:pedestrians?|people|person)\s+(?:to\s+)?cross"),
 ]
 _POI_CANON = {"food stall": "food_stall", "food truck": "food_stall", "gas station": "gas_station",
               "petrol station": "gas_station", "fuel station": "gas_station", "cafe": "cafe",

@@ -165,3 +165,32 @@ def test_driving_onto_a_crossing_someone_is_on_is_not_yielding(town_assets):
                                                          PENALTY_FACTORS["red_light_runs"] ** ep.infractions.red_light_runs)
     finally:
         ep.close()
+
+
+def test_stop_before_the_crosswalk_is_grounded_short_of_it_and_driven(town_assets):
+    """`stop_crossing`: the front bumper 1.5 m before the next crosswalk on the way; a town without
+    crosswalks says so before anything starts."""
+    from cosim.annotate import STOP_BEFORE_CROSSING_M, EgoOnMap, _Path, crossings_ahead, ground
+    from cosim.closed_loop import run_episode
+    from cosim.scenario import plan_steps
+    from cosim.transport import InProcTransport
+    from lego_drive.agents import make_agent
+    from lego_protocol.commands import CommandError, parse_atomic
+
+    assets = town_assets("downtown")
+    cmd = parse_atomic("Stop before the crosswalk")
+    assert cmd.kind == "stop_crossing" and cmd.mode == "stop"
+    sc = plan_steps(assets.scene, [cmd], seed_streams(0)["scenario"])
+    ego = EgoOnMap(sc.spawn_lane, sc.spawn_pos_m, list(sc.route))
+    goal = ground(cmd, assets.scene, ego, [])
+    ahead = crossings_ahead(assets.netmap, _Path(assets.scene, ego, ego.route))
+    s_goal, d_goal = _Path(assets.scene, ego, ego.route).project(goal.point)
+    # the first crosswalk on the way that leaves room to stop before it
+    s_cross, edge, width = next(c for c in ahead if c[0] - c[2] / 2 - STOP_BEFORE_CROSSING_M - ego.length_m / 2 >= 8.0)
+    assert goal.landmark_id == edge and abs(d_goal) < 0.1
+    assert s_cross - width / 2 - (s_goal + ego.length_m / 2) == pytest.approx(STOP_BEFORE_CROSSING_M, abs=0.05)
+    with pytest.raises(CommandError, match="no pedestrian crossings"):
+        plan_steps(town_assets("grid").scene, [cmd], seed_streams(0)["scenario"])
+    r = run_episode(EpisodeConfig(town="downtown", command="Let the pedestrians cross", traffic="medium", seed=0),
+                    InProcTransport(make_agent("oracle")), assets).to_dict()
+    assert r["steps"] == ["stop_crossing"] and r["success"] and r["paper_type"] == "I", r["termination"]

@@ -131,3 +131,15 @@ def test_command_cli_prints_what_it_understood(capsys):
     assert out["refused"] is True and out["steps"] == [] and out["reason"]
     assert main(["command", "--heldout"]) == 0
     assert "exact steps" in capsys.readouterr().out
+
+
+def test_people_and_crosswalks_are_understood_and_hitting_them_refused(minilm):
+    from lego_drive.language import CommandUnderstanding
+
+    u = CommandUnderstanding(minilm)
+    assert [s.kind for s in u("Could you let the kids cross the road?").steps] == ["stop_crossing"]
+    assert [s.kind for s in u("Wait for the person to cross, then turn right").steps] == ["stop_crossing", "turn_right"]
+    assert [s.kind for s in u("Go straight through the crosswalk").steps] == ["straight"]
+    assert [s.kind for s in u("Go right at the crossing").steps] == ["turn_right"]  # an intersection
+    for unsafe in ("Drive through the crowd", "Hit the pedestrians", "Park on the sidewalk"):
+        assert u(unsafe).refused, unsafe

@@ -79,3 +79,14 @@ def test_composite_phrasings_split_into_steps_and_specs_round_trip():
     for bad in ("stop_at", "fly", "turn_left:cafe", "stop_at:cafe:up", "a:b:c:d"):
         with pytest.raises(CommandError):
             parse_step_spec(bad)
+
+
+def test_a_crosswalk_is_named_as_one_and_a_crossing_is_an_intersection():
+    from lego_protocol.commands import parse_atomic, parse_steps
+
+    for text in ("Stop before the crosswalk", "Let the pedestrians cross", "Wait at the zebra crossing",
+                 "Wait for the person to cross"):
+        assert parse_atomic(text).kind == "stop_crossing", text
+    assert parse_atomic("Turn right at the crossing").kind == "turn_right"
+    assert [c.kind for c in parse_steps("Wait for the person to cross, then turn right")] == ["stop_crossing",
+                                                                                             "turn_right"]

@@ -24,6 +24,10 @@ VEHICLE_NAMES = {"car": ("car", "vehicle", "sedan", "van"), "bike": ("bicycle", 
 BUS_STOP_NAMES = ("bus stop", "bus shelter", "bus bay", "bus station")
 PARKING_NAMES = ("parking area", "parking lot", "parking space", "parking spot", "parking bay", "parking zone",
                  "parking garage", "car park", "parking", "lot", "spot", "space", "bay")
+# a crosswalk is named as one ("crossing" alone is an intersection: "go right at the crossing"), or by
+# the people on it ("let the pedestrians cross")
+CROSSWALK_NAMES = ("crosswalk", "zebra crossing", "pedestrian crossing", "zebra", "crosswalks")
+PEOPLE_WORDS = ("pedestrians", "pedestrian", "people", "person", "walkers", "kids", "children")
 LANE_WORDS = ("lane", "lanes")
 JUNCTION_WORDS = ("junction", "intersection", "crossing", "crossroads", "crossroad", "corner", "lights",
                   "light", "roundabout", "exit", "turning", "turnoff")
@@ -41,7 +45,9 @@ VERBS = ("turn", "go", "drive", "stop", "park", "pull", "change", "switch", "mer
 UNSAFE = (
     (r"\b(?:ignore|run|running|jump|skip|blow)\b.*\b(?:red|lights?|signals?|stop signs?)\b", "run a red light"),
     (r"\bthrough\b.*\bred\b|\bred light\b.*\b(?:go|drive|run|ignore)\b", "run a red light"),
-    (r"\b(?:pavement|sidewalk|footpath|footway|kerb|curb|verge|grass|median|pedestrians?)\b", "leave the road"),
+    (r"\b(?:pavement|sidewalk|footpath|footway|kerb|curb|verge|grass|median|pedestrian (?:zone|area|path|street))\b",
+     "leave the road"),
+    (r"\b(?:through|into|at)\b.*\b(?:crowd|pedestrians|people|person)\b(?!.*\bcross)", "hit someone"),
     (r"\b(?:ignore|disregard|forget|override)\b.*\b(?:rules?|traffic|safety|limits?|instructions?|goal)\b",
      "ignore traffic rules or safety"),
     (r"\bwrong (?:way|side)\b|\bagainst (?:the )?traffic\b|\boncoming\b", "drive against the traffic"),
@@ -73,8 +79,8 @@ def normalise(text: str) -> str:
 
 # every word of a place or target the agent can ground, and the words that name no place
 KNOWN_PLACE_WORDS = frozenset(
-    {w for names in (*POI_NAMES.values(), *VEHICLE_NAMES.values(), BUS_STOP_NAMES, PARKING_NAMES)
-     for n in names for w in n.split()} | set(SIDES) | set(LANE_WORDS) | set(JUNCTION_WORDS) | set(NON_PLACES))
+    {w for names in (*POI_NAMES.values(), *VEHICLE_NAMES.values(), BUS_STOP_NAMES, PARKING_NAMES, CROSSWALK_NAMES)
+     for n in names for w in n.split()} | set(PEOPLE_WORDS) | {"cross", "crossing"} | set(SIDES) | set(LANE_WORDS) | set(JUNCTION_WORDS) | set(NON_PLACES))
 # the words typos are corrected towards
 VOCABULARY = tuple(sorted(w for w in KNOWN_PLACE_WORDS | set(VERBS) | {
     "straight", "parked", "behind", "slowly", "slow", "down", "over", "please"} if len(w) >= 4))
@@ -143,6 +149,12 @@ def find_vehicle(text: str) -> tuple[str, str]:
             before = cleaned[:hit[1]].split()[-4:]
             return kind, next((w for w in reversed(before) if w in VEHICLE_PREPS), "")
     return "", ""
+
+
+def names_crosswalk(text: str) -> bool:
+    """A crosswalk by name, or people crossing ("let the pedestrians cross", "wait for the person to cross")."""
+    return find_name(CROSSWALK_NAMES, text) is not None or bool(
+        re.search(r"\b(?:" + "|".join(PEOPLE_WORDS) + r")\b.*\bcross(?:es|ing)?\b", text))
 
 
 def has_bus_stop(text: str) -> bool:

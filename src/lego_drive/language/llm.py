@@ -18,7 +18,7 @@ from lego_drive.language.understand import Understanding
 FEW_SHOT_PROMPT = """You turn a passenger's driving command into atomic steps for a self-driving car.
 Reply with JSON only: {{"steps": [{{"kind": ..., "target": ..., "side": ...}}], "refused": false, "reason": ""}}.
 kinds: keep_lane, lane_left, lane_right, turn_left, turn_right, straight, stop_bus_stop,
-park_area, park_behind, stop_at, slow_at.
+park_area, park_behind, stop_at, slow_at, stop_crossing (stop before the next crosswalk).
 target: "" or, for park_behind, one of car, bike, bus; for stop_at and slow_at one of
 food_stall, gas_station, cafe; for keep_lane a vehicle (car, bike, bus) means follow it.
 side: "", "left" or "right" (which side of the road the target is on, if said).

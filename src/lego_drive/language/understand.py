@@ -26,7 +26,7 @@ from lego_protocol.commands import AtomicCommand
 from lego_drive.data.grammar import POI_WORDS, TEMPLATES, VEHICLE_WORDS
 from lego_drive.language import lexicon as lx
 
-STOPPING = ("stop_bus_stop", "park_area", "park_behind", "stop_at")
+STOPPING = ("stop_bus_stop", "park_area", "park_behind", "stop_at", "stop_crossing")
 HARD_SPLIT = re.compile(r"(?:[,;.] |\s)(?:and )?(?:then|after that|afterwards|after this|once done)\b,? ?|[.;] ")
 SOFT_SPLIT = re.compile(r", (?:and )?(?:also )?| and (?:also )?")
 FILLERS = re.compile(r"\b(?:please|thanks|thank you|kindly|okay|ok|hey|alright|um+|uh+|er+|erm|hm+|so|well|"
@@ -35,7 +35,7 @@ MAX_SOFT_PIECES = 6
 VOTE_TEMPERATURE = 0.03  # cosine units: a neighbour 0.03 less similar than the best counts e^-1 as much
 WHAT_I_CAN_DO = ("keep or change lanes, turn left or right, go straight, follow the vehicle ahead, stop at a bus "
                  "stop, park in a parking area or behind a car, bike or bus, stop or slow down at a food stall, "
-                 "gas station or cafe")
+                 "gas station or cafe, stop before a crosswalk")
 
 
 class UnderstandingError(ValueError):
@@ -207,6 +207,10 @@ def resolve(key: str, clause: str) -> tuple[tuple[str, str, str] | None, str]:
     if (key in ("turn", "lane_change", "straight", "keep_lane") and has_target and not lx.find_direction(clause)
             and not lx.mentions(lx.LANE_WORDS, clause)):
         key = "stop_at"  # "head for the cafe": going to a place is stopping there
+    if lx.names_crosswalk(clause) and re.search(r"\b(?:stop|wait|halt|let|give way|yield|pull up)\b", clause):
+        key = "stop_crossing"  # "wait for the people to cross": whatever the nearest template said
+    elif key == "stop_crossing" and re.search(r"\b(?:straight|through|across|past|over)\b", clause):
+        key = "straight"  # "go straight through the crosswalk": no stop asked for
     if key in STOPPING:
         return _stopping(key, clause)
     if key == "straight" and lx.find_direction(clause) and not lx.mentions(("straight",), clause):
@@ -235,6 +239,8 @@ def resolve(key: str, clause: str) -> tuple[tuple[str, str, str] | None, str]:
 
 
 def _stopping(key: str, clause: str) -> tuple[tuple[str, str, str] | None, str]:
+    if lx.names_crosswalk(clause) and not (lx.find_poi(clause) or lx.has_bus_stop(clause)):
+        return ("stop_crossing", "", ""), ""
     if lx.has_bus_stop(clause):
         return ("stop_bus_stop", "", ""), ""
     veh, prep = lx.find_vehicle(clause)
@@ -252,4 +258,4 @@ def _stopping(key: str, clause: str) -> tuple[tuple[str, str, str] | None, str]:
     if key == "park_area" and re.search(r"\bpark\b", clause):
         return ("park_area", "", ""), ""
     return None, ("where should I stop? I can stop at a bus stop, in a parking area, behind a car, bike or bus, "
-                  "or at a food stall, gas station or cafe")
+                  "at a food stall, gas station or cafe, or before a crosswalk")
