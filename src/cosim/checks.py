@@ -41,14 +41,21 @@ class RedLightCheck:
         return CheckOutcome([("red_light", ran)], {"red_light_runs": 1}) if ran else NOTHING
 
 
+# below this the ego stands: a person who walks into it is not hit by it (SUMO's people do not see the
+# ego's body, and downtown's parking bays reach over the sidewalk's edge)
+STANDING_MPS = 0.1
+
+
 class CollisionCheck:
-    """Contact with a person, a vehicle (moving or parked) or a static object; ends the episode."""
+    """Contact with a person (while the ego moves), a vehicle (moving or parked) or a static object;
+    ends the episode."""
 
     def __init__(self, world: World):
         self.hits: list[str] = []  # what the ego touched, when it did
 
     def update(self, world: World, moved_m: float) -> CheckOutcome:
-        hits, static_hits, people = world.ego_collisions(), world.ego_static_hits(), world.ego_person_hits()
+        people = world.ego_person_hits() if world.ego.speed_mps > STANDING_MPS else []
+        hits, static_hits = world.ego_collisions(), world.ego_static_hits()
         if not (hits or static_hits or people):
             return NOTHING
         parked = {v.id for v in world.vehicles() if v.parked}

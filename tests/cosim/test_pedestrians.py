@@ -74,12 +74,12 @@ def test_hitting_a_person_is_a_pedestrian_collision_at_half_the_score(town_asset
     try:
         w = ep.world
         person = min(w.persons(), key=lambda p: np.hypot(p.x_m - w.ego.x_m, p.y_m - w.ego.y_m))
-        c = w.ego_params.centre_m  # the ego's body centre onto the person
+        c = w.ego_params.centre_m  # the ego's body centre onto the person, driving at 3 m/s
         w.set_ego(EgoPose(person.x_m - c * np.cos(w.ego.yaw_rad), person.y_m - c * np.sin(w.ego.yaw_rad),
-                          w.ego.yaw_rad, 0.0))
+                          w.ego.yaw_rad, 3.0))
         t = np.linspace(0.0, 6.0, 13)
-        stand = Plan("t", 0, t, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), stops=True)
-        out = ep.step(plan_to_world(stand, w.ego, w.sim_time_s, True))
+        on = Plan("t", 0, t, 3.0 * t, np.zeros_like(t), np.full_like(t, 3.0))
+        out = ep.step(plan_to_world(on, w.ego, w.sim_time_s, False))
         assert out.termination == "collision" and out.infractions["collisions_pedestrian"] >= 1
         assert person.id in ep.collided_with and ep.infractions.collisions_vehicle == 0
         assert ep.infractions.penalty() == pytest.approx(PENALTY_FACTORS["collisions_pedestrian"] **
@@ -125,6 +125,24 @@ def test_the_oracle_hits_nobody_in_a_busy_downtown(town_assets, command):
         assert r["infractions"]["collisions_pedestrian"] == 0, (command, seed, r["collided_with"] if
                                                                  "collided_with" in r else "")
         assert r["termination"] != "error", r["error"]
+
+
+def test_a_person_walking_into_the_standing_car_is_not_its_collision(town_assets):
+    """Standing (below STANDING_MPS), the car does not hit anyone: the person walked into it."""
+    ep = _start(town_assets)
+    try:
+        w = ep.world
+        person = min(w.persons(), key=lambda p: np.hypot(p.x_m - w.ego.x_m, p.y_m - w.ego.y_m))
+        c = w.ego_params.centre_m
+        w.set_ego(EgoPose(person.x_m - c * np.cos(w.ego.yaw_rad), person.y_m - c * np.sin(w.ego.yaw_rad),
+                          w.ego.yaw_rad, 0.0))
+        t = np.linspace(0.0, 6.0, 13)
+        stand = Plan("t", 0, t, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), stops=True)
+        out = ep.step(plan_to_world(stand, w.ego, w.sim_time_s, True))
+        assert out.termination == "" and out.infractions.get("collisions_pedestrian", 0) == 0
+        assert ep.infractions.collisions_pedestrian == 0
+    finally:
+        ep.close()
 
 
 def test_driving_onto_a_crossing_someone_is_on_is_not_yielding(town_assets):
