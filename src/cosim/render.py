@@ -26,6 +26,8 @@ NEAR_M = 0.5
 FAR_M = 300.0  # ground beyond this is within a couple of pixels of the horizon
 MARKING_FAR_M = 100.0  # a 14 cm line is under half a pixel wide beyond this at 640 px
 OBJECT_FAR_M = 150.0
+BEHIND_M = 15.0  # a road user centred this far behind the camera cannot reach into the view (a bus is 12 m)
+PERSON_FAR_M = 80.0  # a person is under 7 px tall beyond this at 640 px: not drawn (three boxes each)
 LIGHT_SCALE = 60.0  # headlight gain stored as uint8 gain * LIGHT_SCALE
 SHIFT = 2
 SCALE = 1 << SHIFT
@@ -366,9 +368,13 @@ class Renderer:
             d = np.hypot(*(self._static_centres - cam_xy).T)
             for i in np.flatnonzero(d < OBJECT_FAR_M):
                 objs.append((float(d[i]), self._static[i]))
+        fx, fy = math.cos(pose[2]), math.sin(pose[2])
         for v in vehicles:
-            d = math.hypot(v.x_m - cam_xy[0], v.y_m - cam_xy[1])
-            if d < OBJECT_FAR_M:
+            dx, dy = v.x_m - cam_xy[0], v.y_m - cam_xy[1]
+            if dx * fx + dy * fy < -BEHIND_M:
+                continue  # wholly behind the camera: culled below anyway, after its boxes were built
+            d = math.hypot(dx, dy)
+            if d < (PERSON_FAR_M if v.cls == "pedestrian" else OBJECT_FAR_M):
                 objs.append((d, vehicle_boxes(v, sum(map(ord, v.id)), self.look.headlights)))
         if not objs:
             return
