@@ -265,7 +265,7 @@ class Episode:
 
     def close(self) -> None:
         try:
-            self.trace.vehicles = list(self.world.vehicles())  # where the traffic was at the end, for the top-down
+            self.trace.vehicles = list(self.world.road_users())  # where the traffic was at the end, for the top-down
         except Exception:
             pass
         self.world.close()

@@ -79,5 +79,5 @@ def topdown(netmap: NetMap, trace: EpisodeTrace, goal: Goal | None, margin_m: fl
     draw_traffic(canvas, trace.vehicles)
     draw_legend(canvas.image, [("driven path", (200, 40, 20)), ("start", (0, 160, 0)), ("goal", GOAL_BGR),
                                ("plans", (200, 160, 60)), ("car (at the end)", VEHICLE_BGR["car"]),
-                               ("parked", PARKED_BGR)])
+                               ("person", VEHICLE_BGR["pedestrian"]), ("parked", PARKED_BGR)])
     return canvas.image

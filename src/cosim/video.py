@@ -11,13 +11,15 @@ from cosim.pictures import shade_goal
 from lego_protocol import geometry as geo
 from sumo_scenarios.topdown import Canvas, draw_net
 
-VEHICLE_BGR = {"car": (170, 90, 40), "van": (40, 140, 200), "bus": (30, 190, 220), "bike": (150, 60, 160)}
+VEHICLE_BGR = {"car": (170, 90, 40), "van": (40, 140, 200), "bus": (30, 190, 220), "bike": (150, 60, 160),
+               "pedestrian": (60, 200, 60)}
 PARKED_BGR = (150, 150, 150)
 EGO_BGR = (30, 30, 220)
 GOAL_BGR = (80, 80, 230)
 PLAN_BGR = (40, 150, 250)
 LEGEND = [("ego", EGO_BGR), ("car", VEHICLE_BGR["car"]), ("van", VEHICLE_BGR["van"]), ("bus", VEHICLE_BGR["bus"]),
-          ("bike", VEHICLE_BGR["bike"]), ("parked", PARKED_BGR), ("goal", GOAL_BGR), ("plan", PLAN_BGR)]
+          ("bike", VEHICLE_BGR["bike"]), ("person", VEHICLE_BGR["pedestrian"]), ("parked", PARKED_BGR), ("goal", GOAL_BGR),
+          ("plan", PLAN_BGR)]
 
 
 def draw_traffic(canvas: Canvas, vehicles, ego_corners: np.ndarray | None = None) -> None:

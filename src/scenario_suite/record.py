@@ -53,7 +53,8 @@ SCHEMAS = {
 TOPICS = {"/camera": "foxglove.CompressedImage", "/tf": "foxglove.FrameTransform", "/ego": "foxglove.PoseInFrame",
           "/obstacles": "foxglove.SceneUpdate", "/plan": "foxglove.PosesInFrame", "/goal": "foxglove.PoseInFrame",
           "/events": "legodrive.EpisodeEvent"}
-CLASS_COLOUR = {"car": (0.2, 0.4, 0.9), "van": (0.9, 0.6, 0.2), "bus": (0.9, 0.8, 0.1), "bike": (0.8, 0.2, 0.6)}
+CLASS_COLOUR = {"car": (0.2, 0.4, 0.9), "van": (0.9, 0.6, 0.2), "bus": (0.9, 0.8, 0.1), "bike": (0.8, 0.2, 0.6),
+                "pedestrian": (0.1, 0.8, 0.3)}
 
 
 def _stamp(t_s: float) -> dict:
