@@ -315,8 +315,8 @@ def crossings_ahead(nm, path: "_Path") -> list[tuple[float, str, float]]:
     """(path position where it meets the path, crossing edge, crossing width) of every pedestrian
     crossing the path goes over, nearest first."""
     out = []
-    for ln in nm.lanes.values():
-        if ln.function != "crossing" or len(ln.shape) < 2:
+    for ln in nm.crossings():
+        if len(ln.shape) < 2:
             continue
         (sa, da), (sb, db) = path.project(ln.shape[0]), path.project(ln.shape[-1])
         if da * db >= 0 or abs(sa - sb) > ln.width_m + 2.0:  # both ends on one side: not across this path

@@ -113,8 +113,8 @@ class CrossingCheck:
 
     def __init__(self, world: World):
         rows = []
-        for ln in world.nm.lanes.values():
-            if ln.function != "crossing" or len(ln.shape) < 2:
+        for ln in world.nm.crossings():
+            if len(ln.shape) < 2:
                 continue
             a, b = ln.shape[0], ln.shape[-1]
             d = b - a

@@ -53,9 +53,9 @@ def _obstacles(w, pose, k: int, rng: float) -> list[Obstacle]:
     """The `k` nearest road users within `rng`: vehicles and the people in the road; then up to `k`
     people on the sidewalks within `SIDEWALK_RANGE_M`, after them (a planner that reads the first
     `k` sees the road first)."""
-    people = w.persons()
-    in_road = [p for p in people if w.in_road(p)]
-    kerb = [p for p in people if not w.in_road(p)]
+    in_road, kerb = [], []
+    for p in w.persons():
+        (in_road if w.in_road(p) else kerb).append(p)
     return _nearest(w.vehicles() + in_road, pose, k, rng) + _nearest(kerb, pose, k,
                                                                               min(rng, SIDEWALK_RANGE_M))
 

@@ -93,7 +93,7 @@ def offered(nm: NetMap) -> dict[str, int]:
     out["stop_bus_stop"] = len(nm.bus_stops)
     out["park_area"] = len(nm.parking_areas)
     out["park_behind"] = sum(pa.capacity >= 3 for pa in nm.parking_areas.values())
-    out["stop_crossing"] = sum(ln.function == "crossing" for ln in nm.lanes.values())
+    out["stop_crossing"] = len(nm.crossings())
     for poi in nm.pois.values():
         for kind in ("stop_at", "slow_at"):
             key = f"{kind}:{poi.type}"
@@ -192,7 +192,7 @@ def plan_scenario(scene: StaticScene, cmd: AtomicCommand, rng: np.random.Generat
             cands, rng, lambda a: _spawn_before(nm, a, nm.lanes[a].length_m, rng, kind))
         route = edges
     elif kind == "stop_crossing":  # the crossings are at junctions: start before one, as for going straight
-        if not any(ln.function == "crossing" for ln in nm.lanes.values()):
+        if not nm.crossings():
             raise CommandError("this net has no pedestrian crossings")
         cands = start_lanes(nm, "straight", lanes)
         if not cands:

@@ -451,5 +451,4 @@ class World:
         if any(ln.function == "crossing" for ln in lanes):
             return True
         # on a normal edge SUMO walks people on its sidewalk when it has one
-        return any(ln.function == "normal" for ln in lanes) and not any(
-            ln.allows_pedestrian and not ln.allows_car for ln in lanes)
+        return any(ln.function == "normal" for ln in lanes) and not any(ln.is_sidewalk for ln in lanes)

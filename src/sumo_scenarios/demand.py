@@ -104,8 +104,7 @@ def traffic_trips(nm: NetMap, density: str, rng: np.random.Generator, horizon_s:
 
 def sidewalk_edges(nm: NetMap) -> list[str]:
     """The normal edges with a lane only people may use (a sidewalk), sorted."""
-    return sorted({ln.edge_id for ln in nm.lanes.values()
-                   if ln.function == "normal" and ln.allows_pedestrian and not ln.allows_car})
+    return sorted({ln.edge_id for ln in nm.lanes.values() if ln.is_sidewalk})
 
 
 def pedestrian_walks(nm: NetMap, density: str, rng: np.random.Generator,
@@ -118,8 +117,7 @@ def pedestrian_walks(nm: NetMap, density: str, rng: np.random.Generator,
         raise DemandError(f"unknown traffic density {density!r}; use one of "
                           f"{', '.join(PEDESTRIANS_PER_SIDEWALK_KM)}")
     edges = sidewalk_edges(nm)
-    km = sum(nm.lanes[l].length_m for e in edges for l in nm.edges_lanes[e]
-             if nm.lanes[l].allows_pedestrian and not nm.lanes[l].allows_car) / 1000.0
+    km = sum(nm.lanes[l].length_m for e in edges for l in nm.edges_lanes[e] if nm.lanes[l].is_sidewalk) / 1000.0
     crowd = PEDESTRIANS_PER_SIDEWALK_KM[density] * km
     if crowd <= 0 or len(edges) < 2:
         return []

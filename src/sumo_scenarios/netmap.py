@@ -33,6 +33,11 @@ class Lane:
     function: str  # "normal", "internal", "crossing", "walkingarea"
     allows_pedestrian: bool = False  # a sidewalk, a crossing, a walking area (or a shared lane)
 
+    @property
+    def is_sidewalk(self) -> bool:
+        """A lane of a street only people may use."""
+        return self.function == "normal" and self.allows_pedestrian and not self.allows_car
+
 
 @dataclass
 class Link:
@@ -95,6 +100,13 @@ class NetMap:
     # left-hand traffic (the net's `lefthand` attribute): lane 0 is still the kerb lane, but the kerb
     # is on the driver's left and higher indices lie to the right
     lefthand: bool = False
+    _crossings: list | None = field(default=None, init=False, repr=False, compare=False)
+
+    def crossings(self) -> list[Lane]:
+        """The pedestrian crossings' lanes (found once)."""
+        if self._crossings is None:
+            self._crossings = [ln for ln in self.lanes.values() if ln.function == "crossing"]
+        return self._crossings
 
     @property
     def kerb_sign(self) -> float:
