@@ -20,7 +20,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).parent))
+from common import ROOT, worktree  # noqa: E402
+
 # what a rerun may change without the behaviour changing: wall-clock timings, and where the
 # traceback of a crashed episode points
 IGNORED = {"wall_seconds", "loop_wall_seconds", "mean_plan_ms", "plan_ms_p50", "plan_ms_p99", "traceback"}
@@ -65,16 +67,6 @@ def compare(a: Path, b: Path, ignore: tuple[str, ...] = ()) -> dict:
             differ[eid] = {f: [x.get(f), y.get(f)] for f in fields[:4]}
     return {"episodes": len(ra.keys() & rb.keys()), "only_a": sorted(ra.keys() - rb.keys()),
             "only_b": sorted(rb.keys() - ra.keys()), "differ": differ}
-
-
-def worktree(rev: str, where: Path) -> Path:
-    sha = subprocess.run(["git", "rev-parse", rev], cwd=ROOT, check=True, capture_output=True,
-                         text=True).stdout.strip()
-    tree = where / f"tree-{sha[:10]}"
-    if not tree.exists():
-        subprocess.run(["git", "worktree", "add", "--detach", str(tree), sha], cwd=ROOT, check=True,
-                       capture_output=True)
-    return tree
 
 
 def run_suite(src: Path, suite: str, out: Path, workers: int, reuse: bool) -> None:

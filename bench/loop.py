@@ -14,7 +14,11 @@
 - zenoh_learned: the learned LeGo-Drive agent (goal network, NeuralPlanner; camera frame at
                 every replan, no goal hint) in its own process over zenoh, on 1 torch thread;
                 with its step time (median and 99th percentile of the episodes' plans).
-Loop times exclude SUMO start-up, warm-up and the agent process start.
+- with_pedestrians: downtown, medium traffic, the in-process oracle with a frame at every replan,
+                with the people walking and without them (bench/pedestrians.py's loop; target:
+                >= 0.7 of the loop without them).
+Loop times exclude SUMO start-up, warm-up and the agent process start. The grid town has
+sidewalks, people and cyclists since the living street: its figures include them.
 """
 from __future__ import annotations
 
@@ -24,6 +28,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from common import emit, single_thread  # noqa: E402
+from pedestrians import TOWN as PEOPLE_TOWN, TRAFFIC as PEOPLE_TRAFFIC, loop_rate as people_loop_rate  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -127,6 +132,14 @@ def main() -> None:
                         "learned_vs_oracle_zenoh_ratio": round(zl / zn, 3), "learned_meets_10x": zl >= 10,
                         "zenoh_vs_raw_ratio": round(zn / raw, 4), "zenoh_vs_inproc_ratio": round(zn / ip, 3),
                         "meets_target": zn >= 50}
+    people_assets = TownAssets.load(PEOPLE_TOWN)
+    with_people, hits, _ = people_loop_rate(people_assets, True)
+    without, _, _ = people_loop_rate(people_assets, False)
+    out["with_pedestrians"] = {"town": PEOPLE_TOWN, "traffic": PEOPLE_TRAFFIC,
+                               "inproc_oracle_frames_x_realtime": round(with_people, 1),
+                               "without_pedestrians_x_realtime": round(without, 1),
+                               "ratio": round(with_people / without, 3), "meets_0_7": with_people / without >= 0.7,
+                               "pedestrian_collisions": hits}
     emit("loop", target_zenoh_x_realtime=50, **out)
 
 

@@ -171,8 +171,13 @@ def _ground_turn(cmd, scene, ego) -> Goal:
             pos = min(TURN_GOAL_INTO_M, to.length_m - 3.0)
             pt, h = nm.point_on_lane(lk.to_lane, pos)
             route = route_prefix + straight_route(nm, lk.to_lane)
+            # done on any lane of the exit road a turn that way reaches from the approach road: the
+            # goal is on one of them, but a driver who took the turn from the other lane took it too
+            approach = nm.car_lanes_of_edge(nm.lanes[lane_id].edge_id)
+            exits = sorted({k.to_lane for a in approach for k in nm.successors(a)
+                            if k.direction in dirs and nm.lanes[k.to_lane].edge_id == to.edge_id})
             return Goal(cmd, nm.lane_polygon(lk.to_lane, max(pos - 5, 0), pos + 5), pt, h, lk.to_lane, route,
-                        target_lanes=(lk.to_lane,))
+                        target_lanes=tuple(exits))
         edge = nm.lanes[lane_id].edge_id
         others = [l for l in nm.car_lanes_of_edge(edge) if any(k.direction in dirs for k in nm.successors(l))]
         if others and len(distinct) > 1:

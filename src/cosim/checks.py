@@ -47,8 +47,8 @@ STANDING_MPS = 0.1
 
 
 class CollisionCheck:
-    """Contact with a person (while the ego moves), a vehicle (moving or parked) or a static object;
-    ends the episode."""
+    """Contact with a person (while the ego moves), a cyclist, a vehicle (moving or parked) or a
+    static object; ends the episode."""
 
     def __init__(self, world: World):
         self.hits: list[str] = []  # what the ego touched, when it did
@@ -59,11 +59,13 @@ class CollisionCheck:
         if not (hits or static_hits or people):
             return NOTHING
         parked = {v.id for v in world.vehicles() if v.parked}
+        riding = {v.id for v in world.vehicles() if v.cls == "bike" and not v.parked}
         self.hits = people + hits + static_hits
         return CheckOutcome([("collision", ",".join(self.hits))],
                             {"collisions_pedestrian": len(people),
+                             "collisions_cyclist": sum(h in riding for h in hits),
                              "collisions_parked": sum(h in parked for h in hits),
-                             "collisions_vehicle": sum(h not in parked for h in hits),
+                             "collisions_vehicle": sum(h not in parked and h not in riding for h in hits),
                              "collisions_static": len(static_hits)}, "collision")
 
 

@@ -33,11 +33,12 @@ from lego_protocol.commands import AtomicCommand, CommandError, parse_step_spec,
 from lego_protocol.messages import GoalHint, Observation, Plan
 from lego_protocol.snapshot import Snapshot
 from lego_protocol.tracks import TRACKS, observe
-from sumo_scenarios.demand import pedestrian_walks, routes_xml, traffic_trips
+from sumo_scenarios.demand import cyclist_trips, has_bike_lanes, pedestrian_walks, routes_xml, traffic_trips
 from sumo_scenarios.netmap import NetMap, load_netmap
+from sumo_scenarios.osm_import import building_outlines
 from sumo_scenarios.towns import Town, resolve_town
 
-SEED_STREAMS = ("scenario", "demand", "sumo", "render", "pedestrians")
+SEED_STREAMS = ("scenario", "demand", "sumo", "render", "pedestrians", "cyclists")
 
 
 @dataclass
@@ -59,6 +60,8 @@ class EpisodeConfig:
     # people walking at the traffic's level on a net with sidewalks (sumo_scenarios.demand); False:
     # nobody walks (a benchmark's reference without them)
     pedestrians: bool = True
+    # cyclists riding in the traffic, on a town that has them (TownAssets.cyclists); False: none
+    cyclists: bool = True
     weather: str = "day"
     seed: int = 0
     width_px: int = 640
@@ -125,11 +128,17 @@ class TownAssets:
         if self.render_cache is None:
             self.render_cache = RenderCache(self.scene)
 
+    @property
+    def cyclists(self) -> bool:
+        """Do cyclists ride here: as the town says, or (a user's net) where the net has bike lanes."""
+        return self.town.cyclists if self.town.cyclists is not None else has_bike_lanes(self.netmap)
+
     @staticmethod
     def load(name: str | None = None, net: str | None = None, additional=()) -> "TownAssets":
         town = resolve_town(name, net, tuple(additional))
         nm = load_netmap(town)
-        return TownAssets(town, nm, build_scene(nm))
+        outlines = building_outlines(town.building_file) if town.building_file else ()
+        return TownAssets(town, nm, build_scene(nm, town.style, outlines))
 
 
 def seed_streams(seed: int) -> dict[str, np.random.Generator]:
@@ -249,6 +258,8 @@ class Episode:
         scen = scenario or plan_steps(assets.scene, steps, rng["scenario"])
         horizon_s = cfg.warmup_s + cfg.max_sim_s + 10.0
         trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], horizon_s)
+        if cfg.cyclists and assets.cyclists:
+            trips = trips + cyclist_trips(assets.netmap, cfg.traffic, rng["cyclists"], horizon_s)
         walks = pedestrian_walks(assets.netmap, cfg.traffic, rng["pedestrians"], horizon_s) if cfg.pedestrians else []
         world = World(assets.town, assets.scene, workdir=workdir)
         try:

@@ -5,8 +5,9 @@
                        of the driven distance that was on the road and the right way round
     penalty = product over infractions of factor ** count
 
-The factors are the leaderboard's: a collision with a person 0.50, with a moving vehicle (a
-cyclist too) 0.60, with a parked vehicle or a static object (a building, a kiosk) 0.65, a red
+The factors are the leaderboard's: a collision with a person 0.50, with a cyclist 0.60 (counted
+apart), with a moving vehicle 0.60, with a parked vehicle or a static object (a building, a tree,
+a lamp post, a kiosk) 0.65, a red
 light run 0.70, a blocked ego (no progress for `BLOCKED_AFTER_S` seconds, not counting time spent
 waiting at a red light) 0.70 and the episode ends. Ours: a crossing driven over while a person
 was on it 0.80 (the leaderboard's factor for not stopping at a stop sign, the nearest failure to
@@ -18,7 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-PENALTY_FACTORS = {"collisions_pedestrian": 0.50, "collisions_vehicle": 0.60, "collisions_parked": 0.65,
+PENALTY_FACTORS = {"collisions_pedestrian": 0.50, "collisions_cyclist": 0.60, "collisions_vehicle": 0.60,
+                   "collisions_parked": 0.65,
                    "collisions_static": 0.65, "red_light_runs": 0.70, "blocked": 0.70, "crossing_not_yielded": 0.80}
 BLOCKED_AFTER_S = 30.0
 PROGRESS_M = 1.0  # moving this far counts as progress
@@ -27,6 +29,7 @@ PROGRESS_M = 1.0  # moving this far counts as progress
 @dataclass
 class Infractions:
     collisions_pedestrian: int = 0
+    collisions_cyclist: int = 0  # a bicycle being ridden (a parked one is collisions_parked)
     collisions_vehicle: int = 0
     collisions_parked: int = 0
     collisions_static: int = 0

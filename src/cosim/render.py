@@ -1,10 +1,11 @@
 """Front-camera frames drawn with OpenCV from the world state, plus a semantic label image.
 
-Ground layers (roads, sidewalks, bays, markings, crossings) are polygons on z=0, projected
-in one batch per frame and clipped at the near plane; 3D things (vehicles, buildings,
-shelters, traffic lights) are shaded boxes drawn far to near, with back faces culled, so
-nothing is drawn through what stands in front of it. Looks change colours, light and
-atmosphere; rain streaks are drawn from the seed and the frame index, so frames repeat.
+Ground layers (roads, sidewalks, kerbs, bays, markings, crossings) are polygons on z=0, projected
+in one batch per frame and clipped at the near plane; 3D things (vehicles, people, buildings,
+trees, lamp posts, shelters, signal heads) are shaded boxes drawn far to near, with back faces
+culled, so nothing is drawn through what stands in front of it. The town's boxes are projected
+from corners computed once. Looks change colours, light and atmosphere (a wet road in rain, lamps
+lit at dusk and night); rain streaks are drawn from the seed and the frame index, so frames repeat.
 """
 from __future__ import annotations
 
@@ -15,27 +16,25 @@ import cv2
 import numpy as np
 
 from cosim import labels as L
-from cosim.lighting import BOX_GAIN, GROUND_GAIN, fog_weight, headlight_beam
+from cosim.lighting import GROUND_GAIN, fog_weight, headlight_beam
 from cosim.looks import Look, get_look
 from cosim.scene import StaticScene
-from cosim.solids import Box, box_corners3d, vehicle_boxes
+from cosim.streetscape import KERB_HALF_WIDTH_M
+from cosim.boxes import NEAR_M, BoxBatch, StaticBoxes, clip_near, draw_batch
+from cosim.solids import vehicle_boxes
 from lego_protocol import geometry as geo
 from lego_protocol.camera import CameraModel
 
-NEAR_M = 0.5
 FAR_M = 300.0  # ground beyond this is within a couple of pixels of the horizon
 MARKING_FAR_M = 100.0  # a 14 cm line is under half a pixel wide beyond this at 640 px
 OBJECT_FAR_M = 150.0
 BEHIND_M = 15.0  # a road user centred this far behind the camera cannot reach into the view (a bus is 12 m)
 PERSON_FAR_M = 80.0  # a person is under 7 px tall beyond this at 640 px: not drawn (three boxes each)
+WET_DARKEN = 0.35  # a wet road is this much darker...
+WET_SHEEN = 0.06  # ...and mirrors this much of the sky
 LIGHT_SCALE = 60.0  # headlight gain stored as uint8 gain * LIGHT_SCALE
 SHIFT = 2
 SCALE = 1 << SHIFT
-SUN = np.array([0.45, 0.30, 0.84]) / np.linalg.norm([0.45, 0.30, 0.84])
-
-
-# faces of a box by corner index (corners: front-left, rear-left, rear-right, front-right; +4 on top)
-_FACES = [(4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
 
 
 @dataclass
@@ -138,13 +137,21 @@ class RenderCache:
         self.scene = scene
         self._packs: dict | None = None
         self._backgrounds: dict = {}
+        self._static: StaticBoxes | None = None
+
+    def static_boxes(self) -> "StaticBoxes":
+        """The scene's solids with their corners, computed once."""
+        if self._static is None:
+            self._static = StaticBoxes.of(self.scene.solids())
+        return self._static
 
     def packs(self) -> dict:
         if self._packs is None:
             road, side = _lane_polys(self.scene)
             white, yellow, zebra = _markings(self.scene)
             nm = self.scene.netmap
-            self._packs = {"side": _pack(side), "road": _pack(road),
+            kerbs = [q for line in self.scene.street().kerbs for q in _solid(line, KERB_HALF_WIDTH_M)]
+            self._packs = {"side": _pack(side), "road": _pack(road), "kerb": _pack(kerbs, MARKING_FAR_M),
                            "bays": _pack([nm.parking_polygon(pa) for pa in nm.parking_areas.values()]),
                            "stops": _pack([nm.bus_stop_polygon(bs) for bs in nm.bus_stops.values()]),
                            "white": _pack(white, MARKING_FAR_M), "yellow": _pack(yellow, MARKING_FAR_M),
@@ -153,7 +160,7 @@ class RenderCache:
 
     def background(self, look: Look, cam: CameraModel) -> tuple:
         """`background(look, cam)`, computed once per look and camera."""
-        key = (look.name, cam.width_px, cam.height_px, cam.K.tobytes(), cam.T_cam_from_ego.tobytes())
+        key = (look, cam.width_px, cam.height_px, cam.K.tobytes(), cam.T_cam_from_ego.tobytes())
         if key not in self._backgrounds:
             self._backgrounds[key] = background(look, cam)
         return self._backgrounds[key]
@@ -205,34 +212,39 @@ def background(lk: Look, cam: CameraModel) -> tuple:
 
 
 class Renderer:
-    def __init__(self, scene: StaticScene, camera: CameraModel, look: str = "day", seed: int = 0,
+    def __init__(self, scene: StaticScene, camera: CameraModel, look: str | Look = "day", seed: int = 0,
                  cache: RenderCache | None = None):
-        """`cache`: the town's shared RenderCache (a private one if not given)."""
+        """`look`: a look's name (cosim.looks) or a Look; `cache`: the town's shared RenderCache (a
+        private one if not given)."""
         self.scene = scene
         self.cam = camera
-        self.look: Look = get_look(look)
+        self.look: Look = look if isinstance(look, Look) else get_look(look)
         self.seed = seed
         lk = self.look
         cache = cache if cache is not None and cache.scene is scene else RenderCache(scene)
         packs = cache.packs()
         road_c = np.array(lk.road)
         self._layers = [
-            (_Layer(self._surface(tuple(road_c * 1.35)), L.SIDEWALK), packs["side"]),
-            (_Layer(self._surface(lk.road), L.ROAD), packs["road"]),
-            (_Layer(self._surface(tuple(road_c * 0.8)), L.PARKING), packs["bays"]),
-            (_Layer(self._surface(tuple(road_c * 0.92 + np.array([0, 8, 14]))), L.BUS_STOP), packs["stops"]),
+            (_Layer(self._surface(tuple(road_c * 1.35), paved=True), L.SIDEWALK), packs["side"]),
+            (_Layer(self._surface(lk.road, paved=True), L.ROAD), packs["road"]),
+            (_Layer(self._surface(tuple(road_c * 1.9), paved=True), L.KERB, convex=True), packs["kerb"]),
+            (_Layer(self._surface(tuple(road_c * 0.8), paved=True), L.PARKING), packs["bays"]),
+            (_Layer(self._surface(tuple(road_c * 0.92 + np.array([0, 8, 14])), paved=True), L.BUS_STOP),
+             packs["stops"]),
             (_Layer(self._surface((235, 235, 235)), L.MARKING, aa=True, convex=True), packs["white"]),
             (_Layer(self._surface((30, 200, 235)), L.MARKING, aa=True, convex=True), packs["yellow"]),
             (_Layer(self._surface((240, 240, 240)), L.CROSSING, aa=True, convex=True), packs["zebra"]),
         ]
-        self._static = scene.solids()
-        self._static_centres = np.array([o[0].centre for o in self._static]) if self._static else np.zeros((0, 2))
+        self._static = cache.static_boxes()
         self._background, self._bg_labels, self._fog_w, self._light = cache.background(self.look, camera)
 
     # -- setup ----------------------------------------------------------------------------
-    def _surface(self, colour) -> tuple:
+    def _surface(self, colour, paved: bool = False) -> tuple:
+        """A ground layer's colour in this look; paved ground, wet, is darker and mirrors the sky."""
         lk = self.look
         c = np.array(colour, float) * (lk.ambient + 0.5 * lk.diffuse) / 0.925 * np.array(lk.tint)
+        if paved and lk.wet > 0:
+            c = c * (1 - WET_DARKEN * lk.wet) + np.array(lk.sky_horizon) * (WET_SHEEN * lk.wet)
         return tuple(float(x) for x in np.clip(c, 0, 255))
 
     # -- projection -----------------------------------------------------------------------
@@ -250,20 +262,6 @@ class Renderer:
         K = self.cam.K
         uv = pc[:, :2] / pc[:, 2:3] * np.array([K[0, 0], K[1, 1]]) + K[:2, 2]
         return np.round(np.clip(uv, -1e5, 1e5) * SCALE).astype(np.int32)
-
-    @staticmethod
-    def _clip_near(P: np.ndarray) -> np.ndarray:
-        out = []
-        n = len(P)
-        for i in range(n):
-            a, b = P[i], P[(i + 1) % n]
-            ina, inb = a[2] >= NEAR_M, b[2] >= NEAR_M
-            if ina:
-                out.append(a)
-            if ina != inb:
-                t = (NEAR_M - a[2]) / (b[2] - a[2])
-                out.append(a + t * (b - a))
-        return np.array(out) if out else np.zeros((0, 3))
 
     def _project_polys(self, packed: dict, M, t, cam_xy) -> list[np.ndarray]:
         if len(packed["centres"]) == 0:
@@ -291,7 +289,7 @@ class Renderer:
         px = np.round(np.clip(P[:, :2] / zz * (K[0, 0], K[1, 1]) + K[:2, 2], -1e5, 1e5) * SCALE).astype(np.int32)
         out = [px[offs[i]:offs[i + 1]] for i in np.flatnonzero(near & (zmin >= NEAR_M))]
         for i in np.flatnonzero(near & (zmin < NEAR_M) & (zmax >= NEAR_M)):
-            c = self._clip_near(P[offs[i]:offs[i + 1]])
+            c = clip_near(P[offs[i]:offs[i + 1]])
             if len(c) >= 3:
                 out.append(self._to_px(c))
         return out
@@ -302,7 +300,7 @@ class Renderer:
         P = np.column_stack([poly_world, np.zeros(len(poly_world))]) @ M.T + t
         if P[:, 2].max() < NEAR_M:
             return None
-        c = P if P[:, 2].min() >= NEAR_M else self._clip_near(P)
+        c = P if P[:, 2].min() >= NEAR_M else clip_near(P)
         return self._to_px(c) if len(c) >= 3 else None
 
     def goal_mask(self, pose, region_world: np.ndarray) -> np.ndarray:
@@ -313,23 +311,6 @@ class Renderer:
         return mask
 
     # -- drawing --------------------------------------------------------------------------
-    def _shade(self, colour, ndotl: float, fog: float, beam: float, emissive: bool) -> tuple:
-        """A face's colour: lit by the sun (`ndotl`) and the headlights' `beam`, then `fog`."""
-        lk = self.look
-        if emissive:
-            k = 1.0
-        else:
-            k = lk.ambient + lk.diffuse * max(ndotl, 0.0)
-            if lk.headlights:
-                k += BOX_GAIN * beam
-        tb, tg, tr = lk.tint
-        b, g, r = colour[0] * k * tb, colour[1] * k * tg, colour[2] * k * tr
-        if lk.fog_m > 0:
-            f = fog
-            fb, fg, fr = lk.fog_colour
-            b, g, r = b * (1 - f) + fb * f, g * (1 - f) + fg * f, r * (1 - f) + fr * f
-        return (min(b, 255.0), min(g, 255.0), min(r, 255.0))
-
     def render(self, pose, vehicles=(), tl_states: dict | None = None, frame_index: int = 0,
                with_labels: bool = True) -> Frame:
         """Draw the view from the ego at `pose` = (x, y, yaw) of its rear axle."""
@@ -362,69 +343,56 @@ class Renderer:
         return Frame(img, lab)
 
     def _draw_objects(self, img, lab, pose, M, t, cam_pos, vehicles, tl_states) -> None:
-        objs: list[tuple[float, list[Box]]] = []
+        """The town's solids within range and the road users, sorted far to near and drawn as one batch."""
         cam_xy = cam_pos[:2]
-        if len(self._static_centres):
-            d = np.hypot(*(self._static_centres - cam_xy).T)
-            for i in np.flatnonzero(d < OBJECT_FAR_M):
-                objs.append((float(d[i]), self._static[i]))
         fx, fy = math.cos(pose[2]), math.sin(pose[2])
+        st = self._static
+        rel = st.centres - cam_xy
+        d = np.hypot(rel[:, 0], rel[:, 1])
+        # within range and inside the view: an object lies within its circle (as a ground polygon does
+        # in _project_polys) and below its top, so these tests drop only objects no pixel shows
+        K, W = self.cam.K, self.cam.width_px
+        zc = st.centres @ M[2, :2] + t[2]
+        xc = st.centres @ M[0, :2] + t[0]
+        r = st.reach
+        rz, rx = r + st.top * abs(M[2, 2]), r + st.top * abs(M[0, 2])  # a tall thing seen by a tilted camera
+        groups = np.flatnonzero((d - r < OBJECT_FAR_M) & (zc + rz >= NEAR_M)
+                                & (np.abs(xc) - rx <= max(K[0, 2], W - K[0, 2]) / K[0, 0] * (zc + rz)))
+        keys = list(np.where(st.by_far_side[groups], d[groups] + st.reach[groups], d[groups]))
+        starts, lens = list(st.starts[groups]), list(np.diff(st.starts)[groups])
+        users: list = []
+        n_static = len(st.batch)
         for v in vehicles:
             dx, dy = v.x_m - cam_xy[0], v.y_m - cam_xy[1]
             if dx * fx + dy * fy < -BEHIND_M:
-                continue  # wholly behind the camera: culled below anyway, after its boxes were built
-            d = math.hypot(dx, dy)
-            if d < (PERSON_FAR_M if v.cls == "pedestrian" else OBJECT_FAR_M):
-                objs.append((d, vehicle_boxes(v, sum(map(ord, v.id)), self.look.headlights)))
-        if not objs:
+                continue  # wholly behind the camera: culled anyway, after its boxes were built
+            dist = math.hypot(dx, dy)
+            if dist < (PERSON_FAR_M if v.cls == "pedestrian" else OBJECT_FAR_M):
+                parts = vehicle_boxes(v, sum(map(ord, v.id)), self.look.lamps)
+                keys.append(dist)
+                starts.append(n_static + len(users))
+                lens.append(len(parts))
+                users += parts
+        if not keys:
             return
-        objs.sort(key=lambda o: -o[0])
-        boxes = [(dist, b) for dist, parts in objs for b in parts]
-        # all corners of all boxes projected in one go
-        V = np.concatenate([box_corners3d(b) for _, b in boxes])
-        P = (V @ M.T + t).reshape(len(boxes), 8, 3)
-        # frustum culling: a box wholly behind the near plane or wholly left/right of the view
-        z = P[:, :, 2]
-        zc = np.maximum(z, NEAR_M)
-        half = self.cam.width_px / (2 * self.cam.K[0, 0]) * 1.05
-        xr = P[:, :, 0] / zc
-        keep = (z.max(axis=1) >= NEAR_M) & ~np.all(xr > half, axis=1) & ~np.all(xr < -half, axis=1)
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        for i in np.flatnonzero(keep):
-            dist, box = boxes[i]
-            self._draw_box(img, lab, box, P[i], cam_pos, dist, c, s, pose, tl_states)
-
-    def _draw_box(self, img, lab, box: Box, P, cam_pos, dist, c, s, pose, tl_states) -> None:
-        rel_x, rel_y = box.centre[0] - pose[0], box.centre[1] - pose[1]
-        lx, ly = rel_x * c + rel_y * s, -rel_x * s + rel_y * c
-        colour, emissive = box.colour, False
-        if box.tl is not None:
-            st = tl_states.get(box.tl)
-            if st:
-                colour, emissive = {"r": (30, 30, 235), "y": (30, 200, 245), "g": (80, 220, 60)}[st], True
-        lk = self.look
-        beam = float(headlight_beam(lx, ly)) if lk.headlights else 0.0  # once per box: its faces share it
-        fog = float(fog_weight(dist, lk.fog_m)) if lk.fog_m > 0 else 0.0
-        cy, sy = math.cos(box.yaw), math.sin(box.yaw)
-        hl, hw = box.length / 2, box.width / 2
-        ex, ey, ez = cam_pos[0] - box.centre[0], cam_pos[1] - box.centre[1], cam_pos[2]
-        # (normal, distance of the face plane from the box centre) for top, left, rear, right, front
-        faces = ((0.0, 0.0, 1.0, None), (-sy, cy, 0.0, hw), (-cy, -sy, 0.0, hl), (sy, -cy, 0.0, hw),
-                 (cy, sy, 0.0, hl))
-        for face, (nx, ny, nz, off) in zip(_FACES, faces):
-            visible = ez > box.z0 + box.height if off is None else nx * ex + ny * ey > off
-            if not visible:
-                continue  # back face
-            Pf = P[list(face)]
-            if Pf[:, 2].min() < NEAR_M:
-                Pf = self._clip_near(Pf)
-                if len(Pf) < 3:
-                    continue
-            px = self._to_px(Pf)
-            ndotl = nx * SUN[0] + ny * SUN[1] + nz * SUN[2]
-            cv2.fillConvexPoly(img, px, self._shade(colour, ndotl, fog, beam, emissive), cv2.LINE_AA, shift=SHIFT)
-            if lab is not None:
-                cv2.fillConvexPoly(lab, px, box.label, cv2.LINE_8, shift=SHIFT)
+        order = np.argsort(-np.asarray(keys), kind="stable")
+        starts, lens, keys = np.asarray(starts)[order], np.asarray(lens)[order], np.asarray(keys)[order]
+        # each entry's boxes, in the sorted order: start + 0..len-1
+        first = np.repeat(np.cumsum(lens) - lens, lens)
+        pick = np.repeat(starts, lens) + np.arange(lens.sum()) - first
+        town = pick < n_static
+        # the town's boxes in view and the road users', then put in the sorted order
+        batch = st.batch.take(pick[town])
+        hidden = st.unlit(tl_states)[pick[town]]
+        if users:
+            batch = BoxBatch.concat([batch, BoxBatch.of(users)])
+            hidden = np.concatenate([hidden, np.zeros(len(users), bool)])
+            perm = np.empty(len(pick), int)
+            perm[town] = np.arange(town.sum())
+            perm[~town] = town.sum() + pick[~town] - n_static
+            batch, hidden = batch.take(perm), hidden[perm]
+        draw_batch(img, lab, batch, np.repeat(keys, lens), hidden, M, t, cam_pos, pose,
+                   self.cam.K, self.cam.width_px, self.look, SHIFT)
 
     def _rain(self, img, frame_index: int) -> None:
         rng = np.random.default_rng([self.seed, frame_index])

@@ -53,7 +53,10 @@ def upstream(nm: NetMap, lane: str, pos: float, back_m: float,
         if pos - back_m >= 5.0:
             return lane, pos - back_m, edges
         back_m -= pos
-        preds = [p for p in nm.predecessors(lane) if nm.lanes[p].function == "normal" and nm.lanes[p].allows_car]
+        # not back through a U-turn: a dead-end stub's turnaround is no way a car drives on (a real
+        # net's dead ends have them; ours are built without)
+        preds = [p for p in nm.predecessors(lane) if nm.lanes[p].function == "normal" and nm.lanes[p].allows_car
+                 and any(lk.to_lane == lane and lk.direction != "t" for lk in nm.links[p])]
         if not preds:
             return None
         straight = [p for p in preds if any(lk.to_lane == lane and lk.direction == "s" for lk in nm.links[p])]

@@ -1,5 +1,6 @@
 """Static 3D scene of a town: landmark footprints and sizes, and its solid objects (shelters,
-masts, pumps, kiosks: `cosim.solids`), derived once from the `NetMap`.
+masts, pumps, kiosks: `cosim.solids`; buildings, trees, lamp posts: `cosim.streetscape`),
+derived once from the `NetMap`.
 
 Shared by the world (landmarks in the Snapshot, the static collision test), the renderer and the
 annotator, so all three agree on where a cafe stands and what of it a car can hit.
@@ -11,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cosim.solids import DEFAULT_POI_SIZE, POI_SIZES, Box, footprints, town_solids
+from cosim.streetscape import Streetscape, streetscape
 from lego_protocol import geometry as geo
 from sumo_scenarios.netmap import NetMap
 
@@ -31,21 +33,33 @@ class StaticScene:
     netmap: NetMap
     landmarks: list[LandmarkGeom]
     centres: np.ndarray  # (M, 2) landmark centres, for range queries
+    style: str = "city"  # how the streets are lined (cosim.streetscape.STYLES)
+    building_outlines: tuple = ()  # the net's own building polygons (OSM), used instead of generated ones
     _solids: list | None = field(default=None, init=False, repr=False)
+    _street: Streetscape | None = field(default=None, init=False, repr=False)
     _obstacles: tuple | None = field(default=None, init=False, repr=False)
+
+    def street(self) -> Streetscape:
+        """The buildings, trees, lamp posts and kerbs (built on first use, then kept)."""
+        if self._street is None:
+            self._street = streetscape(self, self.style, self.building_outlines)
+        return self._street
 
     def solids(self) -> list[list[Box]]:
         """The town's solid objects, groups of boxes (built on first use, then kept)."""
         if self._solids is None:
-            self._solids = town_solids(self)
+            self._solids = town_solids(self) + self.street().solids
         return self._solids
 
-    def obstacles(self) -> tuple[list[str], np.ndarray, np.ndarray]:
-        """(names, ground footprints (M, 4, 2), centres (M, 2)) of what a car can hit of the solids:
-        the parts standing on the ground (a gas station's canopy is driven under; its pillars are not)."""
+    def obstacles(self) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+        """(names, ground footprints (M, 4, 2), centres (M, 2), radii (M,)) of what a car can hit of
+        the solids: the parts standing on the ground (a gas station's canopy is driven under; its
+        pillars are not; a tree's trunk is hit, its crown is not)."""
         if self._obstacles is None:
             names, corners = footprints(self.solids())
-            self._obstacles = (names, corners, corners.mean(1) if len(corners) else np.zeros((0, 2)))
+            centres = corners.mean(1) if len(corners) else np.zeros((0, 2))
+            radii = np.hypot(*(corners - centres[:, None]).transpose(2, 0, 1)).max(1) if len(corners) else np.zeros(0)
+            self._obstacles = (names, corners, centres, radii)
         return self._obstacles
 
     def landmarks_near(self, xy, radius_m: float) -> list[LandmarkGeom]:
@@ -77,7 +91,8 @@ def nearest_lane_heading(nm: NetMap, xy) -> tuple[str, float, float]:
     return best[0], best[1], best[2]
 
 
-def build_scene(nm: NetMap) -> StaticScene:
+def build_scene(nm: NetMap, style: str = "city", building_outlines=()) -> StaticScene:
+    """The scene of a net; `style` and `building_outlines` say how its streets are lined."""
     lms: list[LandmarkGeom] = []
     for bs in nm.bus_stops.values():
         poly = nm.bus_stop_polygon(bs)
@@ -95,7 +110,7 @@ def build_scene(nm: NetMap) -> StaticScene:
         lms.append(LandmarkGeom(poi.id, poi.type, c, h, geo.box_corners(c[0], c[1], h, length, depth),
                                 height, lane or ""))
     centres = np.array([lm.centre for lm in lms]) if lms else np.zeros((0, 2))
-    return StaticScene(nm, lms, centres)
+    return StaticScene(nm, lms, centres, style, tuple(building_outlines))
 
 
 class DrivableArea:

@@ -35,7 +35,9 @@ class Box:
     height: float
     colour: tuple
     label: int
-    tl: tuple | None = None  # (tl_id, link index) for traffic-light heads
+    tl: tuple | None = None  # (tl_id, link index) for a signal's lamps
+    signal: str = ""  # a signal lamp's colour (r, y, g): drawn only while its signal shows it
+    glow: str = ""  # "on": a light, always lit (brake lights); "lamps": lit in looks with lamps on
 
     def corners3d(self) -> np.ndarray:
         return box_corners3d(self)
@@ -103,9 +105,23 @@ def town_solids(scene) -> list[list[Box]]:
             continue
         lk = next((k for k in tl_links if k.direction == "s"), tl_links[0])
         p, h = nm.point_on_lane(lane_id, ln.length_m - 1.0, nm.kerb_sign * (ln.width_m / 2 + 0.8))
-        objs.append([Box(p, 0.0, h, 0.18, 0.18, 3.2, (40, 40, 40), L.TRAFFIC_LIGHT),
-                     Box(p, 3.2, h, 0.35, 0.35, 0.9, (25, 25, 25), L.TRAFFIC_LIGHT, tl=(lk.tl_id, lk.tl_index))])
+        objs.append(signal_head(p, h, (lk.tl_id, lk.tl_index)))
     return objs
+
+
+SIGNAL_COLOURS = {"r": (30, 30, 235), "y": (30, 200, 245), "g": (80, 220, 60)}
+
+
+def signal_head(p: np.ndarray, heading: float, tl: tuple) -> list[Box]:
+    """A mast at `p` with a head facing the traffic that comes along `heading`: a dark housing and
+    three lamps (red on top), of which the renderer lights the one the signal shows."""
+    toward = -np.array([math.cos(heading), math.sin(heading)]) * 0.2
+    parts = [Box(p, 0.0, heading, 0.18, 0.18, 3.2, (40, 40, 40), L.TRAFFIC_LIGHT),
+             Box(p, 3.2, heading, 0.35, 0.4, 0.95, (25, 25, 25), L.TRAFFIC_LIGHT)]
+    for k, colour in enumerate("ryg"):
+        parts.append(Box(p + toward, 3.85 - 0.3 * k, heading, 0.06, 0.26, 0.24, SIGNAL_COLOURS[colour],
+                         L.TRAFFIC_LIGHT, tl=tl, signal=colour))
+    return parts
 
 
 def footprints(objects: list[list[Box]]) -> tuple[list[str], np.ndarray]:
@@ -121,22 +137,54 @@ def footprints(objects: list[list[Box]]) -> tuple[list[str], np.ndarray]:
     return names, np.array(corners).reshape(-1, 4, 2)
 
 
+STRIDE_M = 1.4  # a walking step pair: the legs' phase is the distance walked along the heading
+
+
+def _body(c: np.ndarray, yaw: float, h: float, scale: float, shirt: tuple, label: int, phase: float | None,
+          z0: float = 0.0) -> list[Box]:
+    """Two legs (apart by `phase` of the stride; together if None), a body, a head."""
+    fwd = np.array([math.cos(yaw), math.sin(yaw)])
+    side = np.array([-fwd[1], fwd[0]]) * 0.09 * scale
+    swing = 0.0 if phase is None else 0.17 * math.sin(phase)
+    legs = [Box(c + sgn * side + sgn * swing * fwd, z0, yaw, 0.16, 0.13 * scale, 0.47 * h, (60, 50, 45), label)
+            for sgn in (-1, 1)]
+    return legs + [Box(c, z0 + 0.47 * h, yaw, 0.26, 0.44 * scale, 0.36 * h, shirt, label),
+                   Box(c, z0 + 0.84 * h, yaw, 0.2, 0.2, 0.16 * h, (120, 160, 210), label)]
+
+
 def person_boxes(p, colour_pick: int) -> list[Box]:
-    """A walking person (a VehicleState of class "pedestrian"): legs, body in one of a few clothing
-    colours, head; people differ a little in height."""
-    label = L.PEDESTRIAN
-    c = np.array([p.x_m, p.y_m])
+    """A person (a VehicleState of class "pedestrian"): legs (striding while they walk), a body in
+    one of a few clothing colours, a head; people differ a little in height."""
     scale = 0.92 + 0.04 * (colour_pick % 5)
-    h = p.height_m * scale
     shirt = PERSON_COLOURS[colour_pick % len(PERSON_COLOURS)]
-    return [Box(c, 0.0, p.yaw_rad, 0.25, 0.34, 0.47 * h, (60, 50, 45), label),
-            Box(c, 0.47 * h, p.yaw_rad, 0.28, 0.46 * scale, 0.36 * h, shirt, label),
-            Box(c, 0.85 * h, p.yaw_rad, 0.2, 0.2, 0.15 * h, (120, 160, 210), label)]
+    phase = None
+    if p.speed_mps > 0.2:
+        phase = 2 * math.pi * (p.x_m * math.cos(p.yaw_rad) + p.y_m * math.sin(p.yaw_rad)) / STRIDE_M
+    return _body(np.array([p.x_m, p.y_m]), p.yaw_rad, p.height_m * scale, scale, shirt, L.PEDESTRIAN, phase)
 
 
-def vehicle_boxes(v, colour_pick: int, headlights: bool) -> list[Box]:
-    """The boxes a vehicle (a VehicleState) is drawn as; with `headlights`, its lamps too; a person
-    as `person_boxes`."""
+def bike_boxes(v, colour: tuple) -> list[Box]:
+    """A bicycle: two wheels and a frame; ridden (not parked), a rider on it (label `rider`)."""
+    c = np.array([v.x_m, v.y_m])
+    fwd = np.array([math.cos(v.yaw_rad), math.sin(v.yaw_rad)])
+    half = v.length_m / 2 - 0.35
+    parts = [Box(c + sgn * half * fwd, 0.0, v.yaw_rad, 0.66, 0.06, 0.66, (25, 25, 25), L.BIKE) for sgn in (-1, 1)]
+    parts.append(Box(c, 0.45, v.yaw_rad, v.length_m - 0.9, 0.08, 0.45, colour, L.BIKE))
+    if not v.parked:
+        parts += [Box(c - 0.1 * fwd, 0.55, v.yaw_rad, 0.3, 0.36, 0.45, (60, 50, 45), L.RIDER),
+                  Box(c, 1.0, v.yaw_rad, 0.42, 0.42, 0.55, PERSON_COLOURS[int(colour[0]) % len(PERSON_COLOURS)],
+                      L.RIDER),
+                  Box(c + 0.12 * fwd, 1.55, v.yaw_rad, 0.22, 0.22, 0.22, (40, 40, 40), L.RIDER)]
+    return parts
+
+
+BRAKING_MPS2 = -0.5  # decelerating harder than this lights the brake lights (standing in traffic too)
+
+
+def vehicle_boxes(v, colour_pick: int, lamps: bool) -> list[Box]:
+    """The boxes a vehicle (a VehicleState) is drawn as, with its brake lights while it brakes or
+    stands in traffic and, with `lamps` (night, dusk, fog), its head- and tail-lights; a person as
+    `person_boxes`, a bicycle as `bike_boxes`."""
     if v.cls == "pedestrian":
         return person_boxes(v, colour_pick)
     cols = VEHICLE_COLOURS.get(v.cls, VEHICLE_COLOURS["car"])
@@ -149,18 +197,20 @@ def vehicle_boxes(v, colour_pick: int, headlights: bool) -> list[Box]:
                  Box(c - 0.25 * fwd, 0.9, v.yaw_rad, v.length_m * 0.55, v.width_m * 0.85, 0.6,
                      tuple(0.55 * np.array(col) + 20), label)]
     elif v.cls == "bike":
-        parts = [Box(c, 0.3, v.yaw_rad, v.length_m, 0.12, 0.6, (30, 30, 30), label),
-                 Box(c, 0.9, v.yaw_rad, 0.4, 0.45, 0.75, col, label)]
+        return bike_boxes(v, col)
     else:
         h = v.height_m
         parts = [Box(c, 0.3, v.yaw_rad, v.length_m, v.width_m, h - 0.3, col, label),
                  Box(c, h * 0.55, v.yaw_rad, v.length_m + 0.02, v.width_m + 0.02, h * 0.25,
                      (70, 50, 40), label)]
-    if headlights and v.cls != "bike":
+    braking = not v.parked and (v.accel_mps2 < BRAKING_MPS2 or v.speed_mps < 0.1)
+    if lamps or braking:
         side = np.array([-fwd[1], fwd[0]]) * (v.width_m / 2 - 0.3)
+        rear, front = c - fwd * (v.length_m / 2 + 0.02), c + fwd * (v.length_m / 2 + 0.02)
+        tail = (30, 30, 255) if braking else (20, 20, 150)  # a brake light outshines a tail-light
         for sgn in (-1, 1):
-            parts.append(Box(c - fwd * (v.length_m / 2) + sgn * side, 0.55, v.yaw_rad, 0.06, 0.35, 0.18,
-                             (40, 40, 255), label))
-            parts.append(Box(c + fwd * (v.length_m / 2) + sgn * side, 0.55, v.yaw_rad, 0.06, 0.35, 0.18,
-                             (220, 250, 255), label))
+            parts.append(Box(rear + sgn * side, 0.6, v.yaw_rad, 0.06, 0.35, 0.2, tail, label, glow="on"))
+            if lamps:
+                parts.append(Box(front + sgn * side, 0.55, v.yaw_rad, 0.06, 0.35, 0.18, (220, 250, 255), label,
+                                 glow="on"))
     return parts

@@ -22,8 +22,9 @@ from sumo_scenarios.towns import Town
 
 STEP_S = 0.1
 EGO_ID = "ego"
-PERSON_BOX_M = (0.5, 0.6, 1.75)
-SIDEWALK_RANGE_M = 25.0  # people on the sidewalks are listed in the snapshot this near  # length (front to back), width (shoulders), height of a walking person
+PERSON_BOX_M = (0.5, 0.6, 1.75)  # length (front to back), width (shoulders), height of a walking person
+SIDEWALK_RANGE_M = 25.0  # people on the sidewalks are listed in the snapshot this near
+SPAWN_PERSON_CLEAR_M = 1.0  # nobody walks this near the ego's body when it is put on the road
 
 
 class WorldError(RuntimeError):
@@ -70,6 +71,7 @@ class VehicleState:
     height_m: float
     parked: bool
     road_id: str = ""  # people: the edge they walk on (a sidewalk's, a crossing, a walking area)
+    accel_mps2: float = 0.0  # vehicles: SUMO's acceleration in the last step (brake lights)
 
     def corners(self) -> np.ndarray:
         return geo.box_corners(self.x_m, self.y_m, self.yaw_rad, self.length_m, self.width_m)
@@ -105,7 +107,7 @@ class World:
         self._started = False
         self._tmp: tempfile.TemporaryDirectory | None = None
         tc = libsumo.constants
-        self._vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE]
+        self._vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE, tc.VAR_ACCELERATION]
         self._dims: dict[str, tuple] = {}
         self._persons: list[VehicleState] | None = None
 
@@ -193,6 +195,7 @@ class World:
         # `pos_m` places the body centre; the pose is the rear axle
         self.ego = EgoPose(x - p.centre_m * math.cos(h), y - p.centre_m * math.sin(h), h, speed_mps)
         self._lane, self._lane_pos = lane_id, pos_m
+        self._clear_people_under_ego()
         self._push_ego()
 
     def set_ego(self, pose: EgoPose) -> None:
@@ -316,7 +319,8 @@ class World:
         fx, fy = r[tc.VAR_POSITION]
         yaw = geo.sumo_angle_to_yaw(r[tc.VAR_ANGLE])
         return VehicleState(vid, cls, fx - length / 2 * math.cos(yaw), fy - length / 2 * math.sin(yaw),
-                            yaw, r[tc.VAR_SPEED], length, width, height, bool(r[tc.VAR_STOPSTATE] & 2))
+                            yaw, r[tc.VAR_SPEED], length, width, height, bool(r[tc.VAR_STOPSTATE] & 2),
+                            accel_mps2=r.get(tc.VAR_ACCELERATION, 0.0))
 
     def vehicles(self) -> list[VehicleState]:
         """Every other vehicle, read from libsumo subscriptions (one call per step)."""
@@ -331,6 +335,16 @@ class World:
         self.sumo.vehicle.remove(vid)
         self._dims.pop(vid, None)
         self._vehicles = None
+
+    def _clear_people_under_ego(self, margin_m: float = SPAWN_PERSON_CLEAR_M) -> None:
+        """Take out whoever walks where the ego is put (on a crossing, say): the car would start on them."""
+        c, p = self.ego_centre(), self.ego_params
+        around = geo.box_corners(c[0], c[1], self.ego.yaw_rad, p.length_m + 2 * margin_m, p.width_m + 2 * margin_m)
+        for person in self.persons():
+            if abs(person.x_m - c[0]) < 8.0 and abs(person.y_m - c[1]) < 8.0 and geo.boxes_overlap(around, person.corners()):
+                self.sumo.person.unsubscribe(person.id)
+                self.sumo.person.remove(person.id)
+                self._persons = None
 
     def _clear_around(self, xy: np.ndarray, heading: float, ahead: float, behind: float) -> None:
         for veh in self.vehicles():
@@ -386,11 +400,11 @@ class World:
     def ego_static_hits(self) -> list[str]:
         """What of the static scene the ego's body overlaps (buildings, kiosks, shelters, signal masts),
         as `static:<kind>`."""
-        names, corners, centres = self.scene.obstacles()
+        names, corners, centres, radii = self.scene.obstacles()
         if not names:
             return []
         c = self.ego_centre()
-        near = np.flatnonzero(np.hypot(*(centres - c).T) < 15.0)
+        near = np.flatnonzero(np.hypot(*(centres - c).T) < radii + 4.0)  # 4 m: half the ego's diagonal, and some
         if not len(near):
             return []
         mine = self.ego_corners()

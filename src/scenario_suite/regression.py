@@ -10,12 +10,16 @@ import json
 import shutil
 from pathlib import Path
 
-# metric: (how a slice's value is computed, whether higher is better, default tolerance)
+# metric: (how a slice's value is computed, the result's field (a.b: field b of a), whether higher
+# is better, default tolerance)
 METRICS = {
     "success_rate": ("rate", "success", True, 0.0),
     "success_2m_rate": ("rate", "success_2m", True, 0.0),
     "driving_score": ("mean", "driving_score", True, 1e-9),
     "collisions": ("count", "collisions", False, 0),
+    "collisions_pedestrian": ("count", "infractions.collisions_pedestrian", False, 0),
+    "collisions_cyclist": ("count", "infractions.collisions_cyclist", False, 0),
+    "crossing_not_yielded": ("count", "infractions.crossing_not_yielded", False, 0),
     "offroad": ("count", "offroad", False, 0),
     "final_goal_distance_m": ("mean", "final_goal_distance_m", False, 1e-9),
     "mean_abs_jerk_mps3": ("mean", "mean_abs_jerk_mps3", False, 1e-9),
@@ -51,6 +55,12 @@ def run_split(meta: dict, results: list[dict]) -> str:
     return found.pop()
 
 
+def _field(result: dict, path: str):
+    for part in path.split("."):
+        result = result.get(part) if isinstance(result, dict) else None
+    return result
+
+
 def slice_values(results: list[dict]) -> dict[tuple[str, str], dict]:
     """(slice, value) -> {metric: value, "episodes": n}; ("all", "") is the whole run."""
     groups: dict[tuple[str, str], list[dict]] = {("all", ""): results}
@@ -66,7 +76,7 @@ def slice_values(results: list[dict]) -> dict[tuple[str, str], dict]:
     for key, rs in groups.items():
         row = {"episodes": len(rs)}
         for m, (how, field, _, _) in METRICS.items():
-            vals = [r.get(field) for r in rs]
+            vals = [_field(r, field) for r in rs]
             if how == "rate":
                 row[m] = sum(bool(v) for v in vals) / len(rs)
             elif how == "count":

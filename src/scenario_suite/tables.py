@@ -41,10 +41,14 @@ def split_tables(results: list[dict], agent: str = "") -> str:
         tracks = sorted({r.get("track") or "privileged" for r in rs})
         coll = sum(int(r.get("collisions") or 0) for r in rs)
         errors = sum(r.get("termination") in ("error", "crash") for r in rs)
+        inf = {k: sum(int((r.get("infractions") or {}).get(k) or 0) for r in rs)
+               for k in ("collisions_pedestrian", "collisions_cyclist", "crossing_not_yielded")}
         out += [f"## {split} split: {agent or rs[0].get('agent', '')}, track {', '.join(tracks)}", "",
-                f"{len(rs)} episodes, success {_cell(rs)}, {coll} collisions, {errors} errors or crashes, "
+                f"{len(rs)} episodes, success {_cell(rs)}, {coll} collisions ({inf['collisions_pedestrian']} with "
+                f"a person, {inf['collisions_cyclist']} with a cyclist), {errors} errors or crashes, "
                 f"{sum(bool(r.get('offroad')) for r in rs)} off road, "
-                f"{sum(int(r.get('red_light_runs') or 0) for r in rs)} red lights run", ""]
+                f"{sum(int(r.get('red_light_runs') or 0) for r in rs)} red lights run, "
+                f"{inf['crossing_not_yielded']} crossings not yielded", ""]
         out += _grid(rs, "command_kind", "weather", list(LOOK_NAMES), "kind \\ look") + [""]
         out += _grid(rs, "town", "traffic", list(DENSITIES_VEH_PER_LANE_KM), "place \\ traffic") + [""]
     return "\n".join(out)

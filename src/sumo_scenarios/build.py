@@ -86,7 +86,7 @@ def build_town(src: TownSource, cache_dir: Path | None = None, force: bool = Fal
     net_name = f"{src.name}.net.xml"
     adds = sorted(p.name for p in src.folder.glob("*.add.xml"))
     town = Town(src.name, out_dir / net_name, tuple(out_dir / a for a in adds),
-                out_dir / f"{src.name}.sumocfg", src.description)
+                out_dir / f"{src.name}.sumocfg", src.description, src.style, cyclists=src.cyclists)
     if out_dir.is_dir() and town.net_file.is_file() and not force:
         return town
     root.mkdir(parents=True, exist_ok=True)

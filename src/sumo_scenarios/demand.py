@@ -1,4 +1,5 @@
-"""Traffic demand from a seed, the people walking, and the parked or dwelling vehicles a scenario places.
+"""Traffic demand from a seed, the cyclists and the people walking, and the parked or dwelling
+vehicles a scenario places.
 
 Trips are drawn between car-reachable edges; SUMO routes them at insertion. Densities are
 vehicles per lane-kilometre present in steady state, so towns of any size feel alike.
@@ -20,6 +21,10 @@ TRIP_DURATION_GUESS_S = 45.0
 # persons per km of sidewalk at each traffic level: light, a few people per block; dense, a busy high street
 PEDESTRIANS_PER_SIDEWALK_KM = {"empty": 0.0, "light": 4.0, "medium": 10.0, "dense": 20.0}
 WALK_DURATION_GUESS_S = 150.0  # a walk of about 200 m at SUMO's default 1.39 m/s
+# cyclists, where a town has them: this share of the vehicles present at each traffic level (one in
+# eight; a city's streets at rush hour), riding SUMO's bicycle class at up to 5.5 m/s
+CYCLIST_SHARE = 0.125
+RIDE_DURATION_GUESS_S = 90.0  # a ride of about 450 m
 
 VTYPES = {
     # id: (vClass, length_m, width_m, height_m, max_speed_mps, colour)
@@ -100,6 +105,40 @@ def traffic_trips(nm: NetMap, density: str, rng: np.random.Generator, horizon_s:
         to = reach[frm][rng.integers(len(reach[frm]))]
         out.append((round(float(t), 1), kinds[rng.choice(len(kinds), p=probs)], frm, to))
     return out
+
+
+def cyclist_trips(nm: NetMap, density: str, rng: np.random.Generator, horizon_s: float) -> list[tuple]:
+    """(depart_s, "bike", from_edge, to_edge) for the cyclists riding at `density` (a traffic level),
+    sorted by time: CYCLIST_SHARE of the vehicles `traffic_trips` keeps present, between edges a
+    bicycle may use (SUMO keeps them to a net's bike lanes where it has them). The steady-state
+    share is under way at once, spread over the first ride's length."""
+    if density not in DENSITIES_VEH_PER_LANE_KM:
+        raise DemandError(f"unknown traffic density {density!r}; use one of "
+                          f"{', '.join(DENSITIES_VEH_PER_LANE_KM)}")
+    edges = sorted(e for e, ls in nm.edges_lanes.items()
+                   if not e.startswith(":") and nm.car_lanes_of_edge(e)
+                   and any(nm.lanes[l].allows_bicycle for l in ls))
+    lane_km = sum(nm.lanes[l].length_m for e in edges for l in nm.car_lanes_of_edge(e)) / 1000.0
+    present = CYCLIST_SHARE * DENSITIES_VEH_PER_LANE_KM[density] * lane_km
+    if present <= 0 or not edges:
+        return []
+    g = _edge_graph(nm)
+    allowed = set(edges)
+    reach = {e: sorted(_reachable(g, e) & allowed) for e in edges}
+    sources = [e for e in edges if reach[e]]
+    if not sources:
+        return []
+    times = np.concatenate([rng.uniform(0.0, RIDE_DURATION_GUESS_S, rng.poisson(present)),
+                            rng.uniform(0.0, horizon_s, rng.poisson(present / RIDE_DURATION_GUESS_S * horizon_s))])
+    out = []
+    for t in np.sort(times):
+        frm = sources[rng.integers(len(sources))]
+        out.append((round(float(t), 1), "bike", frm, reach[frm][rng.integers(len(reach[frm]))]))
+    return out
+
+
+def has_bike_lanes(nm: NetMap) -> bool:
+    return any(ln.is_bike_lane for ln in nm.lanes.values())
 
 
 def sidewalk_edges(nm: NetMap) -> list[str]:

@@ -32,6 +32,12 @@ class Lane:
     allows_car: bool
     function: str  # "normal", "internal", "crossing", "walkingarea"
     allows_pedestrian: bool = False  # a sidewalk, a crossing, a walking area (or a shared lane)
+    allows_bicycle: bool = False
+
+    @property
+    def is_bike_lane(self) -> bool:
+        """A lane of a street only cyclists may use."""
+        return self.function == "normal" and self.allows_bicycle and not self.allows_car and not self.allows_pedestrian
 
     @property
     def is_sidewalk(self) -> bool:
@@ -184,11 +190,11 @@ def _shape(text: str | None) -> np.ndarray:
     return np.array(pts, dtype=np.float64)
 
 
-def _allows_pedestrian(allow: str | None, disallow: str | None) -> bool:
-    """SUMO's default lane allows everything, pedestrians included, unless told otherwise."""
+def _allows(vclass: str, allow: str | None, disallow: str | None) -> bool:
+    """SUMO's default lane allows everything, unless told otherwise."""
     if allow is not None:
-        return bool(set(allow.split()) & {"pedestrian", "all"})
-    return disallow is None or not ({"pedestrian", "all"} & set(disallow.split()))
+        return bool(set(allow.split()) & {vclass, "all"})
+    return disallow is None or not ({vclass, "all"} & set(disallow.split()))
 
 
 def _allows_car(allow: str | None, disallow: str | None) -> bool:
@@ -225,7 +231,8 @@ def load_netmap(town: Town) -> NetMap:
                 float(ln.get("width", DEFAULT_LANE_WIDTH_M)), float(ln.get("length", 0.0)),
                 float(ln.get("speed", 13.89)),
                 func in ("normal", "internal") and _allows_car(ln.get("allow"), ln.get("disallow")),
-                func, _allows_pedestrian(ln.get("allow"), ln.get("disallow")),
+                func, _allows("pedestrian", ln.get("allow"), ln.get("disallow")),
+                func == "normal" and _allows("bicycle", ln.get("allow"), ln.get("disallow")),
             )
             ids.append(ln.get("id"))
         edges_lanes[eid] = ids

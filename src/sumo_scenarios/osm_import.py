@@ -19,6 +19,8 @@ import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
+
 from sumo_scenarios.build import _HEADER, _sumocfg, default_cache_dir, sumo_binary, sumo_home, sumo_version
 from sumo_scenarios.towns import Town, TownError
 
@@ -36,8 +38,24 @@ def osm_towns(cache_dir: Path | None = None) -> dict[str, Path]:
 
 def load_osm_town(folder: Path) -> Town:
     meta = json.loads((folder / "town.json").read_text())
+    polys = folder / f"{meta['name']}.poly.xml"
     return Town(meta["name"], folder / meta["net"], tuple(folder / a for a in meta["additional"]),
-                folder / meta["sumocfg"], meta["description"])
+                folder / meta["sumocfg"], meta["description"], building_file=polys if polys.is_file() else None)
+
+
+def building_outlines(path: Path) -> list:
+    """The outlines ((N, 2) arrays, net coordinates) of the buildings in a polygon file."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as e:
+        raise TownError(f"cannot read polygons {path}: {e}") from None
+    out = []
+    for poly in root.iter("poly"):
+        if poly.get("type", "").startswith("building"):
+            pts = [tuple(map(float, p.split(",")[:2])) for p in poly.get("shape", "").split()]
+            if len(pts) >= 3:
+                out.append(np.array(pts))
+    return out
 
 
 def _read_osm(path: Path) -> ET.Element:

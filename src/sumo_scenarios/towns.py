@@ -21,6 +21,8 @@ class TownSource:
     folder: Path
     tool: str  # "netconvert" or "netgenerate"
     args: tuple[str, ...]
+    style: str = "city"  # how its streets are lined: [streetscape] style (cosim.streetscape.STYLES)
+    cyclists: bool = False  # cyclists ride in its traffic: [demand] cyclists
 
     @staticmethod
     def load(folder: Path) -> "TownSource":
@@ -29,7 +31,12 @@ class TownSource:
         tool = build.get("tool", "netconvert")
         if tool not in ("netconvert", "netgenerate"):
             raise TownError(f"{folder}/town.toml: build.tool must be netconvert or netgenerate, not {tool!r}")
-        return TownSource(cfg["name"], cfg.get("description", ""), folder, tool, tuple(build.get("args", [])))
+        style = cfg.get("streetscape", {}).get("style", "city")
+        cyclists = cfg.get("demand", {}).get("cyclists", False)
+        if not isinstance(cyclists, bool):
+            raise TownError(f"{folder}/town.toml: demand.cyclists must be true or false, not {cyclists!r}")
+        return TownSource(cfg["name"], cfg.get("description", ""), folder, tool, tuple(build.get("args", [])), style,
+                          cyclists)
 
 
 @dataclass(frozen=True)
@@ -41,6 +48,9 @@ class Town:
     additional_files: tuple[Path, ...] = field(default_factory=tuple)
     sumocfg: Path | None = None
     description: str = ""
+    style: str = "city"  # how its streets are lined (cosim.streetscape.STYLES)
+    building_file: Path | None = None  # polygons with the net's buildings (an OSM import's polyconvert output)
+    cyclists: bool | None = None  # cyclists ride in its traffic; None: where the net has bike lanes
 
 
 def list_town_names() -> list[str]:

@@ -43,7 +43,10 @@ def test_a_scripted_ego_that_leaves_the_road_gets_off_road_time(town_assets):
     r = run_episode(cfg, InProcTransport(Scripted(speed_mps=6.0, drift_mps=-2.5)), town_assets("grid")).to_dict()
     inf = r["infractions"]
     assert r["offroad"] and inf["offroad_s"] > 1.0 and 0 < inf["offroad_m"] <= inf["driven_m"]
-    assert not r["success"] and r["driving_score"] < r["route_completion"]
+    assert not r["success"]
+    # it is scored down for the time off the road, or ends against what lines the street (a lamp post, a house)
+    crashed = r["termination"] == "collision" and inf["collisions_static"] >= 1
+    assert r["driving_score"] < r["route_completion"] or crashed, r
     lawful = run_episode(cfg, InProcTransport(Scripted(speed_mps=6.0)), town_assets("grid")).to_dict()
     assert lawful["infractions"]["offroad_s"] == 0.0 and lawful["infractions"]["wrong_way_s"] == 0.0
 
@@ -53,7 +56,7 @@ def test_no_town_puts_a_solid_object_on_the_road(town_assets):
     for town in ("grid", "arterial", "highway", "suburb", "village", "downtown"):
         scene = town_assets(town).scene
         area = DrivableArea(scene, margin_m=0.0)
-        names, corners, _ = scene.obstacles()
+        names, corners, *_ = scene.obstacles()
         # every bus stop has its shelter and sign pole, every POI its building, in the collision test
         shelters = sum(lm.kind == "bus_stop" for lm in scene.landmarks)
         assert names.count("bus_shelter") == 2 * shelters, (town, names.count("bus_shelter"), shelters)

@@ -15,9 +15,9 @@ from sumo_scenarios.demand import PEDESTRIANS_PER_SIDEWALK_KM, pedestrian_walks,
 
 
 def test_walks_are_seeded_scaled_by_traffic_and_only_where_there_are_sidewalks(town_assets):
-    down, grid = town_assets("downtown").netmap, town_assets("grid").netmap
-    assert sidewalk_edges(down) and not sidewalk_edges(grid)
-    assert pedestrian_walks(grid, "dense", seed_streams(0)["pedestrians"], 100.0) == []
+    down, motorway = town_assets("downtown").netmap, town_assets("highway").netmap
+    assert sidewalk_edges(down) and not sidewalk_edges(motorway)
+    assert pedestrian_walks(motorway, "dense", seed_streams(0)["pedestrians"], 100.0) == []
     assert pedestrian_walks(down, "empty", seed_streams(0)["pedestrians"], 100.0) == []
     a = pedestrian_walks(down, "medium", seed_streams(3)["pedestrians"], 100.0)
     assert a == pedestrian_walks(down, "medium", seed_streams(3)["pedestrians"], 100.0)
@@ -33,6 +33,18 @@ def test_walks_are_seeded_scaled_by_traffic_and_only_where_there_are_sidewalks(t
 def _start(town_assets, traffic="dense", seed=0, command="Keep the lane"):
     cfg = EpisodeConfig(town="downtown", command=command, traffic=traffic, seed=seed)
     return Episode.start(cfg, town_assets("downtown"), parse_steps(command))
+
+
+def _onto_nearest_person(w, speed_mps: float):
+    """Put the ego's body centre onto the nearest person it can stand over without touching what
+    lines the street (the houses, trees and lamp posts beside the sidewalks); returns the person."""
+    c = w.ego_params.centre_m
+    for person in sorted(w.persons(), key=lambda p: np.hypot(p.x_m - w.ego.x_m, p.y_m - w.ego.y_m)):
+        w.set_ego(EgoPose(person.x_m - c * np.cos(w.ego.yaw_rad), person.y_m - c * np.sin(w.ego.yaw_rad),
+                          w.ego.yaw_rad, speed_mps))
+        if not w.ego_static_hits():
+            return person
+    raise AssertionError("nobody to stand over")
 
 
 def test_nobody_walks_when_the_episode_says_so(town_assets):
@@ -73,10 +85,7 @@ def test_hitting_a_person_is_a_pedestrian_collision_at_half_the_score(town_asset
     ep = _start(town_assets)
     try:
         w = ep.world
-        person = min(w.persons(), key=lambda p: np.hypot(p.x_m - w.ego.x_m, p.y_m - w.ego.y_m))
-        c = w.ego_params.centre_m  # the ego's body centre onto the person, driving at 3 m/s
-        w.set_ego(EgoPose(person.x_m - c * np.cos(w.ego.yaw_rad), person.y_m - c * np.sin(w.ego.yaw_rad),
-                          w.ego.yaw_rad, 3.0))
+        person = _onto_nearest_person(w, 3.0)  # the ego's body centre onto the person, driving at 3 m/s
         t = np.linspace(0.0, 6.0, 13)
         on = Plan("t", 0, t, 3.0 * t, np.zeros_like(t), np.full_like(t, 3.0))
         out = ep.step(plan_to_world(on, w.ego, w.sim_time_s, False))
@@ -132,10 +141,7 @@ def test_a_person_walking_into_the_standing_car_is_not_its_collision(town_assets
     ep = _start(town_assets)
     try:
         w = ep.world
-        person = min(w.persons(), key=lambda p: np.hypot(p.x_m - w.ego.x_m, p.y_m - w.ego.y_m))
-        c = w.ego_params.centre_m
-        w.set_ego(EgoPose(person.x_m - c * np.cos(w.ego.yaw_rad), person.y_m - c * np.sin(w.ego.yaw_rad),
-                          w.ego.yaw_rad, 0.0))
+        _onto_nearest_person(w, 0.0)
         t = np.linspace(0.0, 6.0, 13)
         stand = Plan("t", 0, t, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), stops=True)
         out = ep.step(plan_to_world(stand, w.ego, w.sim_time_s, True))
@@ -208,7 +214,7 @@ def test_stop_before_the_crosswalk_is_grounded_short_of_it_and_driven(town_asset
     assert goal.landmark_id == edge and abs(d_goal) < 0.1
     assert s_cross - width / 2 - (s_goal + ego.length_m / 2) == pytest.approx(STOP_BEFORE_CROSSING_M, abs=0.05)
     with pytest.raises(CommandError, match="no pedestrian crossings"):
-        plan_steps(town_assets("grid").scene, [cmd], seed_streams(0)["scenario"])
+        plan_steps(town_assets("highway").scene, [cmd], seed_streams(0)["scenario"])
     r = run_episode(EpisodeConfig(town="downtown", command="Let the pedestrians cross", traffic="medium", seed=0),
                     InProcTransport(make_agent("oracle")), assets).to_dict()
     assert r["steps"] == ["stop_crossing"] and r["success"] and r["paper_type"] == "I", r["termination"]

@@ -9,7 +9,7 @@ from cosim.render import Renderer
 from cosim.world import VehicleState
 
 
-GROUND_IDS = [L.GROUND, L.ROAD, L.SIDEWALK, L.MARKING, L.CROSSING, L.PARKING, L.BUS_STOP]
+GROUND_IDS = [L.GROUND, L.ROAD, L.SIDEWALK, L.MARKING, L.CROSSING, L.PARKING, L.BUS_STOP, L.KERB]
 
 
 def overlap(mask, lab, ids) -> float:
@@ -75,7 +75,7 @@ def test_vehicle_straddling_the_near_plane_is_clipped_not_garbled(town_assets):
 @pytest.mark.parametrize("look", LOOK_NAMES)
 def test_every_look_renders_deterministically_at_both_sizes(town_assets, look):
     a = town_assets("grid")
-    (x, y), h = a.netmap.point_on_lane("A1A2_0", 40.0)
+    (x, y), h = a.netmap.point_on_lane("A1A2_1", 40.0)
     for w, hgt in ((640, 480), (1600, 1200)):
         r1 = Renderer(a.scene, CameraModel.front(w, hgt), look, seed=3)
         r2 = Renderer(a.scene, CameraModel.front(w, hgt), look, seed=3)
@@ -87,7 +87,7 @@ def test_every_look_renders_deterministically_at_both_sizes(town_assets, look):
 @pytest.mark.sim
 def test_looks_differ(town_assets):
     a = town_assets("grid")
-    (x, y), h = a.netmap.point_on_lane("A1A2_0", 40.0)
+    (x, y), h = a.netmap.point_on_lane("A1A2_1", 40.0)
     means = {lk: Renderer(a.scene, CameraModel.front(160, 120), lk).render((x, y, h)).image.mean()
              for lk in LOOK_NAMES}
     assert means["night"] < means["dusk"] < means["day"]

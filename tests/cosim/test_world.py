@@ -11,11 +11,11 @@ from sumo_scenarios.demand import ParkedVehicle, routes_xml
 @pytest.fixture()
 def grid_world(town_assets):
     a = town_assets("grid")
-    parked = [ParkedVehicle(f"p{i}", "car", "B1B2_0", 140.0, parking_area="pa_b1b2") for i in range(3)]
+    parked = [ParkedVehicle(f"p{i}", "car", "B1B2_1", 140.0, parking_area="pa_b1b2") for i in range(3)]
     w = World(a.town, a.scene)
     w.start(routes_xml(a.netmap, [], parked), seed=1)
     w.warmup(3.0)
-    w.spawn_ego("B1B2_0", 95.0, 5.0, ["B1B2", "B2B3"])
+    w.spawn_ego("B1B2_1", 95.0, 5.0, ["B1B2", "B2B3"])
     w.step()
     yield w
     w.close()
@@ -64,7 +64,7 @@ def test_collision_with_a_parked_car_is_detected(grid_world):
 def test_offroad_is_detected_and_bays_are_not_offroad(grid_world, town_assets):
     nm = town_assets("grid").netmap
     assert not grid_world.ego_offroad()
-    (x, y), h = nm.point_on_lane("B1B2_0", 60.0, -25.0)  # 25 m to the right: in the field
+    (x, y), h = nm.point_on_lane("B1B2_1", 60.0, -25.0)  # 25 m to the right: in the field
     grid_world.set_ego(EgoPose(x, y, h, 0.0))
     grid_world.step()
     assert grid_world.ego_offroad()

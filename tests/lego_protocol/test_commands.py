@@ -38,7 +38,7 @@ def test_unknown_kind_is_rejected():
 
 def test_no_left_lane_is_a_grounding_error(town_assets):
     a = town_assets("village")
-    ego = EgoOnMap("V0_T1_0", 50.0, ["V0_T1", "T1_T2"])  # one lane each way
+    ego = EgoOnMap("V0_T1_1", 50.0, ["V0_T1", "T1_T2"])  # one lane each way
     with pytest.raises(CommandError, match="no lane to the left"):
         ground(parse_atomic("Switch to the left lane"), a.scene, ego)
 
@@ -53,16 +53,26 @@ def test_no_bus_stop_ahead_is_a_grounding_error(town_assets):
 def test_poi_side_is_respected(town_assets):
     a = town_assets("grid")
     # the cafe on B2C2 stands to the right of the eastbound lanes
-    ego = EgoOnMap("B2C2_0", 20.0, ["B2C2"])
+    ego = EgoOnMap("B2C2_1", 20.0, ["B2C2"])
     g = ground(parse_atomic("Stop at the cafe on the right"), a.scene, ego)
     assert g.landmark_id == "cafe_b2c2"
     with pytest.raises(CommandError, match="no cafe on the left"):
         ground(parse_atomic("Stop at the cafe on the left"), a.scene, ego)
 
 
+def test_a_turn_is_done_on_any_exit_lane_the_turn_reaches(town_assets):
+    a = town_assets("grid")
+    nm = a.netmap
+    g = ground(parse_atomic("Turn right at the next intersection"), a.scene, EgoOnMap("B2A2_2", 20.0, ["B2A2"]))
+    exit_edge = nm.lanes[g.lane_id].edge_id
+    assert g.lane_id in g.target_lanes and {nm.lanes[t].edge_id for t in g.target_lanes} == {exit_edge}
+    reached = {k.to_lane for ln in nm.car_lanes_of_edge("B2A2") for k in nm.successors(ln) if k.direction in "rR"}
+    assert set(g.target_lanes) == {t for t in reached if nm.lanes[t].edge_id == exit_edge}
+
+
 def test_turn_goal_lies_on_the_exit_lane(town_assets):
     a = town_assets("village")
-    ego = EgoOnMap("V0_T1_0", 300.0, ["V0_T1"])
+    ego = EgoOnMap("V0_T1_1", 300.0, ["V0_T1"])
     g = ground(parse_atomic("Turn right at the next intersection"), a.scene, ego)
     assert a.netmap.lanes[g.lane_id].edge_id == "T1_TS1"
     assert g.route[:2] == ["V0_T1", "T1_TS1"]

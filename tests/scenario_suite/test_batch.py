@@ -263,3 +263,17 @@ def test_a_worker_killed_mid_suite_is_replaced_and_nothing_is_lost(smoke_run, tm
     ids = [json.loads(x)["episode_id"] for x in results.read_text().splitlines()]
     assert len(ids) == len(set(ids)) == len(whole)
     assert _same(rs, whole)  # the episode it was running ran again in a new pool, to the same result
+
+
+def test_compare_sees_a_person_hit_though_the_collision_count_is_unchanged():
+    from scenario_suite.regression import compare
+
+    def ep(i, **inf):
+        return {"episode_id": f"e{i}", "success": True, "success_2m": True, "collisions": 1, "driving_score": 0.5,
+                "town": "downtown", "infractions": {"collisions_vehicle": 1, **inf}}
+
+    base = [ep(0), ep(1)]
+    run = [ep(0), {**ep(1), "infractions": {"collisions_pedestrian": 1}}]
+    rep = compare(run, base)
+    assert [r["metric"] for r in rep["regressions"]] == ["collisions_pedestrian"]
+    assert compare(base, base)["regressions"] == []
