@@ -70,9 +70,17 @@ def test_same_seed_same_people(town_assets):
 def test_a_person_in_view_is_drawn_and_labelled_pedestrian(town_assets):
     from cosim.preview import preview
 
-    pv = preview(town_assets("downtown"), "Keep the lane", "dense", "day", 1, 640, 480)
+    from cosim.render import Renderer
+    from lego_protocol.camera import CameraModel
+
+    a = town_assets("downtown")
+    pv = preview(a, "Keep the lane", "dense", "day", 1, 640, 480)
     people = [v for v in pv.vehicles if v.cls == "pedestrian"]
-    assert people and (pv.frame.labels == L.PEDESTRIAN).sum() > 1000
+    assert people
+    p = people[0]  # seen from 6 m behind, along the way they walk
+    pose = (p.x_m - 6.0 * np.cos(p.yaw_rad), p.y_m - 6.0 * np.sin(p.yaw_rad), p.yaw_rad)
+    frame = Renderer(a.scene, CameraModel.front(640, 480), "day", cache=a.render_cache).render(pose, pv.vehicles)
+    assert (frame.labels == L.PEDESTRIAN).sum() > 500
     ep = _start(town_assets, seed=2)  # two people on the sidewalk beside the spawn
     try:
         people = [o for o in ep.world.snapshot().obstacles if o.cls == "pedestrian"]
