@@ -26,7 +26,8 @@ MIN_AREA_PX = 0.5  # nor a face of under this many square pixels
 AA_MAX_AREA_PX = 2500.0
 
 
-_SIGNS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], float)  # the corner order of solids.box_corners3d
+# corners: front-left, rear-left, rear-right, front-right (FACES indexes them; +4 on top)
+_SIGNS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], float)
 
 
 def corners_of(params: np.ndarray) -> np.ndarray:

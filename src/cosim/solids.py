@@ -39,24 +39,6 @@ class Box:
     signal: str = ""  # a signal lamp's colour (r, y, g): drawn only while its signal shows it
     glow: str = ""  # "on": a light, always lit (brake lights); "lamps": lit in looks with lamps on
 
-    def corners3d(self) -> np.ndarray:
-        return box_corners3d(self)
-
-
-_LOCAL = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
-
-
-def box_corners3d(b: "Box") -> np.ndarray:
-    c, s = math.cos(b.yaw), math.sin(b.yaw)
-    lx, ly = _LOCAL[:, 0] * b.length, _LOCAL[:, 1] * b.width
-    x = b.centre[0] + lx * c - ly * s
-    y = b.centre[1] + lx * s + ly * c
-    out = np.empty((8, 3))
-    out[:4, 0] = out[4:, 0] = x
-    out[:4, 1] = out[4:, 1] = y
-    out[:4, 2] = b.z0
-    out[4:, 2] = b.z0 + b.height
-    return out
 
 
 def town_solids(scene) -> list[list[Box]]:

@@ -76,17 +76,19 @@ class _Ground:
         car = np.zeros(self.shape, np.uint8)
         walk = np.zeros(self.shape, np.uint8)
         junction = np.zeros(self.shape, np.uint8)
-        for ln in nm.lanes.values():  # "car": every lane something drives on (a bus or bike lane too)
-            if len(ln.shape) >= 2:
-                driven = ln.function in ("normal", "internal") and not ln.is_sidewalk
-                cv2.fillPoly(car if driven else walk, [self._px(nm.lane_polygon(ln.id))], 1)
+        for ln in nm.lanes.values():
+            if len(ln.shape) < 2:
+                continue
+            poly = [self._px(nm.lane_polygon(ln.id))]
+            # "car": every lane something drives on (a bus or bike lane too)
+            driven = ln.function in ("normal", "internal") and not ln.is_sidewalk
+            cv2.fillPoly(car if driven else walk, poly, 1)
+            if ln.function in ("internal", "crossing", "walkingarea"):
+                cv2.fillPoly(junction, poly, 1)  # a junction's own lanes, where its shape may not reach
         for j in nm.junctions.values():
             if len(j.shape) >= 3:
                 cv2.fillPoly(car, [self._px(j.shape)], 1)
                 cv2.fillPoly(junction, [self._px(j.shape)], 1)
-        for ln in nm.lanes.values():  # a junction's own lanes (the turns), where its shape may not reach
-            if ln.function in ("internal", "crossing", "walkingarea") and len(ln.shape) >= 2:
-                cv2.fillPoly(junction, [self._px(nm.lane_polygon(ln.id))], 1)
         self.dist_junction_m = cv2.distanceTransform(1 - junction, cv2.DIST_L2, 5) * self.cell
         self.dist_car_m = cv2.distanceTransform(1 - car, cv2.DIST_L2, 5) * self.cell
         self.dist_any_m = cv2.distanceTransform(1 - (car | walk), cv2.DIST_L2, 5) * self.cell

@@ -338,13 +338,10 @@ class World:
 
     def _clear_people_under_ego(self, margin_m: float = SPAWN_PERSON_CLEAR_M) -> None:
         """Take out whoever walks where the ego is put (on a crossing, say): the car would start on them."""
-        c, p = self.ego_centre(), self.ego_params
-        around = geo.box_corners(c[0], c[1], self.ego.yaw_rad, p.length_m + 2 * margin_m, p.width_m + 2 * margin_m)
-        for person in self.persons():
-            if abs(person.x_m - c[0]) < 8.0 and abs(person.y_m - c[1]) < 8.0 and geo.boxes_overlap(around, person.corners()):
-                self.sumo.person.unsubscribe(person.id)
-                self.sumo.person.remove(person.id)
-                self._persons = None
+        for person in self._people_on_ego(margin_m):
+            self.sumo.person.unsubscribe(person.id)
+            self.sumo.person.remove(person.id)
+            self._persons = None
 
     def _clear_around(self, xy: np.ndarray, heading: float, ahead: float, behind: float) -> None:
         for veh in self.vehicles():
@@ -355,14 +352,19 @@ class World:
                 self.remove_vehicle(veh.id)
 
     # -- checks ---------------------------------------------------------------------------
-    def ego_person_hits(self) -> list[str]:
-        """Ids of the people the ego's body overlaps."""
-        c = self.ego_centre()
-        near = [p for p in self.persons() if abs(p.x_m - c[0]) < 5.0 and abs(p.y_m - c[1]) < 5.0]
+    def _people_on_ego(self, margin_m: float = 0.0) -> list[VehicleState]:
+        """The people the ego's body, grown by `margin_m` all round, overlaps."""
+        c, p = self.ego_centre(), self.ego_params
+        reach = math.hypot(p.length_m / 2 + margin_m, p.width_m / 2 + margin_m) + math.hypot(*PERSON_BOX_M[:2]) / 2
+        near = [q for q in self.persons() if abs(q.x_m - c[0]) < reach and abs(q.y_m - c[1]) < reach]
         if not near:
             return []
-        mine = self.ego_corners()
-        return [p.id for p in near if geo.boxes_overlap(mine, p.corners())]
+        mine = geo.box_corners(c[0], c[1], self.ego.yaw_rad, p.length_m + 2 * margin_m, p.width_m + 2 * margin_m)
+        return [q for q in near if geo.boxes_overlap(mine, q.corners())]
+
+    def ego_person_hits(self) -> list[str]:
+        """Ids of the people the ego's body overlaps."""
+        return [p.id for p in self._people_on_ego()]
 
     def ego_collisions(self) -> list[str]:
         """Ids of vehicles whose body overlaps the ego's (oriented-box test)."""

@@ -81,21 +81,34 @@ def _reachable(g: dict[str, set[str]], start: str) -> set[str]:
     return seen
 
 
+def _check_density(density: str, table: dict) -> None:
+    if density not in table:
+        raise DemandError(f"unknown traffic density {density!r}; use one of {', '.join(table)}")
+
+
+def _car_lane_km(nm: NetMap, edges: list[str]) -> float:
+    return sum(nm.lanes[l].length_m for e in edges for l in nm.car_lanes_of_edge(e)) / 1000.0
+
+
+def _trip_ends(nm: NetMap, edges: list[str]) -> tuple[dict[str, list[str]], list[str]]:
+    """For trips among `edges`: each edge's reachable destinations among them (sorted), and the
+    edges that reach any (the sources)."""
+    g = _edge_graph(nm)
+    allowed = set(edges)
+    reach = {e: sorted(_reachable(g, e) & allowed) for e in edges}
+    return reach, [e for e in edges if reach[e]]
+
+
 def traffic_trips(nm: NetMap, density: str, rng: np.random.Generator, horizon_s: float,
                   begin_s: float = 0.0) -> list[tuple[float, str, str, str]]:
     """(depart_s, vtype, from_edge, to_edge) for the traffic at `density`, sorted by time."""
-    if density not in DENSITIES_VEH_PER_LANE_KM:
-        raise DemandError(f"unknown traffic density {density!r}; use one of "
-                          f"{', '.join(DENSITIES_VEH_PER_LANE_KM)}")
+    _check_density(density, DENSITIES_VEH_PER_LANE_KM)
     edges = sorted(e for e, ls in nm.edges_lanes.items()
                    if not e.startswith(":") and nm.car_lanes_of_edge(e))
-    lane_km = sum(nm.lanes[l].length_m for e in edges for l in nm.car_lanes_of_edge(e)) / 1000.0
-    rate = DENSITIES_VEH_PER_LANE_KM[density] * lane_km / TRIP_DURATION_GUESS_S
+    rate = DENSITIES_VEH_PER_LANE_KM[density] * _car_lane_km(nm, edges) / TRIP_DURATION_GUESS_S
     if rate <= 0 or not edges:
         return []
-    g = _edge_graph(nm)
-    reach = {e: sorted(_reachable(g, e)) for e in edges}
-    sources = [e for e in edges if reach[e]]
+    reach, sources = _trip_ends(nm, edges)
     n = rng.poisson(rate * (horizon_s - begin_s))
     times = np.sort(rng.uniform(begin_s, horizon_s, n))
     kinds, probs = zip(*TRAFFIC_MIX)
@@ -112,20 +125,14 @@ def cyclist_trips(nm: NetMap, density: str, rng: np.random.Generator, horizon_s:
     sorted by time: CYCLIST_SHARE of the vehicles `traffic_trips` keeps present, between edges a
     bicycle may use (SUMO keeps them to a net's bike lanes where it has them). The steady-state
     share is under way at once, spread over the first ride's length."""
-    if density not in DENSITIES_VEH_PER_LANE_KM:
-        raise DemandError(f"unknown traffic density {density!r}; use one of "
-                          f"{', '.join(DENSITIES_VEH_PER_LANE_KM)}")
+    _check_density(density, DENSITIES_VEH_PER_LANE_KM)
     edges = sorted(e for e, ls in nm.edges_lanes.items()
                    if not e.startswith(":") and nm.car_lanes_of_edge(e)
                    and any(nm.lanes[l].allows_bicycle for l in ls))
-    lane_km = sum(nm.lanes[l].length_m for e in edges for l in nm.car_lanes_of_edge(e)) / 1000.0
-    present = CYCLIST_SHARE * DENSITIES_VEH_PER_LANE_KM[density] * lane_km
+    present = CYCLIST_SHARE * DENSITIES_VEH_PER_LANE_KM[density] * _car_lane_km(nm, edges)
     if present <= 0 or not edges:
         return []
-    g = _edge_graph(nm)
-    allowed = set(edges)
-    reach = {e: sorted(_reachable(g, e) & allowed) for e in edges}
-    sources = [e for e in edges if reach[e]]
+    reach, sources = _trip_ends(nm, edges)
     if not sources:
         return []
     times = np.concatenate([rng.uniform(0.0, RIDE_DURATION_GUESS_S, rng.poisson(present)),
@@ -152,9 +159,7 @@ def pedestrian_walks(nm: NetMap, density: str, rng: np.random.Generator,
     level), sorted by time; none on a net without sidewalks. The steady-state crowd sets off at
     once from random places along their first sidewalk (depart_pos "random"), so a town is as busy
     after a short warm-up as it will be; others set off from a sidewalk's start as people arrive."""
-    if density not in PEDESTRIANS_PER_SIDEWALK_KM:
-        raise DemandError(f"unknown traffic density {density!r}; use one of "
-                          f"{', '.join(PEDESTRIANS_PER_SIDEWALK_KM)}")
+    _check_density(density, PEDESTRIANS_PER_SIDEWALK_KM)
     edges = sidewalk_edges(nm)
     km = sum(nm.lanes[l].length_m for e in edges for l in nm.edges_lanes[e] if nm.lanes[l].is_sidewalk) / 1000.0
     crowd = PEDESTRIANS_PER_SIDEWALK_KM[density] * km
