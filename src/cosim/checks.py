@@ -114,16 +114,8 @@ class CrossingCheck:
     driven over (people walking on it when the car entered, or stepping on while it is there)."""
 
     def __init__(self, world: World):
-        rows = []
-        for ln in world.nm.crossings():
-            if len(ln.shape) < 2:
-                continue
-            a, b = ln.shape[0], ln.shape[-1]
-            d = b - a
-            rows.append((ln.edge_id, geo.box_corners(*(a + b) / 2, float(np.arctan2(d[1], d[0])),
-                                                     float(np.hypot(*d)), ln.width_m)))
-        self.crossings = rows
-        self.centres = np.array([c.mean(0) for _, c in rows]) if rows else np.zeros((0, 2))
+        self.crossings = [(b.edge_id, b.corners) for b in world.crossing_boxes()]
+        self.centres = np.array([b.centre for b in world.crossing_boxes()]) if self.crossings else np.zeros((0, 2))
         self.on: set[str] = set()  # the crossings the ego is on now
         self.counted: set[str] = set()  # ... and of those, the ones already counted this time over
 

@@ -104,9 +104,10 @@ class RouteSteering:
 class EpisodeRunner:
     """One started episode driven by the agent behind `transport` until it ends."""
 
-    def __init__(self, ep: Episode, transport: SimTransport, on_observation=None, on_step=None):
+    def __init__(self, ep: Episode, transport: SimTransport, on_observation=None, on_step=None, on_labels=None):
         cfg = ep.cfg
         self.ep, self.transport, self.on_observation, self.on_step = ep, transport, on_observation, on_step
+        self.on_labels = on_labels  # (sim time s, label image) of every observation's frame, if given
         self.track = cfg.track or "privileged"
         self.replan = max(int(round(cfg.replan_every_s / STEP_S)), 1)
         self.strip_every = self.replan * max(int(round(cfg.strip_every_s / cfg.replan_every_s)), 1)
@@ -134,7 +135,10 @@ class EpisodeRunner:
         snap, e = w.snapshot(), w.ego
         keep = k % self.strip_every == 0
         wants = self.transport.wants_frames
-        frame = ep.render() if wants or keep else None
+        labels = self.on_labels is not None
+        frame = ep.render(with_labels=labels) if wants or keep or labels else None
+        if labels:
+            self.on_labels(w.sim_time_s, frame.labels)
         obs = ep.observe(snap, frame.image if wants else None, self.track)
         if self.on_observation is not None:
             self.on_observation(obs)
@@ -219,7 +223,8 @@ def _with_video(on_step, vid, ep: Episode):
 
 def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets | None = None,
                 out_dir: Path | None = None, on_observation=None, agent_name: str = "",
-                transport_name: str = "", on_step=None, pictures: str = "all", video: bool = False) -> EpisodeResult:
+                transport_name: str = "", on_step=None, pictures: str = "all", video: bool = False,
+                on_labels=None) -> EpisodeResult:
     """Run one episode and return its result (also written to `out_dir`/result.json).
 
     `on_step(world, renderer, goal)`, if given, is called after every simulation step: the
@@ -227,6 +232,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
     `pictures`: "all" writes result, config and pictures to `out_dir`; "failed" only for an
     episode that did not succeed (a suite's choice); "none" only result.json and config.json.
     `video`: also `out_dir`/episode.mp4 (cosim.video), one frame per simulation step.
+    `on_labels(sim_time_s, labels)`: the label image of the frame drawn at each observation (a recorder's).
     """
     wall0 = time.perf_counter()
     r = EpisodeResult.of(cfg, agent_name, transport_name)
@@ -250,7 +256,7 @@ def run_episode(cfg: EpisodeConfig, transport: SimTransport, assets: TownAssets 
 
             vid = EpisodeVideo(Path(out_dir) / "episode.mp4", assets.netmap, ep.world.ego_centre(), ep.goal.region)
         loop0 = time.perf_counter()
-        runner = EpisodeRunner(ep, transport, on_observation, _with_video(on_step, vid, ep))
+        runner = EpisodeRunner(ep, transport, on_observation, _with_video(on_step, vid, ep), on_labels)
         runner.fill(r, runner.run())
         r.loop_wall_seconds = round(time.perf_counter() - loop0, 4)
     except _Ungroundable as e:

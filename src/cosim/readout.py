@@ -1,14 +1,16 @@
-"""The ego's read-out: a `Snapshot` of the world in its frame (lanes, road users, landmarks, the light ahead)."""
+"""The ego's read-out: a `Snapshot` of the world in its frame (lanes, road users, landmarks, the light
+and the crossings ahead)."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
+from cosim.crosswalks import body_on, people_on
 from cosim.route import Piece, centre_line
 from cosim.world import SIDEWALK_RANGE_M, VehicleState, World
 from lego_protocol import geometry as geo
-from lego_protocol.snapshot import EgoState, Landmark, LaneLine, Obstacle, Snapshot, TrafficLightAhead
+from lego_protocol.snapshot import CrossingAhead, EgoState, Landmark, LaneLine, Obstacle, Snapshot, TrafficLightAhead
 
 
 def snapshot(w: World, ahead_m: float = 50.0, behind_m: float = 50.0, max_obstacles: int = 5,
@@ -41,7 +43,8 @@ def snapshot(w: World, ahead_m: float = 50.0, behind_m: float = 50.0, max_obstac
                              p.length_m, p.width_m, p.wheelbase_m, p.rear_overhang_m, lane),
                     ego_line, left, right, road_left, road_right,
                     _obstacles(w, pose, max_obstacles, obstacle_range_m),
-                    _landmarks(w, pose, landmark_range_m), _lights(w, fwd))
+                    _landmarks(w, pose, landmark_range_m), _lights(w, fwd),
+                    crossings=_crossings(w, centre, ego_line))
 
 def _lane_line(w, lane: str, poly: np.ndarray, pose) -> LaneLine:
     local = geo.world_to_local(poly, pose)
@@ -80,6 +83,33 @@ def _landmarks(w, pose, rng: float) -> list[Landmark]:
         c = geo.world_to_local([lm.centre], pose)[0]
         out.append(Landmark(lm.id, lm.kind, float(c[0]), float(c[1]), geo.world_to_local(lm.footprint, pose)))
     return out
+
+def _crossings(w, centre: np.ndarray, line: LaneLine, step_m: float = 0.5) -> list[CrossingAhead]:
+    """The crossings the ego's body meets driving along its lane line (from a car's length back),
+    nearest first, with the people on each (`cosim.crosswalks`)."""
+    boxes = w.crossing_boxes()
+    if not boxes or len(line.s_m) < 2:
+        return []
+    p = w.ego_params
+    s = np.arange(-p.length_m, float(line.s_m[-1]), step_m)
+    if len(s) < 2:
+        return []
+    xy = np.column_stack([np.interp(s, line.s_m, centre[:, 0]), np.interp(s, line.s_m, centre[:, 1])])
+    heading = np.unwrap(np.arctan2(np.gradient(xy[:, 1]), np.gradient(xy[:, 0])))
+    reach = float(line.s_m[-1]) + p.length_m
+    c = np.array([w.ego.x_m, w.ego.y_m])
+    out = []
+    for box in boxes:
+        if float(np.hypot(*(box.centre - c))) > reach + box.half_length_m:
+            continue
+        on = np.flatnonzero(body_on(box, xy, heading, p.length_m, p.width_m, p.rear_overhang_m))
+        if not len(on) or s[on[-1]] < 0.0:
+            continue  # not on the way, or left behind
+        enter, leave = float(s[on[0]]), float(s[on[-1]])
+        out.append(CrossingAhead(box.edge_id, enter, leave - enter + step_m, people_on(box, w.persons())))
+    out.sort(key=lambda cr: cr.distance_m)
+    return out
+
 
 def _lights(w, fwd: list[Piece]) -> list[TrafficLightAhead]:
     front = w.ego_params.length_m / 2  # pieces start at the body centre's lane position

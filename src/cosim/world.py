@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.crosswalks import CrossingBox, crossing_boxes
 from cosim.route import pieces_ahead
 from cosim.scene import StaticScene
 from lego_protocol.snapshot import Snapshot
@@ -25,6 +26,7 @@ EGO_ID = "ego"
 PERSON_BOX_M = (0.5, 0.6, 1.75)  # length (front to back), width (shoulders), height of a walking person
 SIDEWALK_RANGE_M = 25.0  # people on the sidewalks are listed in the snapshot this near
 SPAWN_PERSON_CLEAR_M = 1.0  # nobody walks this near the ego's body when it is put on the road
+DEPART_PERSON_CLEAR_M = 3.0  # ... and nobody sets out this near it later (they would appear beside it)
 
 
 class WorldError(RuntimeError):
@@ -110,6 +112,7 @@ class World:
         self._vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE, tc.VAR_ACCELERATION]
         self._dims: dict[str, tuple] = {}
         self._persons: list[VehicleState] | None = None
+        self._crossing_boxes: list[CrossingBox] | None = None
 
     # -- lifecycle --------------------------------------------------------------------
     def start(self, routes_xml: str, seed: int) -> None:
@@ -275,9 +278,18 @@ class World:
         tc = self.sumo.constants
         for pid in self.sumo.simulation.getDepartedPersonIDList():
             try:
+                if self.ego is not None and self._beside_ego(self.sumo.person.getPosition(pid), DEPART_PERSON_CLEAR_M):
+                    self.sumo.person.remove(pid)  # SUMO would have them appear at the car's side
+                    continue
                 self.sumo.person.subscribe(pid, [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID])
             except self.sumo.TraCIException:
                 continue
+
+    def _beside_ego(self, xy, margin_m: float) -> bool:
+        """Whether a point lies within `margin_m` of the ego's body."""
+        c, p = self.ego_centre(), self.ego_params
+        lx, ly = geo.world_to_local([xy], (c[0], c[1], self.ego.yaw_rad))[0]
+        return math.hypot(max(abs(lx) - p.length_m / 2, 0.0), max(abs(ly) - p.width_m / 2, 0.0)) < margin_m
 
     def persons(self) -> list[VehicleState]:
         """Everyone walking, as boxes of a person's size centred where SUMO has them (class "pedestrian")."""
@@ -460,6 +472,12 @@ class World:
         from cosim.readout import snapshot
 
         return snapshot(self, ahead_m, behind_m, max_obstacles, obstacle_range_m, landmark_range_m)
+
+    def crossing_boxes(self) -> list[CrossingBox]:
+        """The net's pedestrian crossings as boxes (`cosim.crosswalks`), found once."""
+        if self._crossing_boxes is None:
+            self._crossing_boxes = crossing_boxes(self.nm)
+        return self._crossing_boxes
 
     def in_road(self, person: VehicleState) -> bool:
         """Whether a person is where cars drive: on a crossing, or on an edge without a sidewalk."""

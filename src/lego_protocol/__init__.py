@@ -11,9 +11,10 @@ from lego_protocol.camera import CameraModel
 from lego_protocol.codec import DecodeError, Decoder, decode, encode
 from lego_protocol.messages import (PROTOCOL_VERSION, EpisodeEvent, GoalHint, Observation, Plan, Progress,
                                     Status)
-from lego_protocol.snapshot import EgoState, Landmark, LaneLine, Obstacle, Snapshot, TrafficLightAhead
+from lego_protocol.snapshot import (CrossingAhead, EgoState, Landmark, LaneLine, Obstacle, Snapshot,
+                                    TrafficLightAhead)
 from lego_protocol.tracks import TRACKS
 
 __all__ = ["CameraModel", "DecodeError", "Decoder", "decode", "encode", "PROTOCOL_VERSION", "EpisodeEvent",
            "GoalHint", "Observation", "Plan", "Progress", "Status", "EgoState", "Landmark", "LaneLine", "Obstacle",
-           "Snapshot", "TrafficLightAhead", "TRACKS"]
+           "Snapshot", "TrafficLightAhead", "CrossingAhead", "TRACKS"]

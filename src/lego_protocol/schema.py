@@ -43,7 +43,8 @@ VALUES = {
     ("TrafficLightAhead", "state"): ("r", "y", "g"),
 }
 MESSAGES = (m.Observation, m.Plan, m.Status, m.EpisodeEvent, m.Progress)
-PARTS = (s.Snapshot, s.EgoState, s.LaneLine, s.Obstacle, s.Landmark, s.TrafficLightAhead, CameraModel, m.GoalHint)
+PARTS = (s.Snapshot, s.EgoState, s.LaneLine, s.Obstacle, s.Landmark, s.TrafficLightAhead, s.CrossingAhead, CameraModel,
+         m.GoalHint)
 
 
 def field_comments(cls) -> dict[str, str]:

@@ -82,6 +82,16 @@ class TrafficLightAhead:
 
 
 @dataclass
+class CrossingAhead:
+    """A pedestrian crossing the ego's body meets driving along its lane line (privileged track)."""
+
+    crossing_id: str  # SUMO's crossing edge
+    distance_m: float  # how far the ego drives along its lane line before its body touches it (<= 0: on it)
+    length_m: float  # how far it drives with its body on it
+    people: int  # persons on it, or within 1.5 m of an end walking onto it (cosim.crosswalks)
+
+
+@dataclass
 class Snapshot:
     """What the agent knows of the world at one step. Ego frame: x forward, y left (m), origin at
     the rear axle's centre; lines' `s_m` is arc length from the ego's projection (negative behind)."""
@@ -100,3 +110,5 @@ class Snapshot:
     # which way the ego's route goes at the next junction that offers a choice ("left", "right",
     # "straight"; "" for none, and always "" for an agent that chooses its own way with Plan.turn)
     next_turn: str = ""
+    # the crossings ahead within the lane line, nearest first (privileged track)
+    crossings: list[CrossingAhead] = field(default_factory=list)

@@ -7,7 +7,7 @@ one before gives, and more:
 | --- | --- |
 | `sensors` | the camera frame and its model, the ego state (pose as an ideal odometry, speed, acceleration, steering, its own size) and the turn intention at the next junction (`Snapshot.next_turn`) |
 | `map` | + the lane geometry around the ego (its lane and the neighbours, the road's bounds, lane ids) and the state of the lights ahead |
-| `privileged` | + the ground-truth obstacle list (classes, boxes, velocities, `parked`) and the landmarks (bus stops, parking areas, POIs with their footprints) |
+| `privileged` | + the ground-truth obstacle list (classes, boxes, velocities, `parked`), the landmarks (bus stops, parking areas, POIs with their footprints) and the crossings ahead with the people on them |
 
 Landmarks are privileged, not map: they are the targets the commands name, so an agent that
 read them would find "the bus stop" without looking. The goal hint is separate from the
@@ -48,7 +48,7 @@ def resolve_track(run_track: str, agent_track: str, agent: str = "the agent") ->
 def describe(track: str) -> str:
     return {"sensors": "camera, ego state, turn intention",
             "map": "camera, ego state, turn intention, lanes, lights",
-            "privileged": "everything: + obstacles and landmarks"}[track]
+            "privileged": "everything: + obstacles, landmarks, crossings with their people"}[track]
 
 
 _NO_LINE = LaneLine("", np.zeros((0, 2)), np.zeros(0), 0.0)
@@ -60,7 +60,7 @@ def observe(snap: Snapshot, track: str) -> Snapshot:
     rank(track)
     if track == "privileged":
         return snap
-    out = replace(snap, obstacles=[], landmarks=[])
+    out = replace(snap, obstacles=[], landmarks=[], crossings=[])
     if track == "map":
         return out
     return replace(out, ego=replace(snap.ego, lane_id=""), ego_lane=_NO_LINE, left_lanes=[], right_lanes=[],

@@ -3,6 +3,8 @@
 Channels, each stamped with the simulation time:
 
     /camera      foxglove.CompressedImage   the front camera (JPEG), as the agent got it
+    /camera/labels foxglove.CompressedImage the frame's semantic labels in cosim.labels' colours (PNG),
+                                            when the recording is made beside the simulator
     /tf          foxglove.FrameTransform    world -> ego (rear axle), so 3D panels place the rest
     /ego         foxglove.PoseInFrame       the ego's pose in the world frame
     /obstacles   foxglove.SceneUpdate       the nearest vehicles as cubes, in the ego frame
@@ -50,7 +52,7 @@ SCHEMAS = {
     "legodrive.EpisodeEvent": {"type": "object", "properties": {
         "timestamp": _TIME, "step": {"type": "integer"}, "kind": {"type": "string"}, "detail": {"type": "string"}}},
 }
-TOPICS = {"/camera": "foxglove.CompressedImage", "/tf": "foxglove.FrameTransform", "/ego": "foxglove.PoseInFrame",
+TOPICS = {"/camera": "foxglove.CompressedImage", "/camera/labels": "foxglove.CompressedImage", "/tf": "foxglove.FrameTransform", "/ego": "foxglove.PoseInFrame",
           "/obstacles": "foxglove.SceneUpdate", "/plan": "foxglove.PosesInFrame", "/goal": "foxglove.PoseInFrame",
           "/events": "legodrive.EpisodeEvent"}
 CLASS_COLOUR = {"car": (0.2, 0.4, 0.9), "van": (0.9, 0.6, 0.2), "bus": (0.9, 0.8, 0.1), "bike": (0.8, 0.2, 0.6),
@@ -118,6 +120,18 @@ class McapRecorder:
 
     def plan(self, plan: Plan) -> None:
         self.on_message("plan", plan)
+
+    def labels(self, t_s: float, labels) -> None:
+        """The label image (ids, `cosim.labels`) of the frame drawn at `t_s`, as a coloured PNG."""
+        import cv2
+
+        from cosim.labels import colourise
+
+        ok, png = cv2.imencode(".png", colourise(labels)[:, :, ::-1])
+        with self._lock:
+            if ok and not self._closed:
+                self._put("/camera/labels", t_s, {"timestamp": _stamp(t_s), "frame_id": "camera", "format": "png",
+                                                  "data": base64.b64encode(png.tobytes()).decode()})
 
     def event(self, ev: EpisodeEvent) -> None:
         self.on_message("event", ev)

@@ -188,7 +188,8 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
     `on_progress(Progress)` gets the episode's progress at <= 2 Hz (a suite forwards it to its
     monitors); over zenoh without it, the simulator publishes it on `sim/progress` itself.
     `recorder` (a `record.McapRecorder`) gets every observation, plan and event: over zenoh it
-    listens as a monitor does; in-process it sits between the loop and the agent.
+    listens as a monitor does; in-process it sits between the loop and the agent. One with a
+    `labels(sim_time_s, labels)` method also gets each observation's label image, drawn here.
     """
     if transport not in TRANSPORTS:
         raise RunError(f"unknown transport {transport!r}; use one of {', '.join(TRANSPORTS)}")
@@ -225,7 +226,8 @@ def run_single(cfg: EpisodeConfig, agent: str = "oracle", transport: str = "zeno
         seen, stepped = hooks(on_progress)
         t = InProcTransport(_Recorded(local, recorder) if recorder is not None else local)
         result = run_episode(cfg, t, assets, out_dir, seen, agent_name=agent, transport_name="inproc",
-                             on_step=stepped, pictures=pictures, video=video).to_dict()
+                             on_step=stepped, pictures=pictures, video=video,
+                             on_labels=getattr(recorder, "labels", None)).to_dict()
         for ev in t.events if recorder is not None else ():
             recorder.event(ev)
         return result
@@ -262,7 +264,8 @@ def _run_zenoh(cfg: EpisodeConfig, agent: str, out_dir, assets, agent_options, z
             cfg, agent = with_traits(cfg, traits), traits.name
         seen, stepped = hooks(on_progress or sim.publish_progress)
         result = run_episode(cfg, sim, assets, out_dir, seen, agent_name=agent, transport_name="zenoh",
-                             on_step=stepped, pictures=pictures, video=video).to_dict()
+                             on_step=stepped, pictures=pictures, video=video,
+                             on_labels=getattr(recorder, "labels", None)).to_dict()
     finally:
         if listener is not None:
             time.sleep(0.3)  # the last plan and events are on their way to it

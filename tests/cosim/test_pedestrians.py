@@ -105,16 +105,23 @@ def test_hitting_a_person_is_a_pedestrian_collision_at_half_the_score(town_asset
         ep.close()
 
 
-def test_the_oracle_stops_for_a_person_in_its_lane_and_yields_to_one_crossing():
-    from lego_drive.agents.oracle import OracleAgent
+def _free_road(speed_mps: float = 8.0):
+    """An observation of an empty straight road, the car at `speed_mps`, a pass goal 60 m on."""
     from lego_protocol.examples import example_observation
     from lego_protocol.messages import GoalHint
-    from lego_protocol.snapshot import Obstacle
 
     obs = example_observation("none", 64, 48)
-    fast = replace(obs.snapshot.ego, speed_mps=8.0, accel_mps2=0.0)
-    free = replace(obs, snapshot=replace(obs.snapshot, ego=fast, obstacles=[], traffic_lights=[]),
+    ego = replace(obs.snapshot.ego, speed_mps=speed_mps, accel_mps2=0.0)
+    return replace(obs, snapshot=replace(obs.snapshot, ego=ego, obstacles=[], traffic_lights=[]),
                    goal_hint=GoalHint(60.0, 0.0, 0.0, "pass", 0.0, np.zeros((0, 2))))
+
+
+def test_the_oracle_stops_for_a_person_in_its_lane_and_yields_to_one_crossing():
+    from lego_drive.agents.oracle import OracleAgent
+    from lego_protocol.snapshot import Obstacle
+
+    free = _free_road()
+    fast = free.snapshot.ego
     oracle = OracleAgent()
     assert oracle(free).speed_mps[-1] > 5.0
     standing = Obstacle("p1", "pedestrian", 25.0, 0.0, 1.57, 0.0, 0.0, 0.5, 0.6, False)
@@ -126,6 +133,69 @@ def test_the_oracle_stops_for_a_person_in_its_lane_and_yields_to_one_crossing():
     assert yielding.speed_mps.min() < 1.0 and yielding.x_m.max() + front < 22.0
     kerb = Obstacle("p3", "pedestrian", 22.0, -6.0, 0.0, 1.4, 0.0, 0.5, 0.6, False)  # walking along the kerb
     assert oracle(replace(free, snapshot=replace(free.snapshot, obstacles=[kerb]))).speed_mps[-1] > 5.0
+
+
+def test_the_snapshot_lists_the_crossings_ahead_with_the_people_on_them(town_assets):
+    """`Snapshot.crossings`: those the lane line runs over, nearest first, each counting at least
+    everyone SUMO walks on it; a car stopped before a crosswalk sees it just ahead of its bumper."""
+    from cosim.crosswalks import people_on
+
+    for seed in range(8):
+        ep = _start(town_assets, seed=seed)
+        w = ep.world
+        busy = [b for b in w.crossing_boxes() if any(p.road_id == b.edge_id for p in w.persons())]
+        if busy:
+            break
+        ep.close()
+    else:
+        pytest.fail("no one on a crossing in eight seeds of a dense downtown")
+    try:
+        snap = w.snapshot()
+        assert [c.distance_m for c in snap.crossings] == sorted(c.distance_m for c in snap.crossings)
+        for c in snap.crossings:
+            box = next(b for b in w.crossing_boxes() if b.edge_id == c.crossing_id)
+            assert c.people == people_on(box, w.persons()) >= sum(p.road_id == box.edge_id for p in w.persons())
+    finally:
+        ep.close()
+    from cosim.closed_loop import run_episode
+    from cosim.transport import InProcTransport
+    from lego_drive.agents import make_agent
+
+    seen = []
+    cfg = EpisodeConfig(town="downtown", command="Stop before the crosswalk", traffic="medium", seed=0)
+    r = run_episode(cfg, InProcTransport(make_agent("oracle")), town_assets("downtown"),
+                    on_observation=lambda obs: seen.append(obs.snapshot)).to_dict()
+    assert r["success"], r["termination"]
+    last = seen[-1].crossings[0]
+    assert last.crossing_id == r["goal"]["landmark"]
+    # the goal's bumper is 1.5 m short of the stripes, and the last frame is at most 0.5 s before the
+    # car stood there
+    assert 1.3 < last.distance_m < 1.5 + 1.5
+
+
+def test_the_oracle_waits_short_of_a_crossing_people_are_on_and_clears_one_it_is_on():
+    from lego_drive.agents.oracle import OracleAgent
+    from lego_protocol.snapshot import CrossingAhead
+
+    free = _free_road()
+    ego = free.snapshot.ego
+    oracle = OracleAgent()
+
+    def with_crossing(distance_m, people, speed_mps=8.0):
+        snap = replace(free.snapshot, ego=replace(ego, speed_mps=speed_mps),
+                       crossings=[CrossingAhead("c0", distance_m, 4.0, people)])
+        return oracle(replace(free, snapshot=snap))
+
+    empty = with_crossing(20.0, 0)
+    assert empty.speed_mps[-1] > 5.0 and not empty.stops  # nobody on it: on through
+    busy = with_crossing(20.0, 2)
+    assert busy.stops and busy.speed_mps[-1] < 0.05
+    # the rear axle moves as the bumper does: the bumper stops the margin short of the crossing
+    assert busy.x_m.max() <= 20.0 - oracle.cfg.crossing_margin_m + 0.05
+    on_it = with_crossing(-1.0, 1, speed_mps=2.0)  # already on it: the car clears it
+    assert on_it.speed_mps[-1] > 2.0 and not on_it.stops
+    late = with_crossing(3.0, 1, speed_mps=10.0)  # 3 m ahead at 10 m/s: no stop short of it, drive on
+    assert late.speed_mps.min() > 5.0
 
 
 @pytest.mark.sim

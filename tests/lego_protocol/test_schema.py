@@ -96,7 +96,7 @@ def test_a_real_episodes_messages_validate():
     kinds = [k for k, _ in rec.payloads]
     assert kinds.count("observation") > 5 and kinds.count("plan") > 5 and "events" in kinds
     sch = published()
-    seen = {"obstacles": 0, "landmarks": 0, "traffic_lights": 0}
+    seen = {"obstacles": 0, "landmarks": 0, "traffic_lights": 0, "crossings": 0}
     for key, payload in rec.payloads:
         validate(payload, sch, key)
         if key == "observation":

@@ -80,6 +80,17 @@ def test_dataset_loads_at_two_resolutions(small):
     assert batch["image"].shape == (4, 3, 120, 160) and len(batch["text"]) == 4
 
 
+# The small dataset's content hash (64 / 16 frames, seed 3), pinned: a change to what the generator
+# draws (the towns, the world, the oracle that drives it, the renderer, the labels) shows up here.
+# When such a change is meant, re-pin it on purpose and say why in the commit.
+PINNED_SMALL_HASH = "e556f8dc7daf7739ad7507ae88b45e56cdebbb988ce945f6a2d598032340f700"
+
+
+@pytest.mark.training
+def test_the_small_dataset_hash_is_pinned(small):
+    assert read_manifest(small)["content_hash"] == PINNED_SMALL_HASH, "the dataset generator draws other data now"
+
+
 @pytest.mark.training
 def test_same_seed_same_hash_with_one_worker(small, tmp_path):
     m = make_dataset(tmp_path / "again", DatasetRequest(train=64, val=16, seed=3), workers=1, progress=False)

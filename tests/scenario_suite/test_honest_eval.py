@@ -90,14 +90,14 @@ def test_each_track_strips_what_it_does_not_give(town_assets):
     for o, f in zip(sensors, full):
         s = o.snapshot
         assert o.track == "sensors"
-        assert s.obstacles == [] and s.landmarks == [] and s.traffic_lights == []
+        assert s.obstacles == [] and s.landmarks == [] and s.traffic_lights == [] and s.crossings == []
         assert s.left_lanes == [] and s.right_lanes == [] and len(s.ego_lane.centre) == 0 and s.ego.lane_id == ""
         assert s.road_left_m == s.road_right_m == 0.0
         # what the track gives is the same as the privileged run's
         assert math.isclose(s.ego.speed_mps, f.snapshot.ego.speed_mps) and math.isclose(s.ego.x_m, f.snapshot.ego.x_m)
         assert o.image_encoding == "jpeg" and o.image == f.image and np.array_equal(o.camera.K, f.camera.K)
     maps, _ = _drive("map")
-    assert all(o.snapshot.obstacles == [] and o.snapshot.landmarks == [] for o in maps)
+    assert all(o.snapshot.obstacles == [] and o.snapshot.landmarks == [] and o.snapshot.crossings == [] for o in maps)
     assert all(len(o.snapshot.ego_lane.centre) > 2 for o in maps)
     assert [o.snapshot.traffic_lights for o in maps] == [o.snapshot.traffic_lights for o in full]
 

@@ -81,6 +81,35 @@ def test_run_record_inproc(tmp_path):
     assert img["format"] == "jpeg" and base64.b64decode(img["data"])[:2] == b"\xff\xd8"
 
 
+def test_run_record_has_the_label_image_of_each_frame(tmp_path):
+    import base64
+
+    import cv2
+    import numpy as np
+    from mcap.reader import make_reader
+
+    from cosim import labels as L
+
+    out = tmp_path / "ep.mcap"
+    assert main(["run", "--town", "downtown", "--command", "Keep the lane", "--traffic", "medium",
+                 "--transport", "inproc", "--record", str(out)]) == 0
+    s = summarise_mcap(out)
+    assert s["channels"]["/camera/labels"]["schema"] == "foxglove.CompressedImage"
+    assert s["channels"]["/camera/labels"]["messages"] == s["channels"]["/camera"]["messages"] > 5
+    seen = set()
+    with open(out, "rb") as fh:
+        for _, _, msg in make_reader(fh).iter_messages(topics=["/camera/labels"]):
+            m = json.loads(msg.data)
+            assert m["format"] == "png" and m["frame_id"] == "camera"
+            rgb = cv2.imdecode(np.frombuffer(base64.b64decode(m["data"]), np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
+            assert rgb.shape == (480, 640, 3)
+            seen |= {tuple(c) for c in np.unique(rgb.reshape(-1, 3), axis=0)}
+    colour = {rgb: label for label, rgb in L.PALETTE.items()}
+    assert seen <= set(colour), "every pixel is a label's colour"
+    classes = {colour[c] for c in seen}
+    assert {L.SKY, L.ROAD, L.SIDEWALK, L.BUILDING} <= classes
+
+
 @pytest.mark.sim
 def test_run_video_writes_camera_beside_top_down(tmp_path):
     import cv2

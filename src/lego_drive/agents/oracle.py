@@ -2,7 +2,8 @@
 
 Lateral: a quintic d(s) in the ego lane's Frenet frame from the current offset to the goal's.
 Longitudinal: a speed profile capped by the lane speed, curvature, a stop at the goal,
-the gap to the vehicle ahead and red lights, integrated forward in time over 6 s.
+the gap to the vehicle ahead, red lights and crossings with people on them, integrated forward
+in time over 6 s.
 """
 from __future__ import annotations
 
@@ -39,6 +40,9 @@ class OracleConfig:
     max_start_heading_rad: float = 0.6
     # a goal within this of the lane window's end (or beyond) is followed along the lane until seen
     window_end_margin_m: float = 2.0
+    # a goal farther than this to the side of the lane line is followed to along the lane until it is
+    # beside it (a bay across three lanes and the kerb is 10 m to the side)
+    goal_beside_max_m: float = 14.0
     lateral_min_speed_mps: float = 4.0  # the lateral manoeuvre is never shorter than at this speed
     stop_lateral_min_m: float = 4.0  # a stop's lateral move: at least this long, ending this short of the goal
     stop_lateral_lead_m: float = 1.0
@@ -53,8 +57,15 @@ class OracleConfig:
     stopped_mps: float = 0.3  # a plan that ends slower than this ends at rest
     moving_mps: float = 0.5  # a vehicle slower than this is standing (no yielding; the standstill gap)
     yield_clearance_m: float = 0.3  # added to the ego's radius in the conflict test
+    # a person predicted within this of the car's box is a conflict, plus this per m/s the car then drives
+    person_clearance_m: float = 0.3
+    person_clearance_s: float = 0.1
+    person_pass_min_mps: float = 1.5  # a person the car could pass no faster than this is stopped for
+    # a plan may take effect this late (the loop's latency): people are kept clear of the car on time and late
+    person_lag_s: float = 0.5
     ahead_min_m: float = 0.5  # a vehicle this far ahead along the path or more can lead the car
     leader_lateral_margin_m: float = 0.4  # ... if it is within half the two widths and this of the path
+    crossing_margin_m: float = 1.0  # the bumper stops this short of a crossing with people on it
 
 
 class OracleAgent:
@@ -86,6 +97,9 @@ class OracleAgent:
         rel = float(np.arctan2(np.sin(-fr.heading([s0])[0]), np.cos(fr.heading([s0])[0])))  # ego yaw is 0
         dd0 = math.tan(max(min(rel, cfg.max_start_heading_rad), -cfg.max_start_heading_rad))
         v0 = ego.speed_mps
+        if abs(dg) > cfg.goal_beside_max_m:
+            # not beside the lane line at all (past an acute corner it projects onto the line's start)
+            sg, dg = float(line.s_m[-1]) + cfg.path_length_m, 0.0
         if sg > float(line.s_m[-1]) - cfg.window_end_margin_m:
             dg = 0.0  # the goal lies beyond the lane window: follow the lane until it comes into view
         lat_len = max(cfg.lateral_min_m, cfg.lateral_s_per_mps * max(v0, cfg.lateral_min_speed_mps))
@@ -98,42 +112,84 @@ class OracleAgent:
         coeff = quintic(d0, dd0 if lat_start == 0.0 else 0.0, 0.0, dg, lat_len)
 
         s_grid = s0 + np.arange(0.0, cfg.path_length_m, cfg.path_step_m)
-        d_grid = self._lateral(coeff, s_grid - s0, lat_start, lat_len, d0)
-        vmax = np.full_like(s_grid, cfg.cruise_mps)
-        kappa = np.abs(fr.curvature(s_grid, cfg.curvature_window_m))
-        vmax = np.minimum(vmax, np.sqrt(cfg.lat_accel_mps2 / np.maximum(kappa, 1e-4)))
+        path = _Path(self, fr, s0, v0, s_grid, coeff, lat_start, lat_len, d0)
         front = ego.length_m - ego.rear_overhang_m
+        vmax, stops = self._caps(snap, g, path, sg, front)
+        crossings_vmax, crossings_stop = self._crossing_caps(snap, path, vmax)
+        t, v, xy, stops = self._yield(snap, path, front, (vmax, stops), (crossings_vmax, stops or crossings_stop))
+        return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
+                    bool(stops and v[-1] < cfg.stopped_mps), agent=self.name, method="rules")
+
+    def _caps(self, snap: Snapshot, g: GoalHint, path: "_Path", sg: float, front: float):
+        """The speed cap along the path (lane speed, curvature, the goal, the leader, the lights) and
+        whether it makes the plan a stop."""
+        cfg, s_grid, s0, v0 = self.cfg, path.s_grid, path.s0, path.v0
+        vmax = np.full_like(s_grid, cfg.cruise_mps)
+        kappa = np.abs(path.fr.curvature(s_grid, cfg.curvature_window_m))
+        vmax = np.minimum(vmax, np.sqrt(cfg.lat_accel_mps2 / np.maximum(kappa, 1e-4)))
         stops = g.mode == "stop"
         if stops:
             vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(sg - s_grid, 0.0)))
         if g.mode == "slow":
-            zone = sg - c_off - cfg.slow_zone_before_m
+            zone = sg - snap.ego.centre_offset_m - cfg.slow_zone_before_m
             vmax = np.minimum(vmax, np.sqrt(g.speed_limit_mps**2 + 2 * cfg.decel_mps2 *
                                             np.maximum(zone - s_grid, 0.0)))
             vmax[(s_grid >= zone) & (s_grid <= sg + cfg.slow_zone_after_m)] = min(g.speed_limit_mps, cfg.cruise_mps)
-        vmax = np.minimum(vmax, self._leader_cap(snap, fr, s_grid, d_grid, s0, front))
+        d_grid = path.lateral(s_grid)
+        vmax = np.minimum(vmax, self._leader_cap(snap, path.fr, s_grid, d_grid, s0, front))
         for tl in snap.traffic_lights:
             stop_at = s0 + tl.distance_m - cfg.stop_line_margin_m  # rear axle moves as the bumper does
             if tl.state == "r" or (tl.state == "y" and tl.distance_m > v0**2 / (2 * cfg.amber_decel_mps2)):
                 vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(stop_at - s_grid, 0.0)))
                 stops = stops or stop_at - s0 < cfg.light_stop_within_m
-        t, s, v = self._integrate(s0, v0, s_grid, vmax)
-        d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
-        xy, _ = fr.to_cartesian(s, d)
-        for _ in range(2):  # yield to crossing and oncoming traffic the plan would meet
-            s_conflict = self._first_conflict(snap, t, s, xy)
-            if s_conflict is None:
+        return vmax, stops
+
+    def _crossing_caps(self, snap: Snapshot, path: "_Path", vmax):
+        """`vmax` capped to wait short of each crossing people are on, and whether that is a stop."""
+        cfg, s0, v0 = self.cfg, path.s0, path.v0
+        stops = False
+        for cr in snap.crossings:
+            stop_at = s0 + cr.distance_m - cfg.crossing_margin_m
+            if cr.people == 0 or cr.distance_m <= 0.0 or v0 ** 2 / (2 * max(stop_at - s0, 0.1)) > cfg.max_yield_decel_mps2:
+                continue  # nobody on it, or the car is on it or too near to stop: it clears the crossing
+            vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(stop_at - path.s_grid, 0.0)))
+            stops = stops or stop_at - s0 < cfg.light_stop_within_m
+        return vmax, stops
+
+    def _yield(self, snap: Snapshot, path: "_Path", front: float, passing, waiting):
+        """(t, speed, xy, stops) of the plan that yields to the road users it would meet, from the caps
+        that drive over the crossings (`passing`) and those that wait at them (`waiting`)."""
+        cfg, s0, v0, s_grid = self.cfg, path.s0, path.v0, path.s_grid
+        (vmax, stops), waits_at_crossing = waiting, waiting[0] is not passing[0]
+        t, s, v, xy = path.drive(vmax)
+        committed = False  # to a vehicle's path: only people are yielded to from then on
+        for _ in range(3):  # yield to crossing and oncoming road users the plan would meet
+            conflict = self._first_conflict(snap, t, s, v, xy, vehicles=not committed)
+            if conflict is None:
                 break
+            s_conflict, person, pass_mps = conflict
+            if person and pass_mps >= cfg.person_pass_min_mps:  # beside the path: pass them slowly
+                vmax = np.minimum(vmax, np.sqrt(pass_mps ** 2 + 2 * cfg.decel_mps2 *
+                                                np.maximum(s_conflict - front - s_grid, 0.0)))
+                t, s, v, xy = path.drive(vmax)
+                continue
             stop_at = s_conflict - front - cfg.yield_margin_m
             if v0 ** 2 / (2 * max(stop_at - s0, 0.1)) > cfg.max_yield_decel_mps2:
-                break  # too late to stop: committing is safer than braking in the conflict zone
+                if person:
+                    stop_at = s0  # too late to stop short of a person: the hardest braking there is
+                elif waits_at_crossing:
+                    # committed to a vehicle's path, waiting for a crosswalk there would stop the car in
+                    # it (a left turn across oncoming traffic to a busy crossing): clear it instead
+                    (vmax, stops), waits_at_crossing = passing, False
+                    t, s, v, xy = path.drive(vmax)
+                    continue
+                else:  # too late to stop for a vehicle: committing beats braking in the conflict zone
+                    committed = True
+                    continue
             vmax = np.minimum(vmax, np.sqrt(2 * cfg.decel_mps2 * np.maximum(stop_at - s_grid, 0.0)))
             stops = True
-            t, s, v = self._integrate(s0, v0, s_grid, vmax)
-            d = self._lateral(coeff, s - s0, lat_start, lat_len, d0)
-            xy, _ = fr.to_cartesian(s, d)
-        return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
-                    bool(stops and v[-1] < cfg.stopped_mps), agent=self.name, method="rules")
+            t, s, v, xy = path.drive(vmax)
+        return t, v, xy, stops
 
     def _integrate(self, s0: float, v0: float, s_grid, vmax):
         """Speeds and positions over the horizon: accelerate up to the cap, never brake harder than
@@ -150,9 +206,11 @@ class OracleAgent:
             s[i] = s[i - 1] + 0.5 * (v[i - 1] + vi) * DT_S
         return t, s, v
 
-    def _first_conflict(self, snap: Snapshot, t, s, xy) -> float | None:
-        """Path position of the first predicted overlap with a moving vehicle ahead or crossing."""
-        ego = snap.ego
+    def _first_conflict(self, snap: Snapshot, t, s, v, xy, vehicles: bool = True) -> tuple[float, bool, float] | None:
+        """Path position of the first predicted overlap with a moving road user ahead or crossing
+        (people only, unless `vehicles`), whether that one is a person, and for a person the speed
+        (m/s) at which the car would pass them with its clearance kept (0 for a vehicle)."""
+        ego, cfg = snap.ego, self.cfg
         head = np.arctan2(np.gradient(xy[:, 1]), np.gradient(xy[:, 0]) + 1e-9)
         fwd = np.stack([np.cos(head), np.sin(head)], axis=1)
         c = xy + ego.centre_offset_m * fwd
@@ -164,16 +222,36 @@ class OracleAgent:
             speed = math.hypot(ob.vx_mps, ob.vy_mps)
             if speed < self.cfg.moving_mps or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
                 continue  # parked, or coming up from behind: braking for it only invites a rear-end
-            ofw = np.array([math.cos(ob.heading_rad), math.sin(ob.heading_rad)])
+            if not vehicles and ob.cls != "pedestrian":
+                continue
             oc = np.array([ob.x_m, ob.y_m])[None, :] + t[:, None] * np.array([ob.vx_mps, ob.vy_mps])[None, :]
-            oq = ob.length_m / 4
-            ob_pts = np.stack([oc + oq * ofw, oc - oq * ofw], axis=1)
-            r = r_ego + float(np.hypot(oq, ob.width_m / 2))
-            dist = np.linalg.norm(ego_pts[:, :, None, :] - ob_pts[:, None, :, :], axis=3).min(axis=(1, 2))
-            hit = np.flatnonzero(dist < r)
-            if len(hit) and (best is None or s[hit[0]] < best):
-                best = float(s[hit[0]])
+            if ob.cls == "pedestrian":  # a person is small: their gap to the car's own box, wider with speed
+                base = float(np.hypot(ob.length_m, ob.width_m)) / 2 + cfg.person_clearance_m
+                late = np.maximum(np.arange(len(t)) - int(round(cfg.person_lag_s / DT_S)), 0)
+                gap = np.minimum(self._gap_to_body(ego, c, fwd, oc), self._gap_to_body(ego, c[late], fwd[late], oc))
+                hit = np.flatnonzero(gap < base + cfg.person_clearance_s * v)
+                if len(hit) and (best is None or s[hit[0]] < best[0]):
+                    # the speed at which the car would pass them with the clearance kept
+                    best = (float(s[hit[0]]), True, max(float(gap.min()) - base, 0.0) / cfg.person_clearance_s)
+                continue
+            else:
+                ofw = np.array([math.cos(ob.heading_rad), math.sin(ob.heading_rad)])
+                oq = ob.length_m / 4
+                ob_pts = np.stack([oc + oq * ofw, oc - oq * ofw], axis=1)
+                r = r_ego + float(np.hypot(oq, ob.width_m / 2))
+                dist = np.linalg.norm(ego_pts[:, :, None, :] - ob_pts[:, None, :, :], axis=3).min(axis=(1, 2))
+                hit = np.flatnonzero(dist < r)
+            if len(hit) and (best is None or s[hit[0]] < best[0]):
+                best = (float(s[hit[0]]), False, 0.0)
         return best
+
+    @staticmethod
+    def _gap_to_body(ego, centre, fwd, points) -> np.ndarray:
+        """Distance from each of `points` (T, 2) to the car's box centred at `centre` (T, 2) facing `fwd`."""
+        rel = points - centre
+        along = np.abs(rel[:, 0] * fwd[:, 0] + rel[:, 1] * fwd[:, 1]) - ego.length_m / 2
+        across = np.abs(rel[:, 1] * fwd[:, 0] - rel[:, 0] * fwd[:, 1]) - ego.width_m / 2
+        return np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))
 
     @staticmethod
     def _lateral(coeff, u, start: float, length: float, d0: float) -> np.ndarray:
@@ -195,3 +273,27 @@ class OracleAgent:
             free = so - ob.length_m / 2 - gap - front
             cap = np.minimum(cap, np.sqrt(v_ob**2 + 2 * cfg.decel_mps2 * np.maximum(free - s_grid, 0.0)))
         return cap
+
+
+@dataclass
+class _Path:
+    """The lateral path of one plan and the speed profile's grid: `drive(vmax)` gives the motion."""
+
+    agent: OracleAgent
+    fr: FrenetFrame
+    s0: float
+    v0: float
+    s_grid: np.ndarray
+    coeff: np.ndarray
+    lat_start: float
+    lat_len: float
+    d0: float
+
+    def lateral(self, s) -> np.ndarray:
+        return self.agent._lateral(self.coeff, np.asarray(s) - self.s0, self.lat_start, self.lat_len, self.d0)
+
+    def drive(self, vmax):
+        """(t, s, speed, xy) over the horizon under the cap `vmax`."""
+        t, s, v = self.agent._integrate(self.s0, self.v0, self.s_grid, vmax)
+        xy, _ = self.fr.to_cartesian(s, self.lateral(s))
+        return t, s, v, xy

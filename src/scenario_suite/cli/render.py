@@ -15,8 +15,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     import cv2
-    import numpy as np
 
+    from cosim.labels import colourise
     from cosim.preview import preview
 
     pv = preview(assets(args), args.command, args.traffic, args.weather, args.seed, args.width, args.height)
@@ -25,8 +25,7 @@ def run(args) -> int:
     cv2.imwrite(str(out), pv.frame.image)
     stem = out.with_suffix("")
     cv2.imwrite(f"{stem}_labels.png", pv.frame.labels)
-    colour = cv2.applyColorMap((pv.frame.labels.astype(np.uint16) * 9 % 256).astype(np.uint8), cv2.COLORMAP_JET)
-    cv2.imwrite(f"{stem}_labels_colour.png", colour)
+    cv2.imwrite(f"{stem}_labels_colour.png", colourise(pv.frame.labels)[:, :, ::-1])
     cv2.imwrite(f"{stem}_goal_mask.png", pv.goal_mask)
     print(f"wrote {out}, {stem}_labels.png (ids: cosim.labels), {stem}_labels_colour.png, {stem}_goal_mask.png")
     return 0
