@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test test-fast bench gallery clean
+.PHONY: setup demo test test-fast bench gallery model clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -41,6 +41,11 @@ bench: setup
 
 gallery: setup
 	$(BIN)/lego-drive gallery --out docs/gallery.png
+
+# the shipped model from today's code: dataset, goal module, E2E, offline tables, the dev closed loop
+# and a model card (runs/model/shipped/MODEL_CARD.md); about an hour on 2 cores, never during a benchmark
+model: setup
+	$(BIN)/lego-drive model make --recipe shipped --out runs/model/shipped
 
 clean:
 	rm -rf runs .pytest_cache

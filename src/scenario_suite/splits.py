@@ -4,6 +4,8 @@
 - `test`: the six towns at seeds from `TEST_SEED_MIN` on, and nets nothing here trains or tunes
   on: the real nets inside the eclipse-sumo wheel (`TEST_NETS`) and the OSM extract it ships
   (`TEST_OSM`), imported with `towns import-osm`'s rules.
+- Generated towns (`gen:SEED`): seeds from `TEST_GEN_SEED_MIN` on are test towns; below it they
+  are there to train and tune on.
 
 A suite declares its split; `load_suite` refuses a dev suite that reaches into the test split
 (a test seed or a test net) and a test suite that runs a town at a dev seed. The dataset
@@ -17,6 +19,7 @@ from pathlib import Path
 SPLITS = ("dev", "test")
 TEST_SEED_MIN = 10_000
 DEV_SEEDS = range(0, 100)
+TEST_GEN_SEED_MIN = 1000  # generated towns gen:1000 and up are held out for the test split
 # inside the eclipse-sumo wheel, relative to SUMO_HOME
 TEST_NETS = ("tools/game/fkk_in/ingolstadt.net.xml.gz", "tools/game/fokr_bs_demo/fokr_bs.net.xml.gz",
              "tools/game/A10KW/osm.net.xml", "tools/game/DRT/osm.net.xml")
@@ -34,6 +37,14 @@ def is_test_net(path: str | Path) -> bool:
     return Path(path).resolve() in _wheel_paths(TEST_NETS + TEST_OSM)
 
 
+def is_test_town(name: str) -> bool:
+    """Whether a town name is a generated town the test split holds out."""
+    from sumo_scenarios.generate import parse_name
+
+    gen = parse_name(name)
+    return gen is not None and gen[0] >= TEST_GEN_SEED_MIN
+
+
 def check_split(suite, error=ValueError, where: str = "") -> None:
     """Raise `error` if `suite`'s episodes do not all belong to its split."""
     if suite.split not in SPLITS:
@@ -43,11 +54,21 @@ def check_split(suite, error=ValueError, where: str = "") -> None:
         if bad:
             raise error(f"{where}seed {bad[0]} is a test seed (>= {TEST_SEED_MIN}): a dev suite tunes on seeds "
                         f"below it; declare split = \"test\" to measure on held-out seeds")
+        held = [t for t in suite.towns if is_test_town(t)]
+        if held:
+            raise error(f"{where}town {held[0]!r} is a generated test town (seed >= {TEST_GEN_SEED_MIN}): a dev "
+                        f"suite may not run it (declare split = \"test\")")
         held = [n["name"] for n in suite.nets if is_test_net(n.get("osm") or n["file"])]
         if held:
             raise error(f"{where}net {held[0]!r} is held out for the test split: a dev suite may not run it "
                         f"(declare split = \"test\")")
     elif suite.towns:
+        from sumo_scenarios.generate import parse_name
+
+        seen = [t for t in suite.towns if parse_name(t) is not None and not is_test_town(t)]
+        if seen:
+            raise error(f"{where}town {seen[0]!r} is a generated dev town: the test split runs generated towns "
+                        f"from gen:{TEST_GEN_SEED_MIN} on")
         bad = [s for s in suite.seeds if s < TEST_SEED_MIN]
         if bad:
             raise error(f"{where}seed {bad[0]} is a dev seed: the test split runs the built-in towns at seeds "

@@ -22,10 +22,10 @@ class SuiteError(ValueError):
 _KEYS = {"name": str, "description": str, "agent": str, "transport": str, "towns": list, "commands": list,
          "traffic": list, "weather": list, "seeds": list, "max_sim_s": (int, float), "thresholds": dict,
          "tolerances": dict, "robustness": list, "nets": list, "split": str, "design": str, "track": str,
-         "town_commands": dict, "agent_options": dict}
+         "town_commands": dict, "agent_options": dict, "only_offered": bool}
 _NET_KEYS = {"file": str, "name": str, "additional": list, "commands": list, "osm": str}
 DESIGNS = ("product", "rotation")
-_EXPECTED = {str: "a string", list: "a list", dict: "a table", (int, float): "a number"}
+_EXPECTED = {str: "a string", list: "a list", dict: "a table", (int, float): "a number", bool: "true or false"}
 # thresholds: a suite fails (exit 1) when a summary figure is below a minimum or above a maximum
 THRESHOLD_MIN = ("success_rate", "success_2m_rate", "driving_score")
 THRESHOLD_MAX = ("collisions", "errors", "crashes", "red_light_runs", "offroad")
@@ -69,6 +69,9 @@ class Suite:
     track: str = ""  # the observation track (lego_protocol.tracks); "" = the one the agent declares
     town_commands: dict = field(default_factory=dict)  # town -> the commands it runs instead of `commands`
     agent_options: dict = field(default_factory=dict)  # keyword arguments of the agent's factory
+    # each place runs only those of its commands it can ground (`cosim.scenario.offered`): for towns
+    # nobody listed by hand, generated ones (the places are built or loaded to find out)
+    only_offered: bool = False
 
     def places(self) -> list[tuple[str, str | None, tuple[str, ...], list[str]]]:
         """(name, net file or None, additional files, commands) of every town and net."""
@@ -77,6 +80,8 @@ class Suite:
             f = n["file"]
             out.append((n.get("name") or Path(f).name, f, tuple(n.get("additional", ())),
                         n.get("commands") or self.commands))
+        if self.only_offered:
+            out = [(name, net, adds, groundable(name, net, adds, cmds)) for name, net, adds, cmds in out]
         return out
 
     def with_imports(self) -> "Suite":
@@ -165,7 +170,7 @@ def _read_raw(path: Path, lib: dict) -> dict:
     for k, v in raw.items():
         if k not in _KEYS:
             raise SuiteError(f"{path}: unknown key {k!r}; known keys: {', '.join(_KEYS)}")
-        if not isinstance(v, _KEYS[k]) or isinstance(v, bool):
+        if not isinstance(v, _KEYS[k]) or (isinstance(v, bool) and _KEYS[k] is not bool):
             raise SuiteError(f"{path}: {k} = {v!r}: expected {_EXPECTED[_KEYS[k]]}")
     for k in ("towns", "commands", "traffic", "weather", "robustness"):
         for i, v in enumerate(raw.get(k, [])):
@@ -196,14 +201,28 @@ def _read_raw(path: Path, lib: dict) -> dict:
     return raw
 
 
+def groundable(town: str, net: str | None, additional: tuple, commands: list[str]) -> list[str]:
+    """Those of `commands` whose every step the place offers a start for (`cosim.scenario.offered`)."""
+    from cosim.scenario import offered
+    from lego_protocol.commands import parse_steps
+    from sumo_scenarios import resolve_town
+    from sumo_scenarios.netmap import load_netmap
+
+    have = offered(load_netmap(resolve_town(None if net else town, net, additional)))
+
+    def key(step) -> str:
+        return f"{step.kind}:{step.target}" if step.kind in ("stop_at", "slow_at") else step.kind
+    return [c for c in commands if all(have.get(key(s), 0) > 0 for s in parse_steps(c))]
+
+
 def check_suite(suite: Suite, path: Path | str = "suite") -> Suite:
     """Raise SuiteError naming the first field a run would fail on: names, seeds, the agent, the
     commands' steps, the design, the track and the split."""
     from cosim.looks import LOOK_NAMES
-    from sumo_scenarios import list_town_names
     from sumo_scenarios.demand import DENSITIES_VEH_PER_LANE_KM
+    from sumo_scenarios.towns import check_town_names
 
-    check_names(suite.towns, list_town_names(), "town", SuiteError, f"{path}: ")
+    check_town_names(suite.towns, SuiteError, f"{path}: ")
     check_names(suite.traffic, DENSITIES_VEH_PER_LANE_KM, "traffic", SuiteError, f"{path}: ")
     check_names(suite.weather, LOOK_NAMES, "weather", SuiteError, f"{path}: ")
     for i, sd in enumerate(suite.seeds):

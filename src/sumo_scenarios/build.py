@@ -89,9 +89,8 @@ def build_town(src: TownSource, cache_dir: Path | None = None, force: bool = Fal
                 out_dir / f"{src.name}.sumocfg", src.description, src.style, cyclists=src.cyclists)
     if out_dir.is_dir() and town.net_file.is_file() and not force:
         return town
-    root.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{src.name}-", dir=root))
-    try:
+
+    def fill(tmp: Path) -> None:
         _run_tool(src, tmp / net_name)
         raw = (tmp / net_name).read_text()
         (tmp / net_name).write_text(_normalise_header(raw, digest, src.tool))
@@ -99,6 +98,17 @@ def build_town(src: TownSource, cache_dir: Path | None = None, force: bool = Fal
             shutil.copyfile(src.folder / a, tmp / a)
         (tmp / town.sumocfg.name).write_text(_sumocfg(net_name, adds))
         _check_landmark_lanes(tmp / net_name, [tmp / a for a in adds])
+    build_folder(out_dir, fill, force)
+    return town
+
+
+def build_folder(out_dir: Path, fill, force: bool = False) -> None:
+    """Make `out_dir` whole or not at all: `fill(tmp)` writes into a fresh folder beside it, which
+    then takes its place (a failed or killed build leaves nothing half-written behind)."""
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-", dir=out_dir.parent))
+    try:
+        fill(tmp)
         if force and out_dir.exists():
             shutil.rmtree(out_dir)
         try:
@@ -108,7 +118,6 @@ def build_town(src: TownSource, cache_dir: Path | None = None, force: bool = Fal
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return town
 
 
 def _run_tool(src: TownSource, out: Path) -> None:

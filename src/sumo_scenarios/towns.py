@@ -57,6 +57,41 @@ def list_town_names() -> list[str]:
     return sorted(p.name for p in TOWNS_DIR.iterdir() if (p / "town.toml").is_file())
 
 
+def expand_towns(items) -> tuple[str, ...]:
+    """Town names with two shorthands expanded: `six` (the built-in towns) and `gen:A-B` (generated
+    towns A to B, both included)."""
+    import re
+
+    out: list[str] = []
+    for item in items:
+        rng = re.fullmatch(r"gen:(\d+)-(\d+)", item)
+        if item == "six":
+            out += list_town_names()
+        elif rng:
+            a, b = int(rng.group(1)), int(rng.group(2))
+            if b < a:
+                raise TownError(f"{item}: the range's end is below its start")
+            out += [f"gen:{s}" for s in range(a, b + 1)]
+        else:
+            out.append(item)
+    return tuple(dict.fromkeys(out))
+
+
+def check_town_names(names, error: type[Exception] = TownError, where: str = "") -> None:
+    """Raise `error` naming the first of `names` that is neither a built-in town nor a generated one
+    (`gen:SEED[:KIND]`); imported towns are checked where they are loaded."""
+    from sumo_scenarios.generate import parse_name
+
+    known = list_town_names()
+    for name in names:
+        try:
+            if name in known or parse_name(name) is not None:
+                continue
+        except TownError as e:
+            raise error(f"{where}{e}") from None
+        raise error(f"{where}unknown town {name!r}; known: {', '.join(known)}, or gen:SEED[:KIND] for a generated one")
+
+
 def town_source(name: str) -> TownSource:
     folder = TOWNS_DIR / name
     if not (folder / "town.toml").is_file():
@@ -67,7 +102,8 @@ def town_source(name: str) -> TownSource:
 
 def resolve_town(name: str | None = None, net: str | Path | None = None,
                  additional: tuple[str | Path, ...] | list = (), cache_dir: Path | None = None) -> Town:
-    """A built-in town by name (built into the cache on first use) or a user's own net."""
+    """A built-in town by name (built into the cache on first use), a generated one (`gen:SEED` or
+    `gen:SEED:KIND`, `sumo_scenarios.generate`), an imported one, or a user's own net."""
     if net is not None:
         net_path = Path(net)
         if not net_path.is_file():
@@ -81,7 +117,11 @@ def resolve_town(name: str | None = None, net: str | Path | None = None,
     if name is None:
         raise TownError("give a town name or --net FILE.net.xml")
     from sumo_scenarios.build import build_town
+    from sumo_scenarios.generate import generate_town, parse_name
 
+    generated = parse_name(name)
+    if generated is not None:
+        return generate_town(*generated, cache_dir=cache_dir)
     if name not in list_town_names():  # a town imported from OpenStreetMap into the cache
         from sumo_scenarios.osm_import import load_osm_town, osm_towns
 

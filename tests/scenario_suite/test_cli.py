@@ -127,7 +127,7 @@ def test_every_command_is_a_module_with_register_and_run():
 
     ap = build_parser()
     sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
-    assert len(COMMANDS) == len(sub.choices) == 14
+    assert len(COMMANDS) == len(sub.choices) == 15
     for module in COMMANDS:
         name = module.__name__.rsplit(".", 1)[1]
         assert callable(module.register) and callable(module.run), name

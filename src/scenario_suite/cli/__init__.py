@@ -8,11 +8,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from scenario_suite.cli import (agent, command, dataset, eval, gallery, monitor, planner, record, render, replay,
-                                run, suite, towns, train)
+from scenario_suite.cli import (agent, command, dataset, eval, gallery, model, monitor, planner, record, render,
+                                replay, run, suite, towns, train)
 
 # in the order `lego-drive --help` lists them
-COMMANDS = (towns, render, run, agent, monitor, record, replay, suite, planner, dataset, train, eval, command,
+COMMANDS = (towns, render, run, agent, monitor, record, replay, suite, planner, dataset, train, eval, model, command,
             gallery)
 
 

@@ -19,7 +19,8 @@ def register(sub) -> None:
     ds.add_argument("--workers", type=int, default=2, help="parallel drive processes (one libsumo each)")
     ds.add_argument("--width", type=int, default=640)
     ds.add_argument("--height", type=int, default=480)
-    ds.add_argument("--towns", help="comma-separated towns (default: all six)")
+    ds.add_argument("--towns", help="comma-separated towns (default: all six); `six` for the built-in ones, "
+                                     "`gen:0-199` for generated towns 0 to 199")
     ds.add_argument("--net", help="make: drive on your own SUMO net instead of the towns")
     ds.add_argument("--additional", action="append", default=[], help="make: additional file(s) for --net")
     ds.add_argument("--traffic", help="comma-separated densities (default: empty,light,medium,dense)")
@@ -42,9 +43,10 @@ def run(args) -> int:
 
 def _make(args) -> int:
     from scenario_suite.dataset.make import DatasetRequest, make_dataset
+    from sumo_scenarios.towns import expand_towns
 
     base = DatasetRequest()
-    towns = names(args.towns, base.towns)
+    towns = expand_towns(names(args.towns, base.towns))
     net = str(Path(args.net).resolve()) if args.net else ""
     if net:  # one place: the user's net, named by its file
         towns = (Path(net).name.split(".net.xml")[0],)

@@ -1,4 +1,5 @@
-"""`lego-drive towns list|build|show|import-osm`: the built-in towns, your own nets, OSM extracts."""
+"""`lego-drive towns list|build|show|import-osm|generate`: the built-in towns, your own nets, OSM
+extracts and generated towns."""
 from __future__ import annotations
 
 import json
@@ -7,8 +8,11 @@ from pathlib import Path
 
 def register(sub) -> None:
     t = sub.add_parser("towns", help="list, build or draw the towns")
-    t.add_argument("action", choices=["list", "build", "show", "import-osm"],
-                   help="import-osm FILE.osm[.gz] --name NAME: an OpenStreetMap extract made into a town")
+    t.add_argument("action", choices=["list", "build", "show", "import-osm", "generate"],
+                   help="import-osm FILE.osm[.gz] --name NAME: an OpenStreetMap extract made into a town; "
+                        "generate --seed N [--kind K]: a procedurally generated town (its name: gen:N:K)")
+    t.add_argument("--seed", type=int, help="generate: the town's seed (>= 0)")
+    t.add_argument("--kind", help="generate: grid, spider, random or arterial (default: the seed's own)")
     t.add_argument("--name", help="import-osm: the new town's name")
     t.add_argument("names", nargs="*")
     t.add_argument("--json", action="store_true")
@@ -20,7 +24,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    actions = {"import-osm": _import_osm, "list": _list_net if args.net else _list, "build": _build, "show": _show}
+    actions = {"import-osm": _import_osm, "list": _list_net if args.net else _list, "build": _build, "show": _show,
+               "generate": _generate}
     return actions[args.action](args)
 
 
@@ -37,17 +42,32 @@ def _import_osm(args) -> int:
     return 0
 
 
+def _generate(args) -> int:
+    from sumo_scenarios.generate import generate_town
+
+    if args.seed is None:
+        raise SystemExit("towns generate --seed N [--kind grid|spider|random|arterial]")
+    town = generate_town(args.seed, args.kind, force=args.force)
+    print(f"{town.name}: {town.description}\n  net {town.net_file}\n  landmarks {town.additional_files[0]}")
+    return _offers(town, args)
+
+
 def _car_lanes(nm) -> int:
     return sum(1 for ln in nm.lanes.values() if ln.function == "normal" and ln.allows_car)
 
 
 def _list_net(args) -> int:
     """What a user's net offers, and what it cannot ground."""
-    from cosim.scenario import offered
     from sumo_scenarios import resolve_town
+
+    return _offers(resolve_town(None, args.net, tuple(args.additional)), args)
+
+
+def _offers(town, args) -> int:
+    """A town's size and the command kinds it can ground (`cosim.scenario.offered`)."""
+    from cosim.scenario import offered
     from sumo_scenarios.netmap import load_netmap
 
-    town = resolve_town(None, args.net, tuple(args.additional))
     nm = load_netmap(town)
     kinds = offered(nm)
     row = {"name": town.name, "net": str(town.net_file), "edges": len(nm.edges_lanes), "car_lanes": _car_lanes(nm),

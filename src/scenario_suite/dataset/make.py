@@ -56,7 +56,6 @@ class DatasetRequest:
 
     def validate(self) -> None:
         from cosim.looks import LOOK_NAMES
-        from sumo_scenarios import list_town_names
 
         for split in SPLITS:
             if not isinstance(self.size(split), int) or self.size(split) <= 0:
@@ -73,7 +72,14 @@ class DatasetRequest:
                 raise DatasetError(f"{self.net} is held out for the test split (scenario_suite.splits): no dataset "
                                    f"draws it")
         else:
-            check_names(self.towns, list_town_names(), "town", DatasetError)
+            from scenario_suite.splits import is_test_town
+            from sumo_scenarios.towns import check_town_names
+
+            check_town_names(self.towns, DatasetError)
+            held = [t for t in self.towns if is_test_town(t)]
+            if held:
+                raise DatasetError(f"town {held[0]!r} is held out for the test split (scenario_suite.splits): no "
+                                   f"dataset draws it")
         check_names(self.traffic, DENSITIES, "traffic density", DatasetError)
         check_names(self.looks, LOOK_NAMES, "look", DatasetError)
         if not (self.towns and self.traffic and self.looks):

@@ -1,0 +1,135 @@
+"""The shipped model's recipe, run from today's code: dataset, goal module, E2E, offline tables,
+the `dev` closed loop, and a model card beside the checkpoint.
+
+`lego-drive model make` (`make model`) runs `RECIPES["shipped"]`; `--recipe tiny` runs the same
+steps at toy size (what the test runs). Each step's output is kept under `out/`, so a killed run
+started again resumes (the dataset from its finished drives, training from `last.pt`).
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+SIX = ("grid", "arterial", "highway", "suburb", "village", "downtown")
+
+
+class RecipeError(ValueError):
+    """An unknown recipe, or a step that failed."""
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """What the shipped checkpoint is made of (docs/model.md)."""
+
+    name: str
+    train: int = 4500  # dataset frames
+    val: int = 1000
+    data_seed: int = 0
+    towns: tuple[str, ...] = SIX
+    preset: str = "cpu-small"  # lego_drive.train.PRESETS
+    goal_epochs: int | None = None  # None: the preset's
+    planner_epochs: int | None = None
+    dev_suite: str = "dev"  # the closed loop it is measured on (never a test suite)
+    dev_seeds: tuple[int, ...] = ()  # () = the suite's own
+    workers: int = 2
+
+
+RECIPES = {
+    "shipped": Recipe("shipped"),
+    "tiny": Recipe("tiny", train=24, val=8, towns=("grid",), preset="tiny", goal_epochs=1, planner_epochs=1,
+                   dev_suite="smoke", dev_seeds=(0,)),
+}
+
+
+def recipe(name: str) -> Recipe:
+    if name not in RECIPES:
+        raise RecipeError(f"unknown recipe {name!r}; recipes: {', '.join(RECIPES)}")
+    return RECIPES[name]
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10,
+                             cwd=Path(__file__).resolve().parent)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True, timeout=10, cwd=Path(__file__).resolve().parent).stdout.strip()
+        return out.stdout.strip() + ("+changes" if dirty else "") if out.returncode == 0 else "unknown"
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+
+
+def make_model(out: str | Path, rc: Recipe, progress: bool = True) -> dict:
+    """Run every step of `rc` into `out`; the model card (also out/model_card.json and MODEL_CARD.md)."""
+    from lego_drive.evaluate import evaluate
+    from lego_drive.train import preset, train
+    from scenario_suite.dataset.make import DatasetRequest, make_dataset
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    timings = {}
+    manifest = make_dataset(out / "data", DatasetRequest(train=rc.train, val=rc.val, seed=rc.data_seed,
+                                                        towns=rc.towns), workers=rc.workers, progress=progress)
+    timings["dataset_s"] = round(time.perf_counter() - t0, 1)
+    overrides = {k: v for k, v in (("goal_epochs", rc.goal_epochs), ("planner_epochs", rc.planner_epochs)) if v}
+    cfg = preset(rc.preset, **overrides)
+    goal = train("goal", out / "data", out / "goal", cfg, progress=progress)
+    e2e = train("e2e", out / "data", out / "e2e", cfg, init=str(out / "goal" / "checkpoint.pt"), progress=progress)
+    checkpoint = out / "e2e" / "checkpoint.pt"
+    t1 = time.perf_counter()
+    offline = evaluate(out / "data", {"e2e": checkpoint}, out / "eval", split="val")
+    timings["offline_eval_s"] = round(time.perf_counter() - t1, 1)
+    t2 = time.perf_counter()
+    dev = _closed_loop(rc, checkpoint, out / "dev", progress)
+    timings["dev_closed_loop_s"] = round(time.perf_counter() - t2, 1)
+    timings["total_s"] = round(time.perf_counter() - t0, 1)
+    card = {"recipe": asdict(rc), "code_commit": _commit(), "dataset_hash": manifest["content_hash"],
+            "checkpoint": str(checkpoint), "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
+            "timings": timings, "offline": offline["e2e"]["all"], "dev": dev}
+    (out / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True))
+    (out / "MODEL_CARD.md").write_text(card_markdown(card))
+    return card
+
+
+def _closed_loop(rc: Recipe, checkpoint: Path, out: Path, progress: bool) -> dict:
+    from dataclasses import replace
+
+    from scenario_suite.batch import run_suite
+    from scenario_suite.suite import load_suite, summarise
+
+    suite = load_suite(rc.dev_suite)
+    if suite.split != "dev":
+        raise RecipeError(f"the recipe's closed loop must be a dev suite, and {rc.dev_suite} is {suite.split}")
+    suite = replace(suite, agent="lego-drive", agent_options={"checkpoint": str(checkpoint)},
+                    seeds=list(rc.dev_seeds) or suite.seeds)
+    results = run_suite(suite, out, workers=rc.workers, progress=progress, resume=True, monitor=False, media=False)
+    s = summarise(results)
+    return {"suite": rc.dev_suite, "episodes": s["episodes"], "success_rate": s["success_rate"],
+            "collisions": s["collisions"], "driving_score": s.get("driving_score")}
+
+
+def card_markdown(card: dict) -> str:
+    off, dev, rc = card["offline"], card["dev"], card["recipe"]
+    rows = "\n".join(f"| {k} | {v} |" for k, v in sorted(off.items()) if not isinstance(v, (dict, list)))
+    return f"""# Model card: {rc['name']}
+
+- code commit: `{card['code_commit']}`
+- dataset: {rc['train']} train / {rc['val']} val frames of {', '.join(rc['towns'])}, seed {rc['data_seed']},
+  content hash `{card['dataset_hash']}`
+- training ({rc['preset']}): goal module {card['train_seconds']['goal']} s, E2E {card['train_seconds']['e2e']} s
+- the whole recipe: {card['timings']['total_s']} s (dataset {card['timings']['dataset_s']} s, offline evaluation
+  {card['timings']['offline_eval_s']} s, dev closed loop {card['timings']['dev_closed_loop_s']} s, training the rest)
+- checkpoint: `{card['checkpoint']}`
+
+## Offline (val)
+| metric | value |
+| --- | --- |
+{rows}
+
+## Closed loop ({dev['suite']}, dev split)
+{dev['episodes']} episodes: success {dev['success_rate']:.3f}, {dev['collisions']} collisions, driving score
+{dev['driving_score']}.
+"""

@@ -1,0 +1,31 @@
+"""`lego-drive model make`: the recipe's steps end to end at toy size, and its card says what it is."""
+import json
+
+import pytest
+
+from scenario_suite.cli import main
+from scenario_suite.model_recipe import RECIPES, RecipeError, recipe
+
+
+def test_an_unknown_recipe_is_refused_before_anything_runs(tmp_path, capsys):
+    with pytest.raises(RecipeError, match="unknown recipe 'huge'"):
+        recipe("huge")
+    assert main(["model", "make", "--recipe", "huge", "--out", str(tmp_path / "m")]) == 2
+    assert not (tmp_path / "m").exists()
+    assert RECIPES["shipped"].dev_suite == "dev"  # the card's closed loop is a dev figure, never test
+
+
+@pytest.mark.training
+def test_the_tiny_recipe_makes_a_model_and_its_card(tmp_path, capsys):
+    out = tmp_path / "tiny"
+    assert main(["model", "make", "--recipe", "tiny", "--out", str(out), "--quiet"]) == 0
+    card = json.loads((out / "model_card.json").read_text())
+    manifest = json.loads((out / "data" / "manifest.json").read_text())
+    assert card["dataset_hash"] == manifest["content_hash"]
+    assert (out / "e2e" / "checkpoint.pt").is_file() and card["checkpoint"].endswith("e2e/checkpoint.pt")
+    assert card["train_seconds"]["goal"] > 0 and card["train_seconds"]["e2e"] > 0
+    assert 0.0 <= card["offline"]["sr_3m"] <= 1.0
+    assert card["dev"]["suite"] == "smoke" and card["dev"]["episodes"] > 0
+    assert card["code_commit"]
+    md = (out / "MODEL_CARD.md").read_text()
+    assert card["dataset_hash"] in md and "Closed loop (smoke, dev split)" in md
