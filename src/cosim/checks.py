@@ -114,8 +114,9 @@ class CrossingCheck:
     driven over (people walking on it when the car entered, or stepping on while it is there)."""
 
     def __init__(self, world: World):
-        self.crossings = [(b.edge_id, b.corners) for b in world.crossing_boxes()]
-        self.centres = np.array([b.centre for b in world.crossing_boxes()]) if self.crossings else np.zeros((0, 2))
+        boxes = world.crossing_boxes()
+        self.crossings = [(b.edge_id, b.corners) for b in boxes]
+        self.centres = np.array([b.centre for b in boxes]) if boxes else np.zeros((0, 2))
         self.on: set[str] = set()  # the crossings the ego is on now
         self.counted: set[str] = set()  # ... and of those, the ones already counted this time over
 

@@ -28,6 +28,11 @@ class CrossingBox:
     half_length_m: float  # along the axis
     half_width_m: float  # across it (the stripes' depth along the road)
 
+    def local(self, x, y):
+        """(along, across): world points' offsets from the centre along the crossing and across it."""
+        dx, dy = x - self.centre[0], y - self.centre[1]
+        return dx * self.axis[0] + dy * self.axis[1], -dx * self.axis[1] + dy * self.axis[0]
+
     @property
     def corners(self) -> np.ndarray:
         heading = float(np.arctan2(self.axis[1], self.axis[0]))
@@ -58,9 +63,7 @@ def people_on(box: CrossingBox, persons) -> int:
             continue
         if p.speed_mps < STEPPING_ON_MPS:
             continue
-        rel = np.array([p.x_m, p.y_m]) - box.centre
-        along = float(rel @ box.axis)
-        across = float(rel[0] * -box.axis[1] + rel[1] * box.axis[0])
+        along, across = (float(v) for v in box.local(p.x_m, p.y_m))
         if abs(across) > box.half_width_m or not box.half_length_m <= abs(along) <= box.half_length_m + STEPPING_ON_M:
             continue
         walking = float(np.cos(p.yaw_rad) * box.axis[0] + np.sin(p.yaw_rad) * box.axis[1])
@@ -79,9 +82,6 @@ def body_on(box: CrossingBox, xy: np.ndarray, heading_rad: np.ndarray, length_m:
     u, w = np.meshgrid(along_body, across_body)
     u, w = u.ravel(), w.ravel()
     c, s = np.cos(heading_rad)[:, None], np.sin(heading_rad)[:, None]
-    px = xy[:, :1] + c * u - s * w - box.centre[0]
-    py = xy[:, 1:] + s * u + c * w - box.centre[1]
-    along = px * box.axis[0] + py * box.axis[1]
-    across = -px * box.axis[1] + py * box.axis[0]
+    along, across = box.local(xy[:, :1] + c * u - s * w, xy[:, 1:] + s * u + c * w)
     inside = (np.abs(along) <= box.half_length_m) & (np.abs(across) <= box.half_width_m)
     return inside.any(axis=1)

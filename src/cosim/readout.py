@@ -95,7 +95,7 @@ def _crossings(w, centre: np.ndarray, line: LaneLine, step_m: float = 0.5) -> li
     if len(s) < 2:
         return []
     xy = np.column_stack([np.interp(s, line.s_m, centre[:, 0]), np.interp(s, line.s_m, centre[:, 1])])
-    heading = np.unwrap(np.arctan2(np.gradient(xy[:, 1]), np.gradient(xy[:, 0])))
+    heading = np.arctan2(np.gradient(xy[:, 1]), np.gradient(xy[:, 0]))
     reach = float(line.s_m[-1]) + p.length_m
     c = np.array([w.ego.x_m, w.ego.y_m])
     out = []

@@ -287,9 +287,9 @@ class World:
 
     def _beside_ego(self, xy, margin_m: float) -> bool:
         """Whether a point lies within `margin_m` of the ego's body."""
-        c, p = self.ego_centre(), self.ego_params
-        lx, ly = geo.world_to_local([xy], (c[0], c[1], self.ego.yaw_rad))[0]
-        return math.hypot(max(abs(lx) - p.length_m / 2, 0.0), max(abs(ly) - p.width_m / 2, 0.0)) < margin_m
+        fwd = (math.cos(self.ego.yaw_rad), math.sin(self.ego.yaw_rad))
+        p = self.ego_params
+        return float(geo.gap_to_box([xy], self.ego_centre(), fwd, p.length_m, p.width_m)[0]) < margin_m
 
     def persons(self) -> list[VehicleState]:
         """Everyone walking, as boxes of a person's size centred where SUMO has them (class "pedestrian")."""

@@ -178,6 +178,16 @@ def box_corners(cx: float, cy: float, yaw: float, length: float, width: float) -
     return local @ rot(yaw).T + np.array([cx, cy])
 
 
+def gap_to_box(points, centres, fwd, length: float, width: float) -> np.ndarray:
+    """Distance from each point (N, 2) to a box of `length` x `width` centred at `centres` (N, 2 or 2)
+    facing the unit vectors `fwd` (N, 2 or 2); 0 inside."""
+    rel = np.atleast_2d(np.asarray(points, float) - centres)
+    fwd = np.atleast_2d(fwd)
+    along = np.abs(rel[:, 0] * fwd[:, 0] + rel[:, 1] * fwd[:, 1]) - length / 2
+    across = np.abs(rel[:, 1] * fwd[:, 0] - rel[:, 0] * fwd[:, 1]) - width / 2
+    return np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))
+
+
 def boxes_overlap(a: np.ndarray, b: np.ndarray) -> bool:
     """Separating-axis test for two convex quadrilaterals given by their corners."""
     for poly in (a, b):

@@ -10,10 +10,10 @@ from __future__ import annotations
 import json
 import subprocess
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-SIX = ("grid", "arterial", "highway", "suburb", "village", "downtown")
+from scenario_suite.dataset.make import DatasetRequest
 
 
 class RecipeError(ValueError):
@@ -28,7 +28,7 @@ class Recipe:
     train: int = 4500  # dataset frames
     val: int = 1000
     data_seed: int = 0
-    towns: tuple[str, ...] = SIX
+    towns: tuple[str, ...] = DatasetRequest.towns  # the dataset's own default: the six towns
     preset: str = "cpu-small"  # lego_drive.train.PRESETS
     goal_epochs: int | None = None  # None: the preset's
     planner_epochs: int | None = None
@@ -65,7 +65,7 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True) -> dict:
     """Run every step of `rc` into `out`; the model card (also out/model_card.json and MODEL_CARD.md)."""
     from lego_drive.evaluate import evaluate
     from lego_drive.train import preset, train
-    from scenario_suite.dataset.make import DatasetRequest, make_dataset
+    from scenario_suite.dataset.make import make_dataset
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -95,8 +95,6 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True) -> dict:
 
 
 def _closed_loop(rc: Recipe, checkpoint: Path, out: Path, progress: bool) -> dict:
-    from dataclasses import replace
-
     from scenario_suite.batch import run_suite
     from scenario_suite.suite import load_suite, summarise
 

@@ -44,25 +44,28 @@ class GeneratedSource:
     cyclists: bool
 
 
+def _kind(seed: int, kind: str | None, where: str = "") -> str:
+    """`kind`, or the seed's own when it names none; TownError for an unknown one."""
+    kind = kind or KINDS[seed % len(KINDS)]
+    if kind not in KINDS:
+        raise TownError(f"unknown generated town kind {kind!r}{where}; kinds: {', '.join(KINDS)}")
+    return kind
+
+
 def parse_name(name: str) -> tuple[int, str] | None:
     """(seed, kind) of a generated town's name, None for any other name; TownError for a bad kind."""
     m = NAME.match(name)
     if not m:
         return None
     seed = int(m.group(1))
-    kind = m.group(2) or KINDS[seed % len(KINDS)]
-    if kind not in KINDS:
-        raise TownError(f"unknown generated town kind {kind!r} in {name!r}; kinds: {', '.join(KINDS)}")
-    return seed, kind
+    return seed, _kind(seed, m.group(2), f" in {name!r}")
 
 
 def generated_source(seed: int, kind: str | None = None) -> GeneratedSource:
     """The recipe seed `seed` draws for `kind` (default: the seed's own kind)."""
     if seed < 0:
         raise TownError(f"a generated town's seed is a non-negative integer, not {seed}")
-    kind = kind or KINDS[seed % len(KINDS)]
-    if kind not in KINDS:
-        raise TownError(f"unknown generated town kind {kind!r}; kinds: {', '.join(KINDS)}")
+    kind = _kind(seed, kind)
     rng = np.random.default_rng([GENERATOR_FORMAT, seed, KINDS.index(kind)])
     args, what = _DRAW[kind](rng)
     control = "traffic_light" if rng.random() < 0.5 else "priority"

@@ -1,6 +1,7 @@
 """The town catalogue: our six built-in towns, or a user's own net, as one `Town` value."""
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,8 +61,6 @@ def list_town_names() -> list[str]:
 def expand_towns(items) -> tuple[str, ...]:
     """Town names with two shorthands expanded: `six` (the built-in towns) and `gen:A-B` (generated
     towns A to B, both included)."""
-    import re
-
     out: list[str] = []
     for item in items:
         rng = re.fullmatch(r"gen:(\d+)-(\d+)", item)

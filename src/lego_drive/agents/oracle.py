@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from lego_protocol import geometry as geo
 from lego_protocol.messages import PLAN_HORIZON_S, GoalHint, Observation, Plan
 from lego_protocol.snapshot import Snapshot
 from lego_drive.frenet import FrenetFrame, eval_quintic, quintic
@@ -228,30 +229,22 @@ class OracleAgent:
             if ob.cls == "pedestrian":  # a person is small: their gap to the car's own box, wider with speed
                 base = float(np.hypot(ob.length_m, ob.width_m)) / 2 + cfg.person_clearance_m
                 late = np.maximum(np.arange(len(t)) - int(round(cfg.person_lag_s / DT_S)), 0)
-                gap = np.minimum(self._gap_to_body(ego, c, fwd, oc), self._gap_to_body(ego, c[late], fwd[late], oc))
+                gap = np.minimum(geo.gap_to_box(oc, c, fwd, ego.length_m, ego.width_m),
+                                 geo.gap_to_box(oc, c[late], fwd[late], ego.length_m, ego.width_m))
                 hit = np.flatnonzero(gap < base + cfg.person_clearance_s * v)
                 if len(hit) and (best is None or s[hit[0]] < best[0]):
                     # the speed at which the car would pass them with the clearance kept
                     best = (float(s[hit[0]]), True, max(float(gap.min()) - base, 0.0) / cfg.person_clearance_s)
                 continue
-            else:
-                ofw = np.array([math.cos(ob.heading_rad), math.sin(ob.heading_rad)])
-                oq = ob.length_m / 4
-                ob_pts = np.stack([oc + oq * ofw, oc - oq * ofw], axis=1)
-                r = r_ego + float(np.hypot(oq, ob.width_m / 2))
-                dist = np.linalg.norm(ego_pts[:, :, None, :] - ob_pts[:, None, :, :], axis=3).min(axis=(1, 2))
-                hit = np.flatnonzero(dist < r)
+            ofw = np.array([math.cos(ob.heading_rad), math.sin(ob.heading_rad)])
+            oq = ob.length_m / 4
+            ob_pts = np.stack([oc + oq * ofw, oc - oq * ofw], axis=1)
+            r = r_ego + float(np.hypot(oq, ob.width_m / 2))
+            dist = np.linalg.norm(ego_pts[:, :, None, :] - ob_pts[:, None, :, :], axis=3).min(axis=(1, 2))
+            hit = np.flatnonzero(dist < r)
             if len(hit) and (best is None or s[hit[0]] < best[0]):
                 best = (float(s[hit[0]]), False, 0.0)
         return best
-
-    @staticmethod
-    def _gap_to_body(ego, centre, fwd, points) -> np.ndarray:
-        """Distance from each of `points` (T, 2) to the car's box centred at `centre` (T, 2) facing `fwd`."""
-        rel = points - centre
-        along = np.abs(rel[:, 0] * fwd[:, 0] + rel[:, 1] * fwd[:, 1]) - ego.length_m / 2
-        across = np.abs(rel[:, 1] * fwd[:, 0] - rel[:, 0] * fwd[:, 1]) - ego.width_m / 2
-        return np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))
 
     @staticmethod
     def _lateral(coeff, u, start: float, length: float, d0: float) -> np.ndarray:
