@@ -4,8 +4,9 @@ env share.
 - stop: standing (below `STOPPED_MPS`) within `SUCCESS_RADIUS_M` of the goal for `STOPPED_FOR_S`;
   reached off the road it ends the episode without success;
 - pass (lanes, turns) and slow: when the body centre crosses the line through the goal across
-  its heading, it must be within the radius, on one of the goal's target lanes (a junction lane
-  counts as the lane it leads into) and never have left the road; a slow-down must also have kept
+  its heading from behind (a start beyond that line is not a pass), it must be within the radius,
+  on one of the goal's target lanes (a junction lane counts as the lane it leads into) and never
+  have left the road; a slow-down must also have kept
   to `SLOW_SUCCESS_MPS` within the radius. A goal passed otherwise is missed for good.
 """
 from __future__ import annotations
@@ -35,6 +36,7 @@ class StepJudge:
     passed_on_target_lane: bool | None = None
     speed_near_goal_mps: float = 0.0  # the most within the radius (slow-downs)
     _stopped_steps: int = 0
+    _behind: bool = False  # the centre has been behind the line through the goal (pass and slow goals)
     _heading: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -58,7 +60,10 @@ class StepJudge:
             return PENDING
         self.distance_m = dist
         if float((c - self.goal.point) @ self._heading) < 0.0:
+            self._behind = True
             return PENDING
+        if not self._behind:  # past the line before ever being behind it: not this way yet (a turn
+            return PENDING    # at an acute corner can start beyond the line through its goal)
         self.passed = True
         self.passed_on_target_lane = self._on_target_lane(lane_id)
         ok = self.passed_on_target_lane and dist <= SUCCESS_RADIUS_M and not offroad

@@ -19,6 +19,7 @@ from sumo_scenarios.demand import ParkedVehicle
 from sumo_scenarios.netmap import NetMap
 
 SPAWN_BACK_M = (45.0, 70.0)
+SPAWN_JUNCTION_CLEAR_M = 20.0  # a start on the way to its target keeps this far from the junction ahead
 TURN_DIRS = {"turn_left": ("l", "L"), "turn_right": ("r", "R"), "straight": ("s",)}
 
 
@@ -34,6 +35,7 @@ class ScenarioPlan:
 
 
 MIN_TURN_RUN_UP_M = 25.0  # the shortest run-up to a turn's junction when an earlier one offers the same turn
+# (or the turn lane opens beside the through lane)
 
 
 def _offers_turn(nm: NetMap, lane: str, dirs: tuple[str, ...]) -> bool:
@@ -46,8 +48,9 @@ def upstream(nm: NetMap, lane: str, pos: float, back_m: float,
              turn_dirs: tuple[str, ...] = ()) -> tuple[str, float, list[str]] | None:
     """The lane position `back_m` before (lane, pos) along straight predecessors, and the edges between.
     With `turn_dirs`, the walk does not cross a junction that offers that turn (the turn would be
-    grounded there, not at `lane`'s end): it starts at the beginning of the lane after it instead,
-    if that leaves `MIN_TURN_RUN_UP_M`."""
+    grounded there, not at `lane`'s end), nor a lane split (a turn pocket: the car could come out of
+    it on the through lane): it starts at the beginning of the lane after it instead, if that leaves
+    `MIN_TURN_RUN_UP_M`."""
     edges = [nm.lanes[lane].edge_id]
     for _ in range(20):
         if pos - back_m >= 5.0:
@@ -60,12 +63,19 @@ def upstream(nm: NetMap, lane: str, pos: float, back_m: float,
         if not preds:
             return None
         straight = [p for p in preds if any(lk.to_lane == lane and lk.direction == "s" for lk in nm.links[p])]
-        if turn_dirs and _offers_turn(nm, (straight or preds)[0], turn_dirs):
+        if turn_dirs and (_offers_turn(nm, (straight or preds)[0], turn_dirs) or _splits(nm, (straight or preds)[0], lane)):
             return (lane, 5.0, edges) if pos - 5.0 >= MIN_TURN_RUN_UP_M else None
         lane = (straight or preds)[0]
         pos = nm.lanes[lane].length_m
         edges.insert(0, nm.lanes[lane].edge_id)
     return None
+
+
+def _splits(nm: NetMap, pred: str, lane: str) -> bool:
+    """Whether `pred` runs straight on into more lanes of `lane`'s road than `lane` alone (a turn
+    pocket opening beside the through lane): a car from `pred` need not be on `lane` after it."""
+    edge = nm.lanes[lane].edge_id
+    return sum(lk.direction == "s" and nm.lanes[lk.to_lane].edge_id == edge for lk in nm.links[pred]) > 1
 
 
 def _normal_car_lanes(nm: NetMap) -> list[str]:
@@ -96,7 +106,7 @@ def offered(nm: NetMap) -> dict[str, int]:
     out["stop_bus_stop"] = len(nm.bus_stops)
     out["park_area"] = len(nm.parking_areas)
     out["park_behind"] = sum(pa.capacity >= 3 for pa in nm.parking_areas.values())
-    out["stop_crossing"] = len(nm.crossings())
+    out["stop_crossing"] = len(start_lanes(nm, "straight", lanes)) if nm.crossings() else 0
     for poi in nm.pois.values():
         for kind in ("stop_at", "slow_at"):
             key = f"{kind}:{poi.type}"
@@ -108,6 +118,10 @@ def _spawn_before(nm, lane, pos, rng, kind) -> tuple[str, float, list[str]]:
     back = float(rng.uniform(*SPAWN_BACK_M))
     dirs = TURN_DIRS.get(kind, ()) if kind != "straight" else ()
     up = upstream(nm, lane, pos, back, dirs)
+    if up is not None and up[0] != lane and nm.lanes[up[0]].length_m - up[1] < SPAWN_JUNCTION_CLEAR_M:
+        # a start at the stop line of a junction on the way runs its red light or meets its traffic
+        # at speed at once: start that much farther back
+        up = upstream(nm, lane, pos, back + SPAWN_JUNCTION_CLEAR_M, dirs) or up
     if up is None:  # a dead end or the net's edge behind: the shortest run-up there is
         up = upstream(nm, lane, pos, SPAWN_BACK_M[0], dirs)
     if up is None:

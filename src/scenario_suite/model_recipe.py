@@ -28,7 +28,9 @@ class Recipe:
     train: int = 4500  # dataset frames
     val: int = 1000
     data_seed: int = 0
-    towns: tuple[str, ...] = DatasetRequest.towns  # the dataset's own default: the six towns
+    # the six towns (the dataset's own default) and 20 generated dev towns: the living street drawn
+    # on streets nobody laid out by hand, the frame budget the six towns had alone
+    towns: tuple[str, ...] = DatasetRequest.towns + tuple(f"gen:{i}" for i in range(20))
     preset: str = "cpu-small"  # lego_drive.train.PRESETS
     goal_epochs: int | None = None  # None: the preset's
     planner_epochs: int | None = None

@@ -49,9 +49,16 @@ def source_hash(src: TownSource) -> str:
 
 
 def sumo_version() -> str:
-    import sumo
+    """The eclipse-sumo wheel's version (the `sumo` module's own `__version__` reads the metadata of a
+    distribution named "sumo", finds none and says 0.0.0: a SUMO upgrade would not rebuild the cache)."""
+    from importlib import metadata
 
-    return getattr(sumo, "__version__", "unknown")
+    try:
+        return metadata.version("eclipse-sumo")
+    except metadata.PackageNotFoundError:
+        import sumo
+
+        return getattr(sumo, "__version__", "unknown")
 
 
 _HEADER = re.compile(r"<!-- generated on .*?-->\n", re.S)

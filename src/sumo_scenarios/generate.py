@@ -4,7 +4,9 @@
 kind. netgenerate draws the streets (an irregular grid, a spider net, a random net, or an
 arterial with side streets and left-turn pockets: lanes, lengths, speeds, junction control and
 perturbation drawn from the seed), with sidewalks and crossings on every street up to 50 km/h;
-then the landmarks are placed by rule on the built net (`place_landmarks`): bus stops and
+then none, 15 % or 30 % of the two-way streets of a grid, spider or random net are made one-way
+(`one_way_streets`: netconvert drops one direction wherever every junction still reaches every
+other); then the landmarks are placed by rule on the built net (`place_landmarks`): bus stops and
 parking areas mid-block on the kerb lane of streets long enough to hold them, the food stalls,
 gas stations and cafes beside others. Built into the cache like the built-in towns and reused.
 """
@@ -26,6 +28,7 @@ NAME = re.compile(r"^gen:(\d{1,6})(?::([a-z]+))?$")
 URBAN_MAX_MPS = 13.9  # streets this fast or slower are lined and get sidewalks
 LANDMARKS = {"bus_stop": 3, "parking_area": 3, "food_stall": 2, "gas_station": 2, "cafe": 2}
 BAY_END_CLEAR_M = 25.0  # a bus stop or parking area keeps this far from either end of its street
+ONE_WAY_SHARES = (0.0, 0.15, 0.3)  # drawn per town (not arterials): the share of two-way streets made one-way
 LOT_M = 10.0  # a parking lot's length: a car swerves into one behind which one lot is free (cosim.annotate)
 # how far beside its street's kerb lane a POI's centre stands: the gas station's forecourt is 10 m deep
 POI_SETBACK_M = {"food_stall": (8.0, 12.0), "gas_station": (13.0, 17.0), "cafe": (10.0, 14.0)}
@@ -42,6 +45,7 @@ class GeneratedSource:
     args: tuple[str, ...]
     style: str
     cyclists: bool
+    one_way_share: float = 0.0  # of the two-way streets, made one-way after netgenerate (`one_way_streets`)
 
 
 def _kind(seed: int, kind: str | None, where: str = "") -> str:
@@ -75,8 +79,12 @@ def generated_source(seed: int, kind: str | None = None) -> GeneratedSource:
               "--crossings.guess=true", "--roundabouts.guess=true"]
     style = str(rng.choice(["city", "suburb", "village"]))
     cyclists = bool(rng.random() < 0.5)
+    # an arterial keeps its two-way pockets; the other kinds make some streets one-way
+    one_way = 0.0 if kind == "arterial" else float(rng.choice(ONE_WAY_SHARES))
     desc = f"generated {kind}: {what}, {control.replace('_', ' ')} junctions, {speed * 3.6:.0f} km/h, {style} streets"
-    return GeneratedSource(f"gen:{seed}:{kind}", seed, kind, desc, tuple(args + common), style, cyclists)
+    if one_way:
+        desc += f", {one_way:.0%} of the streets one-way"
+    return GeneratedSource(f"gen:{seed}:{kind}", seed, kind, desc, tuple(args + common), style, cyclists, one_way)
 
 
 def _grid(rng) -> tuple[list[str], str]:
@@ -114,7 +122,7 @@ def _arterial(rng) -> tuple[list[str], str]:
     lanes = int(rng.integers(2, 4))
     args = ["--grid", f"--grid.x-number={blocks}", "--grid.y-number=2", f"--grid.x-length={lx}",
             f"--grid.y-length={ly}", f"--grid.attach-length={ly}", f"--default.lanenumber={lanes}",
-            "--random-lanenumber", "--turn-lanes=1", "--turn-lanes.length=30"]
+            "--random-lanenumber", "--turn-lanes=1", "--turn-lanes.length=60"]
     return args, f"arterial of {blocks} blocks, 1-{lanes} lanes, left-turn pockets, side streets"
 
 
@@ -125,7 +133,7 @@ def _digest(src: GeneratedSource) -> str:
     from sumo_scenarios.build import sumo_version
 
     h = hashlib.sha256(f"gen={GENERATOR_FORMAT};args={src.args!r};landmarks={LANDMARKS!r};lot={LOT_M};"
-                       f"poi={POI_SETBACK_M!r}".encode())
+                       f"poi={POI_SETBACK_M!r};one_way={src.one_way_share}".encode())
     h.update(sumo_version().encode())
     return h.hexdigest()[:16]
 
@@ -151,6 +159,9 @@ def generate_town(seed: int, kind: str | None = None, cache_dir: Path | None = N
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0 or not net.is_file():
             raise TownError(f"netgenerate failed for {src.name}:\n{proc.stderr.strip()[-2000:]}")
+        if src.one_way_share:
+            drop = one_way_streets(net, src.one_way_share, np.random.default_rng([GENERATOR_FORMAT, seed, 11]))
+            _one_way(net, drop, src)
         net.write_text(_normalise_header(net.read_text(), digest, "netgenerate"))
         adds = tmp / "landmarks.add.xml"
         adds.write_text(landmarks_xml(net, np.random.default_rng([GENERATOR_FORMAT, seed, 7])))
@@ -158,6 +169,62 @@ def generate_town(seed: int, kind: str | None = None, cache_dir: Path | None = N
         _check_landmark_lanes(net, [adds])
     build_folder(out_dir, fill, force)
     return town
+
+
+def one_way_streets(net_file: Path, share: float, rng: np.random.Generator) -> list[str]:
+    """The edges whose removal makes `share` of the net's two-way streets one-way: streets drawn by
+    `rng`, the direction too, each removal kept only if every junction still reaches every other."""
+    import xml.etree.ElementTree as ET
+
+    edges = {e.get("id"): (e.get("from"), e.get("to")) for e in ET.parse(net_file).getroot().findall("edge")
+             if e.get("function") is None}
+    by_ends = {ends: eid for eid, ends in edges.items()}
+    pairs = sorted({tuple(sorted((eid, by_ends[(b, a)]))) for eid, (a, b) in edges.items() if (b, a) in by_ends})
+    kept = set(edges)
+    drop: list[str] = []
+    for i in rng.permutation(len(pairs))[:int(round(share * len(pairs)))]:
+        gone = pairs[i][int(rng.integers(2))]
+        if _strongly_connected([edges[e] for e in kept - {gone}]):
+            kept.discard(gone)
+            drop.append(gone)
+    return sorted(drop)
+
+
+def _strongly_connected(arcs: list[tuple[str, str]]) -> bool:
+    nodes = {n for arc in arcs for n in arc}
+    if not nodes:
+        return False
+    for fwd in (True, False):
+        nxt: dict[str, list[str]] = {}
+        for a, b in arcs:
+            nxt.setdefault(a if fwd else b, []).append(b if fwd else a)
+        start = min(nodes)
+        seen, todo = {start}, [start]
+        while todo:
+            for m in nxt.get(todo.pop(), []):
+                if m not in seen:
+                    seen.add(m)
+                    todo.append(m)
+        if seen != nodes:
+            return False
+    return True
+
+
+def _one_way(net: Path, drop: list[str], src: GeneratedSource) -> None:
+    """Rebuild `net` without the edges `drop` (netconvert re-guesses the crossings of its junctions)."""
+    from sumo_scenarios.build import sumo_binary
+
+    if not drop:
+        return
+    out = net.with_name("one_way." + net.name)
+    keep = [a for a in src.args if a.startswith(("--no-turnarounds", "--junctions.corner-detail", "--sidewalks.guess",
+                                                 "--crossings.guess"))]
+    cmd = [str(sumo_binary("netconvert")), "-s", str(net), "--remove-edges.explicit", ",".join(drop), *keep,
+           "-o", str(out), "--no-warnings", "true"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0 or not out.is_file():
+        raise TownError(f"netconvert failed making {src.name}'s one-way streets:\n{proc.stderr.strip()[-2000:]}")
+    out.replace(net)
 
 
 def _kerb_lanes(nm) -> list:

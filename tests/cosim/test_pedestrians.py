@@ -173,6 +173,31 @@ def test_the_snapshot_lists_the_crossings_ahead_with_the_people_on_them(town_ass
     assert 1.3 < last.distance_m < 1.5 + 1.5
 
 
+def test_the_oracle_keeps_clear_of_a_person_standing_beside_a_turn_and_stands_at_a_stop_goal_it_reached():
+    from lego_drive.agents.oracle import OracleAgent
+    from lego_protocol.messages import GoalHint
+    from lego_protocol.snapshot import Obstacle
+
+    free = _free_road(speed_mps=0.0)
+    oracle = OracleAgent()
+    turn = replace(free, goal_hint=GoalHint(8.0, -20.0, -1.57, "pass", 0.0, np.zeros((0, 2))))  # a sharp right
+    assert oracle(turn).speed_mps.max() > 2.0
+    # standing still at the car's right rear door, where a right turn's body sweeps: no leader, yet in the way
+    beside = Obstacle("p1", "pedestrian", 0.5, -1.3, 0.0, 0.0, 0.0, 0.5, 0.6, False)
+    held = oracle(replace(turn, snapshot=replace(turn.snapshot, obstacles=[beside])))
+    assert held.speed_mps.max() < 0.3 and held.stops
+    ahead = Obstacle("p2", "pedestrian", 12.0, 6.0, 0.0, 0.0, 0.0, 0.5, 0.6, False)  # well clear: no matter
+    assert oracle(replace(turn, snapshot=replace(turn.snapshot, obstacles=[ahead]))).speed_mps.max() > 2.0
+    # a stop goal half a metre on, the car all but standing: it stands (it crept for seconds before)
+    ego = free.snapshot.ego
+    near = replace(free, snapshot=replace(free.snapshot, ego=replace(ego, speed_mps=0.2)),
+                   goal_hint=GoalHint(ego.centre_offset_m + 0.6, 0.1, 0.0, "stop", 0.0, np.zeros((0, 2))))
+    settled = oracle(near)
+    assert settled.stops and settled.speed_mps[5:].max() == 0.0
+    far = replace(near, goal_hint=replace(near.goal_hint, x_m=ego.centre_offset_m + 3.0))
+    assert oracle(far).speed_mps.max() > 0.5  # three metres short it drives on to the goal
+
+
 def test_the_oracle_waits_short_of_a_crossing_people_are_on_and_clears_one_it_is_on():
     from lego_drive.agents.oracle import OracleAgent
     from lego_protocol.snapshot import CrossingAhead

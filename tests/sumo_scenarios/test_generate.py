@@ -52,6 +52,24 @@ def test_every_kind_builds_with_its_landmarks_sidewalks_and_crossings(tmp_path, 
         assert 20.0 <= bay.start_m < bay.end_m <= ln.length_m - 20.0
 
 
+def test_some_towns_have_one_way_streets_and_every_junction_still_reaches_every_other(tmp_path):
+    from sumo_scenarios.generate import _strongly_connected
+
+    src = generated_source(8)
+    assert src.kind == "grid" and src.one_way_share > 0 and "one-way" in src.description
+    assert generated_source(3).one_way_share == 0.0  # an arterial keeps its two-way pockets
+    import xml.etree.ElementTree as ET
+
+    town = generate_town(8, cache_dir=tmp_path)
+    arcs = [(e.get("from"), e.get("to")) for e in ET.parse(town.net_file).getroot().findall("edge")
+            if e.get("function") is None]
+    one_way = [a for a in arcs if (a[1], a[0]) not in set(arcs)]
+    assert len(one_way) >= 3 and _strongly_connected(arcs)
+    assert not _strongly_connected(arcs + [("X", "Y")])  # a junction nothing leads back from
+    nm = load_netmap(town)
+    assert nm.crossings() and len(nm.parking_areas) == 3
+
+
 def test_generated_test_towns_are_held_out():
     from scenario_suite.splits import TEST_GEN_SEED_MIN, check_split
     from scenario_suite.suite import Suite

@@ -67,6 +67,11 @@ class OracleConfig:
     ahead_min_m: float = 0.5  # a vehicle this far ahead along the path or more can lead the car
     leader_lateral_margin_m: float = 0.4  # ... if it is within half the two widths and this of the path
     crossing_margin_m: float = 1.0  # the bumper stops this short of a crossing with people on it
+    # a car this slow with its body centre this near a stop goal stands: a controller asked to move it
+    # the last half metre crept at 0.1-0.3 m/s for seconds (never standing, so never done) in a bay
+    # people walked past
+    settle_within_m: float = 1.0
+    settle_below_mps: float = 0.5
 
 
 class OracleAgent:
@@ -114,6 +119,10 @@ class OracleAgent:
 
         s_grid = s0 + np.arange(0.0, cfg.path_length_m, cfg.path_step_m)
         path = _Path(self, fr, s0, v0, s_grid, coeff, lat_start, lat_len, d0)
+        if g.mode == "stop" and v0 < cfg.settle_below_mps and math.hypot(g.x_m - c_off, g.y_m) < cfg.settle_within_m:
+            t, _, v, xy = path.drive(np.zeros_like(s_grid))
+            return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m), True,
+                        agent=self.name, method="rules")
         front = ego.length_m - ego.rear_overhang_m
         vmax, stops = self._caps(snap, g, path, sg, front)
         crossings_vmax, crossings_stop = self._crossing_caps(snap, path, vmax)
@@ -221,8 +230,10 @@ class OracleAgent:
         best = None
         for ob in snap.obstacles:
             speed = math.hypot(ob.vx_mps, ob.vy_mps)
-            if speed < self.cfg.moving_mps or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
-                continue  # parked, or coming up from behind: braking for it only invites a rear-end
+            if (speed < self.cfg.moving_mps and ob.cls != "pedestrian") or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
+                # parked, or coming up from behind: braking for it only invites a rear-end; a person
+                # standing still is kept clear of all the same (beside the car, a turn sweeps them)
+                continue
             if not vehicles and ob.cls != "pedestrian":
                 continue
             oc = np.array([ob.x_m, ob.y_m])[None, :] + t[:, None] * np.array([ob.vx_mps, ob.vy_mps])[None, :]

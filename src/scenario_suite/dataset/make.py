@@ -97,7 +97,7 @@ def drive_spec(req: DatasetRequest, split: str, i: int) -> DriveSpec:
                      req.width_px, req.height_px, req.net, tuple(req.additional))
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=32)  # drives cycle over the towns: a recipe's 26 towns stay loaded
 def _assets(town: str, net: str = "", additional: tuple[str, ...] = ()):
     from cosim.episode import TownAssets
 
