@@ -63,8 +63,9 @@ def _commit() -> str:
         return "unknown"
 
 
-def make_model(out: str | Path, rc: Recipe, progress: bool = True) -> dict:
-    """Run every step of `rc` into `out`; the model card (also out/model_card.json and MODEL_CARD.md)."""
+def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool = True) -> dict:
+    """Run every step of `rc` into `out`; the model card (also out/model_card.json and MODEL_CARD.md).
+    `run_dev=False` leaves out the dev closed loop (the generalisation curve measures on test suites)."""
     from lego_drive.evaluate import evaluate
     from lego_drive.train import preset, train
     from scenario_suite.dataset.make import make_dataset
@@ -85,15 +86,44 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True) -> dict:
     offline = evaluate(out / "data", {"e2e": checkpoint}, out / "eval", split="val")
     timings["offline_eval_s"] = round(time.perf_counter() - t1, 1)
     t2 = time.perf_counter()
-    dev = _closed_loop(rc, checkpoint, out / "dev", progress)
+    dev = _closed_loop(rc, checkpoint, out / "dev", progress) if run_dev else _NO_DEV
     timings["dev_closed_loop_s"] = round(time.perf_counter() - t2, 1)
     timings["total_s"] = round(time.perf_counter() - t0, 1)
     card = {"recipe": asdict(rc), "code_commit": _commit(), "dataset_hash": manifest["content_hash"],
-            "checkpoint": str(checkpoint), "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
+            "checkpoint": str(checkpoint.relative_to(out)),  # beside the card
+            "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
             "timings": timings, "offline": offline["e2e"]["all"], "dev": dev}
+    card["against_shipped"] = against_shipped(card)
     (out / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True))
     (out / "MODEL_CARD.md").write_text(card_markdown(card))
     return card
+
+
+_NO_DEV = {"suite": "none", "episodes": 0, "success_rate": None, "collisions": None, "driving_score": None}
+
+
+def shipped_card() -> dict | None:
+    """The model card shipped beside the package's checkpoint, if there is one."""
+    from lego_drive.train import SHIPPED_DIR
+
+    path = SHIPPED_DIR / "model_card.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def against_shipped(card: dict) -> dict | None:
+    """How this run's figures compare with the shipped card's, when both come from the same recipe:
+    whether the data is the same (its hash) and the differences of the offline and dev figures."""
+    ref = shipped_card()
+    if ref is None or ref.get("recipe", {}).get("name") != card["recipe"]["name"]:
+        return None
+    keys = ("sr_3m", "sr_2m", "min_fde_m", "mask_iou", "goal_px_err")
+    return {"shipped_commit": ref.get("code_commit"), "same_dataset": ref.get("dataset_hash") == card["dataset_hash"],
+            "offline_delta": {k: round(card["offline"][k] - ref["offline"][k], 4) for k in keys
+                              if isinstance(card["offline"].get(k), (int, float))
+                              and isinstance(ref.get("offline", {}).get(k), (int, float))},
+            "dev_success_delta": round(card["dev"]["success_rate"] - ref["dev"]["success_rate"], 4)
+            if card["dev"].get("success_rate") is not None and ref.get("dev", {}).get("success_rate") is not None
+            else None}
 
 
 def _closed_loop(rc: Recipe, checkpoint: Path, out: Path, progress: bool) -> dict:
@@ -130,6 +160,23 @@ def card_markdown(card: dict) -> str:
 {rows}
 
 ## Closed loop ({dev['suite']}, dev split)
-{dev['episodes']} episodes: success {dev['success_rate']:.3f}, {dev['collisions']} collisions, driving score
-{dev['driving_score']}.
+{_dev_line(dev)}
+{_against_markdown(card.get("against_shipped"))}"""
+
+
+def _dev_line(dev: dict) -> str:
+    if dev["success_rate"] is None:
+        return "Not run."
+    return (f"{dev['episodes']} episodes: success {dev['success_rate']:.3f}, {dev['collisions']} collisions, driving "
+            f"score {dev['driving_score']}.")
+
+
+def _against_markdown(a: dict | None) -> str:
+    if not a:
+        return ""
+    deltas = ", ".join(f"{k} {v:+.4f}" for k, v in a["offline_delta"].items()) or "none comparable"
+    dev = "n/a" if a["dev_success_delta"] is None else f"{a['dev_success_delta']:+.4f}"
+    return f"""
+## Against the shipped checkpoint (its card, commit `{a['shipped_commit']}`)
+Same dataset: {'yes' if a['same_dataset'] else 'no'}. Offline: {deltas}. Dev success: {dev}.
 """

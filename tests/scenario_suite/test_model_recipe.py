@@ -29,3 +29,19 @@ def test_the_tiny_recipe_makes_a_model_and_its_card(tmp_path, capsys):
     assert card["code_commit"]
     md = (out / "MODEL_CARD.md").read_text()
     assert card["dataset_hash"] in md and "Closed loop (smoke, dev split)" in md
+    assert card["against_shipped"] is None  # the shipped card is another recipe's
+
+
+def test_a_card_says_how_close_it_came_to_the_shipped_one(monkeypatch):
+    import scenario_suite.model_recipe as mr
+
+    mine = {"recipe": {"name": "shipped"}, "dataset_hash": "abc", "offline": {"sr_3m": 0.70, "mask_iou": 0.5},
+            "dev": {"success_rate": 0.80}}
+    monkeypatch.setattr(mr, "shipped_card", lambda: {"recipe": {"name": "shipped"}, "code_commit": "c0",
+                                                     "dataset_hash": "abc", "offline": {"sr_3m": 0.75},
+                                                     "dev": {"success_rate": 0.85}})
+    a = mr.against_shipped(mine)
+    assert a["same_dataset"] and a["offline_delta"] == {"sr_3m": -0.05} and a["dev_success_delta"] == -0.05
+    assert "Against the shipped checkpoint" in mr._against_markdown(a)
+    monkeypatch.setattr(mr, "shipped_card", lambda: None)
+    assert mr.against_shipped(mine) is None

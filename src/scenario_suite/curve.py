@@ -1,0 +1,139 @@
+"""The generalisation curve MetaDrive measures: the learned agent's held-out closed-loop success
+against how many generated towns it was trained on, at the same frame budget.
+
+Each point is the recipe (`model_recipe.RECIPES`) with its towns made the six towns and gen:0 to
+gen:N-1: its own dataset, goal module and E2E (`make_model`, no dev loop), then every suite of the
+request with that checkpoint (test suites only: the curve is a held-out figure, nothing is tuned on
+it). `lego-drive model curve` writes `curve.json`, `curve.md` and `curve.png`; a killed run started
+again resumes (each point's steps resume, a finished point is kept).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+
+class CurveError(ValueError):
+    """A request the curve cannot run (checked before anything is written)."""
+
+
+@dataclass(frozen=True)
+class CurveRequest:
+    points: tuple[int, ...] = (0, 20, 50, 200)  # generated dev towns added to the six
+    recipe: str = "shipped"
+    suites: tuple[str, ...] = ("test", "generated_test")
+    workers: int = 2
+
+
+def check(req: CurveRequest) -> list:
+    """The request's suites, loaded; CurveError for bad points, an unknown recipe or a non-test suite."""
+    from scenario_suite.model_recipe import RecipeError, recipe
+    from scenario_suite.splits import TEST_GEN_SEED_MIN
+    from scenario_suite.suite import SuiteError, load_suite
+
+    if not req.points or any(not isinstance(n, int) or n < 0 for n in req.points):
+        raise CurveError(f"points are counts of generated towns (0 or more), not {list(req.points)}")
+    if max(req.points) > TEST_GEN_SEED_MIN:
+        raise CurveError(f"at most {TEST_GEN_SEED_MIN} generated dev towns exist (gen:0-{TEST_GEN_SEED_MIN - 1})")
+    try:
+        recipe(req.recipe)
+        suites = [load_suite(name) for name in req.suites]
+    except (RecipeError, SuiteError) as e:
+        raise CurveError(str(e)) from None
+    for s in suites:
+        if s.split != "test":
+            raise CurveError(f"suite {s.name} is a {s.split} suite: the curve reports held-out (test) figures")
+    return suites
+
+
+def point_recipe(base, n: int):
+    """`base` trained on its hand-made towns and the first `n` generated dev towns."""
+    own = tuple(t for t in base.towns if not t.startswith("gen:"))
+    return replace(base, name=f"{base.name}+gen{n}", towns=own + tuple(f"gen:{i}" for i in range(n)))
+
+
+def run_curve(out: str | Path, req: CurveRequest, progress: bool = True) -> dict:
+    """Every point of `req` into `out`/gen<N>/; the curve (also written as curve.json, .md, .png)."""
+    from scenario_suite.model_recipe import make_model, recipe
+
+    suites = check(req)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "curve.json"
+    done = {p["generated_towns"]: p for p in json.loads(path.read_text())["points"]} if path.is_file() else {}
+    base = recipe(req.recipe)
+    points = []
+    for n in req.points:
+        rc = point_recipe(base, n)
+        if n in done and done[n].get("recipe_towns") == list(rc.towns):
+            points.append(done[n])
+            continue
+        card = make_model(out / f"gen{n}", rc, progress=progress, run_dev=False)
+        row = {"generated_towns": n, "recipe_towns": list(rc.towns), "dataset_hash": card["dataset_hash"],
+               "train_seconds": card["train_seconds"], "offline_sr_3m": card["offline"].get("sr_3m"),
+               "suites": {}}
+        checkpoint = out / f"gen{n}" / card["checkpoint"]
+        for suite in suites:
+            row["suites"][suite.name] = _held_out(suite, checkpoint, out / f"gen{n}" / suite.name, req.workers,
+                                                  progress)
+        points.append(row)
+        curve = {"recipe": req.recipe, "points": sorted(points, key=lambda p: p["generated_towns"])}
+        path.write_text(json.dumps(curve, indent=2, sort_keys=True))
+    curve = {"recipe": req.recipe, "points": sorted(points, key=lambda p: p["generated_towns"])}
+    path.write_text(json.dumps(curve, indent=2, sort_keys=True))
+    (out / "curve.md").write_text(curve_markdown(curve))
+    plot_curve(curve, out / "curve.png")
+    return curve
+
+
+def _held_out(suite, checkpoint: Path, out: Path, workers: int, progress: bool) -> dict:
+    from scenario_suite.batch import run_suite
+    from scenario_suite.suite import summarise
+
+    suite = replace(suite, agent="lego-drive", agent_options={"checkpoint": str(checkpoint)})
+    results = run_suite(suite, out, workers=workers, progress=progress, resume=True, monitor=False, media=False)
+    s = summarise(results)
+    people = sum(r.get("infractions", {}).get("collisions_pedestrian", 0) for r in results)
+    return {"episodes": s["episodes"], "success_rate": s["success_rate"], "collisions": s["collisions"],
+            "collisions_pedestrian": people, "driving_score": s.get("driving_score")}
+
+
+def curve_markdown(curve: dict) -> str:
+    names = sorted({k for p in curve["points"] for k in p["suites"]})
+    head = "| generated towns | towns | offline sr 3 m | " + " | ".join(names) + " |"
+    rows = [head, "| " + " | ".join(["---"] * (3 + len(names))) + " |"]
+    for p in curve["points"]:
+        cells = []
+        for k in names:
+            r = p["suites"].get(k)
+            cells.append("" if r is None else f"{r['success_rate']:.3f} ({r['episodes']} ep., {r['collisions']} coll., "
+                                              f"{r['collisions_pedestrian']} people)")
+        sr = p["offline_sr_3m"]
+        rows.append(f"| {p['generated_towns']} | {len(p['recipe_towns'])} | {'' if sr is None else f'{sr:.3f}'} | "
+                    + " | ".join(cells) + " |")
+    return f"# Generalisation curve ({curve['recipe']} recipe, same frame budget at every point)\n\n" + "\n".join(rows) + "\n"
+
+
+def plot_curve(curve: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.6), dpi=120)
+    xs = [p["generated_towns"] for p in curve["points"]]
+    for name in sorted({k for p in curve["points"] for k in p["suites"]}):
+        ys = [p["suites"].get(name, {}).get("success_rate") for p in curve["points"]]
+        ax.plot(xs, ys, marker="o", label=name)
+    ax.set_xscale("symlog", linthresh=10)
+    ax.set_xticks(xs, [str(x) for x in xs])
+    ax.set_xlabel("generated towns trained on (beside the six)")
+    ax.set_ylabel("closed-loop success (held out)")
+    ax.set_ylim(0.0, 1.0)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    ax.set_title(f"Generalisation ({curve['recipe']} recipe, same frames)")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -1,0 +1,68 @@
+"""`lego-drive model curve`: bad requests refused before anything is written; each point's model
+measured on held-out suites, written as JSON, a table and a plot, and kept when the run resumes."""
+import json
+import shutil
+
+import pytest
+
+from scenario_suite.cli import main
+from scenario_suite.curve import CurveError, CurveRequest, check, point_recipe, run_curve
+from scenario_suite.model_recipe import RECIPES
+
+HELD_OUT = """name = "tiny_test"
+split = "test"
+agent = "oracle"
+transport = "inproc"
+towns = ["grid"]
+commands = ["Keep the lane"]
+traffic = ["light"]
+weather = ["day"]
+seeds = [10000]
+max_sim_s = 40.0
+"""
+
+
+def test_bad_requests_are_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(CurveError, match="counts of generated towns"):
+        check(CurveRequest(points=(0, -3)))
+    with pytest.raises(CurveError, match="dev suite"):
+        check(CurveRequest(points=(0,), suites=("dev",)))
+    with pytest.raises(CurveError, match="unknown recipe"):
+        check(CurveRequest(points=(0,), recipe="huge"))
+    for argv in (["--points", "0,x"], ["--suites", "smoke"], ["--suites", "nosuchsuite"]):
+        assert main(["model", "curve", "--out", str(tmp_path / "c"), *argv]) == 2
+    assert not (tmp_path / "c").exists()
+    rc = point_recipe(RECIPES["shipped"], 3)
+    assert rc.towns[-3:] == ("gen:0", "gen:1", "gen:2") and len(rc.towns) == 9 and rc.train == RECIPES["shipped"].train
+
+
+@pytest.mark.sim
+def test_each_point_is_measured_held_out_and_kept_on_resume(tmp_path, monkeypatch):
+    import scenario_suite.model_recipe as mr
+    from lego_drive.train import SHIPPED_DIR
+
+    suite = tmp_path / "tiny_test.toml"
+    suite.write_text(HELD_OUT)
+    made = []
+
+    def trained(out, rc, progress=True, run_dev=True):  # the shipped checkpoint stands in for training
+        assert not run_dev
+        made.append(rc.towns)
+        (out / "e2e").mkdir(parents=True)
+        shutil.copy(SHIPPED_DIR / "lego_drive_e2e.pt", out / "e2e" / "checkpoint.pt")
+        return {"dataset_hash": f"h{len(rc.towns)}", "train_seconds": {"goal": 1.0, "e2e": 1.0},
+                "offline": {"sr_3m": 0.5}, "checkpoint": "e2e/checkpoint.pt"}
+
+    monkeypatch.setattr(mr, "make_model", trained)
+    req = CurveRequest(points=(0, 2), suites=(str(suite),), workers=1)
+    curve = run_curve(tmp_path / "curve", req, progress=False)
+    assert [p["generated_towns"] for p in curve["points"]] == [0, 2]
+    assert [len(t) for t in made] == [6, 8] and made[1][-2:] == ("gen:0", "gen:1")
+    for p in curve["points"]:
+        r = p["suites"]["tiny_test"]
+        assert r["episodes"] == 1 and 0.0 <= r["success_rate"] <= 1.0
+    out = tmp_path / "curve"
+    assert json.loads((out / "curve.json").read_text()) == curve
+    assert "tiny_test" in (out / "curve.md").read_text() and (out / "curve.png").stat().st_size > 1000
+    again = run_curve(out, req, progress=False)  # resumed: both points kept, nothing trained again
+    assert again == curve and len(made) == 2
