@@ -94,7 +94,7 @@ def _grid(rng) -> tuple[list[str], str]:
     jitter = float(rng.integers(0, 4) * 8)
     args = ["--grid", f"--grid.x-number={nx}", f"--grid.y-number={ny}", f"--grid.x-length={lx}",
             f"--grid.y-length={ly}", f"--default.lanenumber={lanes}", f"--perturb-x={jitter}", f"--perturb-y={jitter}"]
-    return args, f"{nx}x{ny} irregular grid, {lx:.0f} x {ly:.0f} m blocks, {lanes} lane(s) each way"
+    return args, f"{nx}x{ny} irregular grid, {lx:.0f} x {ly:.0f} m blocks, {lanes} lane(s) per direction"
 
 
 def _spider(rng) -> tuple[list[str], str]:
@@ -105,7 +105,7 @@ def _spider(rng) -> tuple[list[str], str]:
             f"--spider.space-radius={radius}", f"--default.lanenumber={lanes}"]
     if rng.random() < 0.5:
         args.append("--spider.omit-center=true")
-    return args, f"spider net, {arms} arms x {circles} rings {radius:.0f} m apart, {lanes} lane(s) each way"
+    return args, f"spider net, {arms} arms x {circles} rings {radius:.0f} m apart, {lanes} lane(s) per direction"
 
 
 def _random(rng) -> tuple[list[str], str]:
@@ -113,7 +113,7 @@ def _random(rng) -> tuple[list[str], str]:
     lanes = int(rng.integers(1, 3))
     args = ["--rand", f"--rand.iterations={iterations}", "--rand.min-distance=110", "--rand.max-distance=230",
             "--rand.min-angle=60", "--rand.connectivity=0.95", f"--default.lanenumber={lanes}", "--random-lanenumber"]
-    return args, f"random net of {iterations} iterations, 1-{lanes} lane(s) each way"
+    return args, f"random net of {iterations} iterations, 1-{lanes} lane(s) per direction"
 
 
 def _arterial(rng) -> tuple[list[str], str]:
