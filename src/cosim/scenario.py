@@ -19,7 +19,6 @@ from sumo_scenarios.demand import ParkedVehicle
 from sumo_scenarios.netmap import NetMap
 
 SPAWN_BACK_M = (45.0, 70.0)
-SPAWN_JUNCTION_CLEAR_M = 20.0  # a start on the way to its target keeps this far from the junction ahead
 TURN_DIRS = {"turn_left": ("l", "L"), "turn_right": ("r", "R"), "straight": ("s",)}
 
 
@@ -118,10 +117,6 @@ def _spawn_before(nm, lane, pos, rng, kind) -> tuple[str, float, list[str]]:
     back = float(rng.uniform(*SPAWN_BACK_M))
     dirs = TURN_DIRS.get(kind, ()) if kind != "straight" else ()
     up = upstream(nm, lane, pos, back, dirs)
-    if up is not None and up[0] != lane and nm.lanes[up[0]].length_m - up[1] < SPAWN_JUNCTION_CLEAR_M:
-        # a start at the stop line of a junction on the way runs its red light or meets its traffic
-        # at speed at once: start that much farther back
-        up = upstream(nm, lane, pos, back + SPAWN_JUNCTION_CLEAR_M, dirs) or up
     if up is None:  # a dead end or the net's edge behind: the shortest run-up there is
         up = upstream(nm, lane, pos, SPAWN_BACK_M[0], dirs)
     if up is None:

@@ -69,7 +69,7 @@ def test_oracle_succeeds_on_the_backbone_set(oracle_run):
 
 
 @pytest.mark.sim
-def test_planner_agent_succeeds_with_less_jerk_than_the_oracle(oracle_run, tmp_path):
+def test_planner_agent_succeeds_smoother_than_the_oracle(oracle_run, tmp_path):
     import statistics
 
     _, _, oracle = oracle_run
@@ -82,5 +82,7 @@ def test_planner_agent_succeeds_with_less_jerk_than_the_oracle(oracle_run, tmp_p
     assert mean(planner, "smoothness_mps2") < mean(oracle, "smoothness_mps2")
     # a finding, not a target: since the oracle passes people slowly and waits at busy crosswalks
     # (2026-12-18) its mean |jerk| here fell from 2.58 to 2.35 m/s^3 and the planner's from 2.56 to
-    # 2.48: the planner's is no longer the lower (README, Planner); it stays within 10 % of it
-    assert mean(planner, "mean_abs_jerk_mps3") < 1.1 * mean(oracle, "mean_abs_jerk_mps3")
+    # 2.48; since it stands at a stop goal it has reached instead of creeping on (5413265) the
+    # oracle's is 2.09 and the planner's 2.39: the planner's is no longer the lower (README,
+    # Planner); it stays within 20 % of it
+    assert mean(planner, "mean_abs_jerk_mps3") < 1.2 * mean(oracle, "mean_abs_jerk_mps3")

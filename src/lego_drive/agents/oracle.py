@@ -227,12 +227,16 @@ class OracleAgent:
         q = ego.length_m / 4
         ego_pts = np.stack([c + q * fwd, c - q * fwd], axis=1)  # (T, 2, 2)
         r_ego = float(np.hypot(q, ego.width_m / 2)) + self.cfg.yield_clearance_m
+        front = ego.length_m - ego.rear_overhang_m
         best = None
         for ob in snap.obstacles:
             speed = math.hypot(ob.vx_mps, ob.vy_mps)
-            if (speed < self.cfg.moving_mps and ob.cls != "pedestrian") or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
-                # parked, or coming up from behind: braking for it only invites a rear-end; a person
-                # standing still is kept clear of all the same (beside the car, a turn sweeps them)
+            standing_beside = ob.cls == "pedestrian" and ob.x_m <= front
+            if (speed < self.cfg.moving_mps and not standing_beside) or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
+                # parked, or coming up from behind: braking for it only invites a rear-end. A person
+                # standing beside the car is kept clear of all the same: a turn sweeps its side over
+                # them (one standing ahead is a leader; one waiting at the kerb corner ahead, for
+                # the car to clear their crossing, would wait for ever with a car that waits for them)
                 continue
             if not vehicles and ob.cls != "pedestrian":
                 continue
