@@ -6,8 +6,8 @@ env share.
 - pass (lanes, turns) and slow: when the body centre crosses the line through the goal across
   its heading from behind (a start beyond that line is not a pass), it must be within the radius,
   on one of the goal's target lanes (a junction lane counts as the lane it leads into) and never
-  have left the road; a slow-down must also have kept
-  to `SLOW_SUCCESS_MPS` within the radius. A goal passed otherwise is missed for good.
+  have left the road; a slow-down must also have kept to `SLOW_SUCCESS_MPS` within the radius. A
+  goal passed otherwise is missed for good.
 """
 from __future__ import annotations
 

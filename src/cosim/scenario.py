@@ -62,9 +62,10 @@ def upstream(nm: NetMap, lane: str, pos: float, back_m: float,
         if not preds:
             return None
         straight = [p for p in preds if any(lk.to_lane == lane and lk.direction == "s" for lk in nm.links[p])]
-        if turn_dirs and (_offers_turn(nm, (straight or preds)[0], turn_dirs) or _splits(nm, (straight or preds)[0], lane)):
+        prev = (straight or preds)[0]
+        if turn_dirs and (_offers_turn(nm, prev, turn_dirs) or _splits(nm, prev, lane)):
             return (lane, 5.0, edges) if pos - 5.0 >= MIN_TURN_RUN_UP_M else None
-        lane = (straight or preds)[0]
+        lane = prev
         pos = nm.lanes[lane].length_m
         edges.insert(0, nm.lanes[lane].edge_id)
     return None

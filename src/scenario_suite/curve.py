@@ -64,6 +64,12 @@ def run_curve(out: str | Path, req: CurveRequest, progress: bool = True) -> dict
     done = {p["generated_towns"]: p for p in json.loads(path.read_text())["points"]} if path.is_file() else {}
     base = recipe(req.recipe)
     points = []
+
+    def save() -> dict:  # after every point: a killed run keeps the points it finished
+        curve = {"recipe": req.recipe, "points": sorted(points, key=lambda p: p["generated_towns"])}
+        path.write_text(json.dumps(curve, indent=2, sort_keys=True))
+        return curve
+
     for n in req.points:
         rc = point_recipe(base, n)
         if n in done and done[n].get("recipe_towns") == list(rc.towns):
@@ -78,25 +84,20 @@ def run_curve(out: str | Path, req: CurveRequest, progress: bool = True) -> dict
             row["suites"][suite.name] = _held_out(suite, checkpoint, out / f"gen{n}" / suite.name, req.workers,
                                                   progress)
         points.append(row)
-        curve = {"recipe": req.recipe, "points": sorted(points, key=lambda p: p["generated_towns"])}
-        path.write_text(json.dumps(curve, indent=2, sort_keys=True))
-    curve = {"recipe": req.recipe, "points": sorted(points, key=lambda p: p["generated_towns"])}
-    path.write_text(json.dumps(curve, indent=2, sort_keys=True))
+        save()
+    curve = save()
     (out / "curve.md").write_text(curve_markdown(curve))
     plot_curve(curve, out / "curve.png")
     return curve
 
 
 def _held_out(suite, checkpoint: Path, out: Path, workers: int, progress: bool) -> dict:
-    from scenario_suite.batch import run_suite
-    from scenario_suite.suite import summarise
+    from scenario_suite.model_recipe import learned_closed_loop
 
-    suite = replace(suite, agent="lego-drive", agent_options={"checkpoint": str(checkpoint)})
-    results = run_suite(suite, out, workers=workers, progress=progress, resume=True, monitor=False, media=False)
-    s = summarise(results)
-    people = sum(r.get("infractions", {}).get("collisions_pedestrian", 0) for r in results)
+    s = learned_closed_loop(suite, checkpoint, out, workers, progress)
     return {"episodes": s["episodes"], "success_rate": s["success_rate"], "collisions": s["collisions"],
-            "collisions_pedestrian": people, "driving_score": s.get("driving_score")}
+            "collisions_pedestrian": s["infractions"].get("collisions_pedestrian", 0),
+            "driving_score": s.get("driving_score")}
 
 
 def curve_markdown(curve: dict) -> str:

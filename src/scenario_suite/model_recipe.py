@@ -116,29 +116,41 @@ def against_shipped(card: dict) -> dict | None:
     ref = shipped_card()
     if ref is None or ref.get("recipe", {}).get("name") != card["recipe"]["name"]:
         return None
-    keys = ("sr_3m", "sr_2m", "min_fde_m", "mask_iou", "goal_px_err")
+    offline = {k: _delta(card["offline"].get(k), ref.get("offline", {}).get(k))
+               for k in ("sr_3m", "sr_2m", "min_fde_m", "mask_iou", "goal_px_err")}
     return {"shipped_commit": ref.get("code_commit"), "same_dataset": ref.get("dataset_hash") == card["dataset_hash"],
-            "offline_delta": {k: round(card["offline"][k] - ref["offline"][k], 4) for k in keys
-                              if isinstance(card["offline"].get(k), (int, float))
-                              and isinstance(ref.get("offline", {}).get(k), (int, float))},
-            "dev_success_delta": round(card["dev"]["success_rate"] - ref["dev"]["success_rate"], 4)
-            if card["dev"].get("success_rate") is not None and ref.get("dev", {}).get("success_rate") is not None
-            else None}
+            "offline_delta": {k: v for k, v in offline.items() if v is not None},
+            "dev_success_delta": _delta(card["dev"].get("success_rate"), ref.get("dev", {}).get("success_rate"))}
+
+
+def _delta(mine, theirs) -> float | None:
+    """mine - theirs, or None unless both are numbers."""
+    if isinstance(mine, (int, float)) and isinstance(theirs, (int, float)):
+        return round(mine - theirs, 4)
+    return None
 
 
 def _closed_loop(rc: Recipe, checkpoint: Path, out: Path, progress: bool) -> dict:
-    from scenario_suite.batch import run_suite
-    from scenario_suite.suite import load_suite, summarise
+    from scenario_suite.suite import load_suite
 
     suite = load_suite(rc.dev_suite)
     if suite.split != "dev":
         raise RecipeError(f"the recipe's closed loop must be a dev suite, and {rc.dev_suite} is {suite.split}")
-    suite = replace(suite, agent="lego-drive", agent_options={"checkpoint": str(checkpoint)},
-                    seeds=list(rc.dev_seeds) or suite.seeds)
-    results = run_suite(suite, out, workers=rc.workers, progress=progress, resume=True, monitor=False, media=False)
-    s = summarise(results)
+    s = learned_closed_loop(replace(suite, seeds=list(rc.dev_seeds) or suite.seeds), checkpoint, out, rc.workers,
+                            progress)
     return {"suite": rc.dev_suite, "episodes": s["episodes"], "success_rate": s["success_rate"],
             "collisions": s["collisions"], "driving_score": s.get("driving_score")}
+
+
+def learned_closed_loop(suite, checkpoint: Path, out: Path, workers: int, progress: bool) -> dict:
+    """`suite` driven by the learned agent with `checkpoint` into `out` (resumed if begun): its summary
+    (`scenario_suite.suite.summarise`)."""
+    from scenario_suite.batch import run_suite
+    from scenario_suite.suite import summarise
+
+    suite = replace(suite, agent="lego-drive", agent_options={"checkpoint": str(checkpoint)})
+    return summarise(run_suite(suite, out, workers=workers, progress=progress, resume=True, monitor=False,
+                               media=False))
 
 
 def card_markdown(card: dict) -> str:

@@ -191,23 +191,20 @@ def one_way_streets(net_file: Path, share: float, rng: np.random.Generator) -> l
 
 
 def _strongly_connected(arcs: list[tuple[str, str]]) -> bool:
+    """Whether every junction of `arcs` (from, to) reaches every other."""
+    from sumo_scenarios.demand import _reachable
+
     nodes = {n for arc in arcs for n in arc}
     if not nodes:
         return False
-    for fwd in (True, False):
-        nxt: dict[str, list[str]] = {}
-        for a, b in arcs:
-            nxt.setdefault(a if fwd else b, []).append(b if fwd else a)
-        start = min(nodes)
-        seen, todo = {start}, [start]
-        while todo:
-            for m in nxt.get(todo.pop(), []):
-                if m not in seen:
-                    seen.add(m)
-                    todo.append(m)
-        if seen != nodes:
-            return False
-    return True
+    fwd: dict[str, set[str]] = {}
+    back: dict[str, set[str]] = {}
+    for a, b in arcs:
+        fwd.setdefault(a, set()).add(b)
+        back.setdefault(b, set()).add(a)
+    start = min(nodes)
+    rest = nodes - {start}
+    return _reachable(fwd, start) >= rest and _reachable(back, start) >= rest
 
 
 def _one_way(net: Path, drop: list[str], src: GeneratedSource) -> None:

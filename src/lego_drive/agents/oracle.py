@@ -120,13 +120,13 @@ class OracleAgent:
         s_grid = s0 + np.arange(0.0, cfg.path_length_m, cfg.path_step_m)
         path = _Path(self, fr, s0, v0, s_grid, coeff, lat_start, lat_len, d0)
         if g.mode == "stop" and v0 < cfg.settle_below_mps and math.hypot(g.x_m - c_off, g.y_m) < cfg.settle_within_m:
-            t, _, v, xy = path.drive(np.zeros_like(s_grid))
-            return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m), True,
-                        agent=self.name, method="rules")
-        front = ego.length_m - ego.rear_overhang_m
-        vmax, stops = self._caps(snap, g, path, sg, front)
-        crossings_vmax, crossings_stop = self._crossing_caps(snap, path, vmax)
-        t, v, xy, stops = self._yield(snap, path, front, (vmax, stops), (crossings_vmax, stops or crossings_stop))
+            t, _, v, xy = path.drive(np.zeros_like(s_grid))  # all but standing at its stop goal: stand
+            stops = True
+        else:
+            front = ego.length_m - ego.rear_overhang_m
+            vmax, stops = self._caps(snap, g, path, sg, front)
+            crossings_vmax, crossings_stop = self._crossing_caps(snap, path, vmax)
+            t, v, xy, stops = self._yield(snap, path, front, (vmax, stops), (crossings_vmax, stops or crossings_stop))
         return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
                     bool(stops and v[-1] < cfg.stopped_mps), agent=self.name, method="rules")
 
@@ -174,7 +174,7 @@ class OracleAgent:
         t, s, v, xy = path.drive(vmax)
         committed = False  # to a vehicle's path: only people are yielded to from then on
         for _ in range(3):  # yield to crossing and oncoming road users the plan would meet
-            conflict = self._first_conflict(snap, t, s, v, xy, vehicles=not committed)
+            conflict = self._first_conflict(snap, t, s, v, xy, front, vehicles=not committed)
             if conflict is None:
                 break
             s_conflict, person, pass_mps = conflict
@@ -216,8 +216,10 @@ class OracleAgent:
             s[i] = s[i - 1] + 0.5 * (v[i - 1] + vi) * DT_S
         return t, s, v
 
-    def _first_conflict(self, snap: Snapshot, t, s, v, xy, vehicles: bool = True) -> tuple[float, bool, float] | None:
-        """Path position of the first predicted overlap with a moving road user ahead or crossing
+    def _first_conflict(self, snap: Snapshot, t, s, v, xy, front: float,
+                        vehicles: bool = True) -> tuple[float, bool, float] | None:
+        """Path position of the first predicted overlap with a moving road user ahead or crossing, or
+        a person standing beside the car (behind its front bumper, `front` m ahead of the rear axle)
         (people only, unless `vehicles`), whether that one is a person, and for a person the speed
         (m/s) at which the car would pass them with its clearance kept (0 for a vehicle)."""
         ego, cfg = snap.ego, self.cfg
@@ -227,7 +229,6 @@ class OracleAgent:
         q = ego.length_m / 4
         ego_pts = np.stack([c + q * fwd, c - q * fwd], axis=1)  # (T, 2, 2)
         r_ego = float(np.hypot(q, ego.width_m / 2)) + self.cfg.yield_clearance_m
-        front = ego.length_m - ego.rear_overhang_m
         best = None
         for ob in snap.obstacles:
             speed = math.hypot(ob.vx_mps, ob.vy_mps)
