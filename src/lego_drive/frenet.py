@@ -13,27 +13,28 @@ class FrenetFrame:
         if len(self.centre) < 2:
             raise ValueError("a Frenet frame needs a reference line of at least two distinct points")
         self.s0 = s_offset_m
+        self._line = geo.PreparedPolyline(self.centre)  # its segments and arc lengths, worked out once
 
     def to_frenet(self, xy) -> tuple[np.ndarray, np.ndarray]:
-        s, d = geo.project(self.centre, xy)
+        s, d = self._line.project(xy)
         return s + self.s0, d
 
     def to_cartesian(self, s, d) -> tuple[np.ndarray, np.ndarray]:
         """Points and the reference heading at (s, d)."""
-        p, h = geo.interpolate(self.centre, np.asarray(s, float) - self.s0)
+        p, h = self._line.interpolate(np.asarray(s, float) - self.s0)
         d = np.asarray(d, float).reshape(-1)
         n = np.stack([-np.sin(h), np.cos(h)], axis=1)
         return p + d[:, None] * n, h
 
     def heading(self, s) -> np.ndarray:
-        return geo.interpolate(self.centre, np.asarray(s, float) - self.s0)[1]
+        return self._line.interpolate(np.asarray(s, float) - self.s0)[1]
 
     def curvature(self, s, ds: float = 1.0) -> np.ndarray:
         """Signed curvature (1/m, left positive) of the circle through the points at s - ds, s, s + ds."""
         s = np.asarray(s, float).reshape(-1) - self.s0
-        a, _ = geo.interpolate(self.centre, s - ds)
-        b, _ = geo.interpolate(self.centre, s)
-        c, _ = geo.interpolate(self.centre, s + ds)
+        a, _ = self._line.interpolate(s - ds)
+        b, _ = self._line.interpolate(s)
+        c, _ = self._line.interpolate(s + ds)
         ab, bc, ac = b - a, c - b, c - a
         cross = ab[:, 0] * bc[:, 1] - ab[:, 1] * bc[:, 0]
         denom = np.linalg.norm(ab, axis=1) * np.linalg.norm(bc, axis=1) * np.linalg.norm(ac, axis=1)

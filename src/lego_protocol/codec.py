@@ -29,9 +29,16 @@ class DecodeError(ValueError):
     pass
 
 
+@lru_cache(maxsize=None)
+def _field_names(cls) -> tuple[str, ...] | None:
+    """A dataclass's field names (None for any other type): looked up once per type, not per value."""
+    return tuple(f.name for f in dataclasses.fields(cls)) if dataclasses.is_dataclass(cls) else None
+
+
 def _encode_value(v):
-    if dataclasses.is_dataclass(v):
-        return {f.name: _encode_value(getattr(v, f.name)) for f in dataclasses.fields(v)}
+    names = _field_names(type(v))
+    if names is not None:
+        return {name: _encode_value(getattr(v, name)) for name in names}
     if isinstance(v, np.ndarray):
         a = np.ascontiguousarray(v)
         if a.dtype.byteorder == ">":
@@ -81,18 +88,30 @@ def _decode_array(raw, meta: dict, where: str) -> np.ndarray:
     return a
 
 
-def _decode_value(raw, tp, meta: dict, where: str):
+@lru_cache(maxsize=None)
+def _shape_of(tp) -> tuple:
+    """What kind of field type `tp` is, worked out once per type: ("union", optional, inner or None),
+    ("list", item), ("dataclass",) or ("plain",)."""
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
         args = typing.get_args(tp)
-        if raw is None and type(None) in args:
-            return None
         inner = [a for a in args if a is not type(None)]
-        if len(inner) != 1:
-            raise DecodeError(f"{where}: unsupported union")
-        return _decode_value(raw, inner[0], meta, where)
+        return "union", type(None) in args, inner[0] if len(inner) == 1 else None
     if origin is list:
-        (item,) = typing.get_args(tp)
+        return ("list",) + typing.get_args(tp)
+    return ("dataclass",) if dataclasses.is_dataclass(tp) else ("plain",)
+
+
+def _decode_value(raw, tp, meta: dict, where: str):
+    shape = _shape_of(tp)
+    if shape[0] == "union":
+        if raw is None and shape[1]:
+            return None
+        if shape[2] is None:
+            raise DecodeError(f"{where}: unsupported union")
+        return _decode_value(raw, shape[2], meta, where)
+    if shape[0] == "list":
+        (item,) = shape[1:]
         if not isinstance(raw, list):
             raise DecodeError(f"{where}: expected a list")
         if len(raw) > MAX_LIST_LEN:
@@ -100,7 +119,7 @@ def _decode_value(raw, tp, meta: dict, where: str):
         return [_decode_value(x, item, {}, f"{where}[{i}]") for i, x in enumerate(raw)]
     if tp is np.ndarray:
         return _decode_array(raw, meta, where)
-    if dataclasses.is_dataclass(tp):
+    if shape[0] == "dataclass":
         return _decode_dataclass(raw, tp, where)
     if tp is bool:
         if not isinstance(raw, bool):
@@ -127,19 +146,24 @@ def _decode_value(raw, tp, meta: dict, where: str):
     raise DecodeError(f"{where}: unsupported field type {tp!r}")
 
 
+@lru_cache(maxsize=None)
+def _decode_fields(cls) -> tuple[frozenset, tuple]:
+    """(field names, (name, type hint, metadata) of each field) of a dataclass, once per class."""
+    hints = _hints(cls)
+    fields = dataclasses.fields(cls)
+    return frozenset(f.name for f in fields), tuple((f.name, hints[f.name], dict(f.metadata)) for f in fields)
+
+
 def _decode_dataclass(raw, cls, where: str):
     if not isinstance(raw, dict):
         raise DecodeError(f"{where}: expected a {cls.__name__} map")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = set(raw) - set(fields)
-    if unknown:
-        raise DecodeError(f"{where}: unknown field(s) {sorted(map(str, unknown))}")
-    missing = set(fields) - set(raw)
-    if missing:
-        raise DecodeError(f"{where}: missing field(s) {sorted(missing)}")
-    hints = _hints(cls)
-    kwargs = {name: _decode_value(raw[name], hints[name], dict(f.metadata), f"{where}.{name}")
-              for name, f in fields.items()}
+    names, fields = _decode_fields(cls)
+    if raw.keys() != names:
+        unknown = set(raw) - names
+        if unknown:
+            raise DecodeError(f"{where}: unknown field(s) {sorted(map(str, unknown))}")
+        raise DecodeError(f"{where}: missing field(s) {sorted(names - set(raw))}")
+    kwargs = {name: _decode_value(raw[name], hint, meta, f"{where}.{name}") for name, hint, meta in fields}
     return cls(**kwargs)
 
 

@@ -34,8 +34,11 @@ def dedupe(poly: np.ndarray, eps: float = 1e-6) -> np.ndarray:
 def interpolate(poly: np.ndarray, s) -> tuple[np.ndarray, np.ndarray]:
     """Points and tangent headings (rad) at arc lengths `s`, extrapolating linearly past the ends."""
     poly = dedupe(as_points(poly))
+    return _interpolate(poly, cumulative_length(poly), s)
+
+
+def _interpolate(poly: np.ndarray, cl: np.ndarray, s) -> tuple[np.ndarray, np.ndarray]:
     s = np.atleast_1d(np.asarray(s, dtype=np.float64))
-    cl = cumulative_length(poly)
     i = np.clip(np.searchsorted(cl, s, side="right") - 1, 0, len(poly) - 2)
     d = poly[i + 1] - poly[i]
     seg = np.maximum(cl[i + 1] - cl[i], 1e-12)
@@ -62,38 +65,57 @@ def offset(poly: np.ndarray, d: float) -> np.ndarray:
     return poly + d * n
 
 
+class PreparedPolyline:
+    """A polyline with its segments worked out once, for a point projected onto it at every step
+    (`project` gives the same numbers; this skips the per-call set-up)."""
+
+    __slots__ = ("poly", "a", "ab", "L", "cl", "seglen")
+
+    def __init__(self, poly: np.ndarray):
+        poly = dedupe(as_points(poly))
+        if len(poly) < 2:
+            raise ValueError("cannot project onto a polyline with fewer than two distinct points")
+        self.poly = poly
+        self.a = poly[:-1]
+        self.ab = poly[1:] - self.a
+        self.L = np.maximum(np.einsum("ij,ij->i", self.ab, self.ab), 1e-18)
+        self.cl = cumulative_length(poly)
+        self.seglen = np.sqrt(self.L)
+
+    def interpolate(self, s) -> tuple[np.ndarray, np.ndarray]:
+        """Points and tangent headings at arc lengths `s`, as `interpolate`."""
+        return _interpolate(self.poly, self.cl, s)
+
+    def project(self, pts) -> tuple[np.ndarray, np.ndarray]:
+        """Frenet coordinates (s along, d to the left) of points, as `project`."""
+        a, ab, L = self.a, self.ab, self.L
+        pts = np.atleast_2d(np.asarray(pts, dtype=np.float64))
+        ap = pts[:, None, :] - a[None]
+        t = np.einsum("kij,ij->ki", ap, ab) / L
+        tc = np.clip(t, 0.0, 1.0)
+        foot = a[None] + tc[..., None] * ab[None]
+        dist2 = np.sum((pts[:, None, :] - foot) ** 2, axis=2)
+        k = np.argmin(dist2, axis=1)
+        rows = np.arange(len(pts))
+        tk = tc[rows, k]
+        # only a point whose nearest foot is an end vertex projects onto the extended end segment
+        before = (k == 0) & (t[rows, 0] < 0.0)
+        after = (k == len(ab) - 1) & (t[rows, -1] > 1.0)
+        tk = np.where(before | after, t[rows, k], tk)
+        s = self.cl[k] + tk * self.seglen[k]
+        cross = ab[k, 0] * ap[rows, k, 1] - ab[k, 1] * ap[rows, k, 0]
+        foot_k = a[k] + tk[:, None] * ab[k]
+        d = np.sign(cross) * np.hypot(*(pts - foot_k).T)
+        return s, d
+
+
 def project(poly: np.ndarray, pts) -> tuple[np.ndarray, np.ndarray]:
     """Frenet coordinates (s along, d to the left) of points relative to a polyline.
 
     Points beyond the ends project onto the extended first/last segment, so s may be
     negative or exceed the length.
     """
-    poly = dedupe(as_points(poly))
-    if len(poly) < 2:
-        raise ValueError("cannot project onto a polyline with fewer than two distinct points")
-    pts = np.atleast_2d(np.asarray(pts, dtype=np.float64))
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    L = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18)
-    ap = pts[:, None, :] - a[None]
-    t = np.einsum("kij,ij->ki", ap, ab) / L
-    tc = np.clip(t, 0.0, 1.0)
-    foot = a[None] + tc[..., None] * ab[None]
-    dist2 = np.sum((pts[:, None, :] - foot) ** 2, axis=2)
-    k = np.argmin(dist2, axis=1)
-    rows = np.arange(len(pts))
-    tk = tc[rows, k]
-    # only a point whose nearest foot is an end vertex projects onto the extended end segment
-    before = (k == 0) & (t[rows, 0] < 0.0)
-    after = (k == len(ab) - 1) & (t[rows, -1] > 1.0)
-    tk = np.where(before | after, t[rows, k], tk)
-    cl = cumulative_length(poly)
-    seglen = np.sqrt(L)
-    s = cl[k] + tk * seglen[k]
-    cross = ab[k, 0] * ap[rows, k, 1] - ab[k, 1] * ap[rows, k, 0]
-    foot_k = a[k] + tk[:, None] * ab[k]
-    d = np.sign(cross) * np.hypot(*(pts - foot_k).T)
-    return s, d
+    return PreparedPolyline(poly).project(pts)
 
 
 def sub_polyline(poly: np.ndarray, s0: float, s1: float, step: float | None = None) -> np.ndarray:
@@ -201,7 +223,8 @@ def boxes_overlap(a: np.ndarray, b: np.ndarray) -> bool:
 
 def sumo_angle_to_yaw(angle_deg: float) -> float:
     """SUMO's angle (degrees clockwise from north) to yaw (rad, counter-clockwise from +x)."""
-    return float(wrap_angle(math.radians(90.0 - angle_deg)))
+    a = math.radians(90.0 - angle_deg)
+    return (a + math.pi) % (2 * math.pi) - math.pi  # wrap_angle's arithmetic on a float, without numpy
 
 
 def yaw_to_sumo_angle(yaw_rad: float) -> float:

@@ -68,3 +68,22 @@ def test_far_points_do_not_project_onto_a_stray_end_segment():
     s, d = geo.project(path, [(60.0, -15.0), (0.0, 5.0), (110.0, 2.0)])
     np.testing.assert_allclose(s, [60.3, -4.7, 110.3], atol=1e-9)
     np.testing.assert_allclose(d, [-15.0, 0.0, 2.0], atol=1e-9)
+
+
+def test_a_prepared_polyline_projects_and_interpolates_as_the_functions_do():
+    rng = np.random.default_rng(3)
+    poly = np.cumsum(rng.normal(size=(12, 2)), axis=0)
+    poly[4] = poly[3]  # a duplicate vertex is dropped alike
+    line = geo.PreparedPolyline(poly)
+    for _ in range(20):
+        pts = rng.normal(scale=5.0, size=(7, 2))
+        assert all(np.array_equal(a, b) for a, b in zip(line.project(pts), geo.project(poly, pts)))
+        s = rng.uniform(-5.0, 30.0, size=9)
+        assert all(np.array_equal(a, b) for a, b in zip(line.interpolate(s), geo.interpolate(poly, s)))
+    with pytest.raises(ValueError):
+        geo.PreparedPolyline(np.array([[1.0, 2.0], [1.0, 2.0]]))
+
+
+def test_sumo_angle_to_yaw_is_wrap_angle_to_the_last_bit():
+    for deg in np.concatenate([np.random.default_rng(0).uniform(-720.0, 720.0, 5000), [0.0, 90.0, 180.0, 270.0, 360.0]]):
+        assert geo.sumo_angle_to_yaw(float(deg)) == float(geo.wrap_angle(math.radians(90.0 - float(deg))))
