@@ -218,6 +218,16 @@ class StepOutcome:
     verdict: str = ""  # the judge's: cosim.judge.DONE, REACHED_OFFROAD or "" (pending)
 
 
+def episode_demand(cfg: EpisodeConfig, assets: TownAssets, rng: dict) -> tuple[list, list]:
+    """(vehicle and cyclist trips, people's walks) of an episode, from its seed streams (`seed_streams`)."""
+    horizon_s = cfg.warmup_s + cfg.max_sim_s + 10.0
+    trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], horizon_s)
+    if cfg.cyclists and assets.cyclists:
+        trips = trips + cyclist_trips(assets.netmap, cfg.traffic, rng["cyclists"], horizon_s)
+    walks = pedestrian_walks(assets.netmap, cfg.traffic, rng["pedestrians"], horizon_s) if cfg.pedestrians else []
+    return trips, walks
+
+
 class Episode:
     """A started episode: the world with the ego spawned, the current goal and its judge, the
     per-step checks (`cosim.checks`), the infractions and the trace.
@@ -256,11 +266,7 @@ class Episode:
         closes the episode; the world is closed here if starting fails."""
         rng = seed_streams(cfg.seed)
         scen = scenario or plan_steps(assets.scene, steps, rng["scenario"])
-        horizon_s = cfg.warmup_s + cfg.max_sim_s + 10.0
-        trips = traffic_trips(assets.netmap, cfg.traffic, rng["demand"], horizon_s)
-        if cfg.cyclists and assets.cyclists:
-            trips = trips + cyclist_trips(assets.netmap, cfg.traffic, rng["cyclists"], horizon_s)
-        walks = pedestrian_walks(assets.netmap, cfg.traffic, rng["pedestrians"], horizon_s) if cfg.pedestrians else []
+        trips, walks = episode_demand(cfg, assets, rng)
         world = World(assets.town, assets.scene, workdir=workdir)
         try:
             world.start(routes_xml(assets.netmap, trips, scen.parked, walks), int(rng["sumo"].integers(2**31 - 1)))

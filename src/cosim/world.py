@@ -89,6 +89,14 @@ class EgoPose:
     steer_rad: float = 0.0
 
 
+# the static solids near the ego are looked up again after it has moved this far (m)
+STATIC_REFRESH_M = 20.0
+# the per-step collision tests read the road users within this distance of the ego's front bumper
+# (SUMO's position of it): a vehicle's centre within their 15 m, its front within 6 m more (a bus's
+# half length), is well inside; a person within their reach of the body (3.4 m) more so
+NEAR_EGO_M = 40.0
+
+
 class World:
     def __init__(self, town: Town, scene: StaticScene, ego: EgoParams = EgoParams(),
                  workdir: Path | None = None):
@@ -110,9 +118,21 @@ class World:
         self._tmp: tempfile.TemporaryDirectory | None = None
         tc = libsumo.constants
         self._vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE, tc.VAR_ACCELERATION]
-        self._dims: dict[str, tuple] = {}
+        self._person_vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID]
+        self._ego_in_net = False
+        self._stepped_pose: EgoPose | None = None
+        self._dims: dict[str, tuple] = {}  # the other vehicles in the net: (class, length, width, height)
+        self._walking: set[str] = set()  # the people in the net
         self._persons: list[VehicleState] | None = None
         self._crossing_boxes: list[CrossingBox] | None = None
+        # read once per step, as several checks and the read-out ask: libsumo builds its subscription
+        # dicts anew on every call, and the ego's SUMO lane does not change between steps
+        self._step_cache: dict = {}
+        self._centre: tuple = (None, None)  # (the pose it is of, the body centre)
+        self._corners: tuple = (None, None)  # (the pose they are of, the body's corners)
+        self._static_near: tuple = (None, None)  # (where it was taken, the static solids near it)
+        self._prepared: dict[str, geo.PreparedPolyline] = {}
+        self._in_road: dict[str, bool] = {}  # edge id -> whether people on it walk where cars drive
 
     # -- lifecycle --------------------------------------------------------------------
     def start(self, routes_xml: str, seed: int) -> None:
@@ -168,10 +188,12 @@ class World:
     def step(self) -> None:
         if self.ego is not None:
             self._push_ego()
+        self._stepped_pose = self.ego  # where SUMO has the ego after this step
         self.sumo.simulationStep()
         self.step_index += 1
         self._vehicles = self._persons = None
-        self._subscribe_departed()
+        self._track_departed()
+        self._step_cache = {}
         if self.ego is not None:
             self._update_ego_lane()
 
@@ -200,6 +222,12 @@ class World:
         self._lane, self._lane_pos = lane_id, pos_m
         self._clear_people_under_ego()
         self._push_ego()
+        self._step_cache = {}
+        # what is near the ego, every step, from SUMO's own range query: reading every road user's
+        # subscription each step cost more than SUMO's step with a hundred people walking
+        tc = self.sumo.constants
+        self.sumo.vehicle.subscribeContext(EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, NEAR_EGO_M, self._vars)
+        self.sumo.vehicle.subscribeContext(EGO_ID, tc.CMD_GET_PERSON_VARIABLE, NEAR_EGO_M, self._person_vars)
 
     def set_ego(self, pose: EgoPose) -> None:
         self.ego = pose
@@ -216,7 +244,7 @@ class World:
         Inside a junction the internal lanes of different connections overlap, and SUMO maps
         the ego to the nearest one, which need not be the connection the ego is taking.
         """
-        sumo_lane = self.sumo.vehicle.getLaneID(EGO_ID)
+        sumo_lane = self._sumo_ego_lane()
         cur = self._lane
         cand = sumo_lane if sumo_lane in self.nm.lanes and self.nm.lanes[sumo_lane].allows_car else ""
         ahead = None
@@ -232,7 +260,7 @@ class World:
         c = self.ego_centre()
         for _ in range(8):  # past the end of the lane: move on along the route
             ln = self.nm.lanes[lane]
-            s, _ = geo.project(ln.shape, [(c[0], c[1])])
+            s, _ = self._prepared_lane(lane).project([(c[0], c[1])])
             if s[0] <= ln.length_m or lane != cur:
                 break
             if ahead is None:
@@ -245,6 +273,12 @@ class World:
         self._lane = lane
         self._lane_pos = float(np.clip(s[0], 0.0, self.nm.lanes[lane].length_m))
 
+    def _prepared_lane(self, lane_id: str) -> geo.PreparedPolyline:
+        """A lane's centre line prepared for projection (once per lane: the ego is projected every step)."""
+        if lane_id not in self._prepared:
+            self._prepared[lane_id] = geo.PreparedPolyline(self.nm.lanes[lane_id].shape)
+        return self._prepared[lane_id]
+
     @property
     def ego_lane(self) -> str:
         return self._lane
@@ -254,36 +288,60 @@ class World:
         return self._lane_pos
 
     def ego_on_lane(self) -> bool:
-        return bool(self.sumo.vehicle.getLaneID(EGO_ID))
+        return bool(self._sumo_ego_lane())
+
+    def _sumo_ego_lane(self) -> str:
+        """The lane SUMO maps the ego to after the last step (asked once per step)."""
+        if "lane" not in self._step_cache:
+            self._step_cache["lane"] = self.sumo.vehicle.getLaneID(EGO_ID)
+        return self._step_cache["lane"]
 
     def ego_centre(self) -> np.ndarray:
+        """The body centre (read-only: computed once per pose, for every check that asks)."""
         e, p = self.ego, self.ego_params
-        return np.array([e.x_m + p.centre_m * math.cos(e.yaw_rad), e.y_m + p.centre_m * math.sin(e.yaw_rad)])
+        if self._centre[0] is not e:
+            c = np.array([e.x_m + p.centre_m * math.cos(e.yaw_rad), e.y_m + p.centre_m * math.sin(e.yaw_rad)])
+            c.flags.writeable = False
+            self._centre = (e, c)
+        return self._centre[1]
 
     def ego_corners(self) -> np.ndarray:
-        c, p = self.ego_centre(), self.ego_params
-        return geo.box_corners(c[0], c[1], self.ego.yaw_rad, p.length_m, p.width_m)
+        """The body's corners (read-only: computed once per pose)."""
+        e = self.ego
+        if self._corners[0] is not e:
+            c, p = self.ego_centre(), self.ego_params
+            corners = geo.box_corners(c[0], c[1], e.yaw_rad, p.length_m, p.width_m)
+            corners.flags.writeable = False
+            self._corners = (e, corners)
+        return self._corners[1]
 
     # -- other vehicles -----------------------------------------------------------------
-    def _subscribe_departed(self) -> None:
-        for vid in self.sumo.simulation.getDepartedIDList():
+    def _track_departed(self) -> None:
+        """Note who entered and who left the net in the last step. Their state is read only when asked
+        (`vehicles`, `persons`): SUMO evaluating a subscription per road user at every step took as
+        long as its own step in medium traffic, and the read-out needs them at the replans only."""
+        sim = self.sumo.simulation
+        for vid in sim.getDepartedIDList():
             if vid == EGO_ID:
+                self._ego_in_net = True  # its context subscription reports from now on
                 continue
             try:
-                self.sumo.vehicle.subscribe(vid, self._vars)
                 self._dims[vid] = self._vehicle_dims(vid)
             except self.sumo.TraCIException:
                 continue  # departed and already gone (removed or arrived) within the step
+        for vid in sim.getArrivedIDList():
+            self._dims.pop(vid, None)
 
-        tc = self.sumo.constants
-        for pid in self.sumo.simulation.getDepartedPersonIDList():
+        for pid in sim.getDepartedPersonIDList():
             try:
                 if self.ego is not None and self._beside_ego(self.sumo.person.getPosition(pid), DEPART_PERSON_CLEAR_M):
                     self.sumo.person.remove(pid)  # SUMO would have them appear at the car's side
                     continue
-                self.sumo.person.subscribe(pid, [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID])
+                self.sumo.person.getRoadID(pid)  # still here (not departed and gone within the step)
+                self._walking.add(pid)
             except self.sumo.TraCIException:
                 continue
+        self._walking.difference_update(sim.getArrivedPersonIDList())
 
     def _beside_ego(self, xy, margin_m: float) -> bool:
         """Whether a point lies within `margin_m` of the ego's body."""
@@ -294,18 +352,62 @@ class World:
     def persons(self) -> list[VehicleState]:
         """Everyone walking, as boxes of a person's size centred where SUMO has them (class "pedestrian")."""
         if self._persons is None:
-            tc = self.sumo.constants
-            results = self.sumo.person.getAllSubscriptionResults()
-            out = []
-            for pid in sorted(results):
-                r = results[pid]
-                if tc.VAR_POSITION not in r:
-                    continue
-                x, y = r[tc.VAR_POSITION]
-                out.append(VehicleState(pid, "pedestrian", x, y, geo.sumo_angle_to_yaw(r[tc.VAR_ANGLE]),
-                                        r[tc.VAR_SPEED], *PERSON_BOX_M, False, r.get(tc.VAR_ROAD_ID, "")))
-            self._persons = out
+            results = self._person_results()
+            self._persons = [self._person(pid, results[pid]) for pid in sorted(results)
+                             if self.sumo.constants.VAR_POSITION in results[pid]]
         return self._persons
+
+    def _person(self, pid: str, r: dict) -> VehicleState:
+        tc = self.sumo.constants
+        x, y = r[tc.VAR_POSITION]
+        return VehicleState(pid, "pedestrian", x, y, geo.sumo_angle_to_yaw(r[tc.VAR_ANGLE]), r[tc.VAR_SPEED],
+                            *PERSON_BOX_M, False, r.get(tc.VAR_ROAD_ID, ""))
+
+    def _person_results(self) -> dict:
+        """Everyone walking: {id: {variable: value}} as a subscription would give it, read once per step."""
+        if "persons" not in self._step_cache:
+            p, tc = self.sumo.person, self.sumo.constants
+            self._step_cache["persons"] = self._read(self._walking, lambda i: {
+                tc.VAR_POSITION: p.getPosition(i), tc.VAR_ANGLE: p.getAngle(i), tc.VAR_SPEED: p.getSpeed(i),
+                tc.VAR_ROAD_ID: p.getRoadID(i)})
+        return self._step_cache["persons"]
+
+    def _vehicle_results(self) -> dict:
+        """The other vehicles: {id: {variable: value}} as a subscription would give it, read once per step."""
+        if "vehicles" not in self._step_cache:
+            v, tc = self.sumo.vehicle, self.sumo.constants
+            self._step_cache["vehicles"] = self._read(self._dims, lambda i: {
+                tc.VAR_POSITION: v.getPosition(i), tc.VAR_ANGLE: v.getAngle(i), tc.VAR_SPEED: v.getSpeed(i),
+                tc.VAR_STOPSTATE: v.getStopState(i), tc.VAR_ACCELERATION: v.getAcceleration(i)})
+        return self._step_cache["vehicles"]
+
+    def _read(self, ids, variables) -> dict:
+        """`variables(id)` of each of `ids`; one SUMO no longer knows is dropped (from `ids` too)."""
+        out, gone = {}, []
+        for i in ids:
+            try:
+                out[i] = variables(i)
+            except self.sumo.TraCIException:
+                gone.append(i)
+        for i in gone:
+            self._walking.discard(i)
+            self._dims.pop(i, None)
+        return out
+
+    def _near_results(self) -> tuple[dict, dict]:
+        """(vehicles, people) within `NEAR_EGO_M` of the ego's front, as their subscription results:
+        from the ego's context subscription once it is in the net, else from everyone's."""
+        if "near" not in self._step_cache:
+            near = None
+            if self._ego_in_net and self.ego is self._stepped_pose:  # SUMO's range query was about this pose
+                tc = self.sumo.constants
+                ctx = self.sumo.vehicle.getContextSubscriptionResults(EGO_ID)
+                vehicles = {k: r for k, r in ctx.items() if tc.VAR_STOPSTATE in r and k != EGO_ID}
+                people = {k: r for k, r in ctx.items() if tc.VAR_ROAD_ID in r}
+                if len(vehicles) + len(people) == len(ctx) - (EGO_ID in ctx):  # ids of both kinds never merged
+                    near = vehicles, people
+            self._step_cache["near"] = near or (self._vehicle_results(), self._person_results())
+        return self._step_cache["near"]
 
     def road_users(self) -> list[VehicleState]:
         """The other vehicles and the people walking: what the snapshot, the renderer and the
@@ -335,25 +437,27 @@ class World:
                             accel_mps2=r.get(tc.VAR_ACCELERATION, 0.0))
 
     def vehicles(self) -> list[VehicleState]:
-        """Every other vehicle, read from libsumo subscriptions (one call per step)."""
+        """Every other vehicle (read once per step, when asked)."""
         if self._vehicles is None:
-            results = self.sumo.vehicle.getAllSubscriptionResults()
+            results = self._vehicle_results()
             self._vehicles = [v for v in (self._state(vid, results[vid]) for vid in sorted(results)) if v]
         return self._vehicles
 
     def remove_vehicle(self, vid: str) -> None:
-        if vid in self._dims:
-            self.sumo.vehicle.unsubscribe(vid)  # a removed vehicle's subscription breaks the next step
         self.sumo.vehicle.remove(vid)
         self._dims.pop(vid, None)
         self._vehicles = None
+        self._step_cache.pop("vehicles", None)
+        self._step_cache.pop("near", None)
 
     def _clear_people_under_ego(self, margin_m: float = SPAWN_PERSON_CLEAR_M) -> None:
         """Take out whoever walks where the ego is put (on a crossing, say): the car would start on them."""
         for person in self._people_on_ego(margin_m):
-            self.sumo.person.unsubscribe(person.id)
             self.sumo.person.remove(person.id)
+            self._walking.discard(person.id)
             self._persons = None
+            self._step_cache.pop("persons", None)
+            self._step_cache.pop("near", None)
 
     def _clear_around(self, xy: np.ndarray, heading: float, ahead: float, behind: float) -> None:
         for veh in self.vehicles():
@@ -368,7 +472,14 @@ class World:
         """The people the ego's body, grown by `margin_m` all round, overlaps."""
         c, p = self.ego_centre(), self.ego_params
         reach = math.hypot(p.length_m / 2 + margin_m, p.width_m / 2 + margin_m) + math.hypot(*PERSON_BOX_M[:2]) / 2
-        near = [q for q in self.persons() if abs(q.x_m - c[0]) < reach and abs(q.y_m - c[1]) < reach]
+        if self._persons is not None:
+            near = [q for q in self._persons if abs(q.x_m - c[0]) < reach and abs(q.y_m - c[1]) < reach]
+        else:  # only the people near the car become VehicleStates (in the order persons() has them)
+            pos, cx, cy = self.sumo.constants.VAR_POSITION, float(c[0]), float(c[1])
+            results = self._near_results()[1]
+            near = [self._person(pid, results[pid]) for pid in sorted(
+                pid for pid, r in results.items()
+                if pos in r and abs(r[pos][0] - cx) < reach and abs(r[pos][1] - cy) < reach)]
         if not near:
             return []
         mine = geo.box_corners(c[0], c[1], self.ego.yaw_rad, p.length_m + 2 * margin_m, p.width_m + 2 * margin_m)
@@ -384,7 +495,7 @@ class World:
         pos = self.sumo.constants.VAR_POSITION
         cx, cy = float(c[0]), float(c[1])
         # prefilter on SUMO's front-bumper positions: nothing over 15 m + a bus length away can touch us
-        results = self.sumo.vehicle.getAllSubscriptionResults()
+        results = self._near_results()[0]
         near = [vid for vid, r in results.items()
                 if pos in r and abs(r[pos][0] - cx) < 30.0 and abs(r[pos][1] - cy) < 30.0]
         if not near:
@@ -418,7 +529,12 @@ class World:
         if not names:
             return []
         c = self.ego_centre()
-        near = np.flatnonzero(np.hypot(*(centres - c).T) < radii + 4.0)  # 4 m: half the ego's diagonal, and some
+        anchor, idx = self._static_near
+        if anchor is None or math.hypot(c[0] - anchor[0], c[1] - anchor[1]) > STATIC_REFRESH_M:
+            # the solids that can come within reach before the car has moved STATIC_REFRESH_M
+            idx = np.flatnonzero(np.hypot(*(centres - c).T) < radii + 4.0 + STATIC_REFRESH_M)
+            self._static_near = anchor, idx = c, idx
+        near = idx[np.hypot(*(centres[idx] - c).T) < radii[idx] + 4.0]  # 4 m: half the ego's diagonal, and some
         if not len(near):
             return []
         mine = self.ego_corners()
@@ -428,11 +544,11 @@ class World:
         """On a normal lane (as SUMO maps the ego) but heading against it, at more than walking pace."""
         if self.ego.speed_mps < 1.0:
             return False
-        lane = self.sumo.vehicle.getLaneID(EGO_ID)
+        lane = self._sumo_ego_lane()
         ln = self.nm.lanes.get(lane)
         if ln is None or ln.function != "normal" or len(ln.shape) < 2:
             return False
-        _, h = geo.interpolate(ln.shape, [self.sumo.vehicle.getLanePosition(EGO_ID)])
+        _, h = self._prepared_lane(lane).interpolate([self.sumo.vehicle.getLanePosition(EGO_ID)])
         return abs(geo.wrap_angle(self.ego.yaw_rad - float(h[0]))) > math.pi / 2
 
     def ego_facing_red(self) -> bool:
@@ -480,9 +596,12 @@ class World:
         return self._crossing_boxes
 
     def in_road(self, person: VehicleState) -> bool:
-        """Whether a person is where cars drive: on a crossing, or on an edge without a sidewalk."""
-        lanes = [self.nm.lanes[ln] for ln in self.nm.edges_lanes.get(person.road_id, ())]
-        if any(ln.function == "crossing" for ln in lanes):
-            return True
-        # on a normal edge SUMO walks people on its sidewalk when it has one
-        return any(ln.function == "normal" for ln in lanes) and not any(ln.is_sidewalk for ln in lanes)
+        """Whether a person is where cars drive: on a crossing, or on an edge without a sidewalk
+        (a property of the edge, worked out once per edge)."""
+        road = person.road_id
+        if road not in self._in_road:
+            lanes = [self.nm.lanes[ln] for ln in self.nm.edges_lanes.get(road, ())]
+            # on a normal edge SUMO walks people on its sidewalk when it has one
+            self._in_road[road] = any(ln.function == "crossing" for ln in lanes) or (
+                any(ln.function == "normal" for ln in lanes) and not any(ln.is_sidewalk for ln in lanes))
+        return self._in_road[road]

@@ -321,3 +321,79 @@ def test_stop_before_the_crosswalk_is_grounded_short_of_it_and_driven(town_asset
     r = run_episode(EpisodeConfig(town="downtown", command="Let the pedestrians cross", traffic="medium", seed=0),
                     InProcTransport(make_agent("oracle")), assets).to_dict()
     assert r["steps"] == ["stop_crossing"] and r["success"] and r["paper_type"] == "I", r["termination"]
+
+
+@pytest.mark.sim
+def test_the_road_users_read_each_step_are_what_subscribing_to_everyone_gives(town_assets):
+    """Everyone's state, read with getters when asked (`World._vehicle_results`, `_person_results`), is
+    at every step of a dense downtown drive what a subscription to each road user reports; and the
+    ego's context subscription, which the per-step collision tests read (`World._near_results`),
+    holds every vehicle and person within 30 m of the ego's body centre (the widest test that reads
+    it) with the same values."""
+    from cosim.closed_loop import EpisodeRunner
+    from cosim.transport import InProcTransport
+    from lego_drive.agents import make_agent
+
+    cfg = EpisodeConfig(town="downtown", command="Turn right at the next intersection", traffic="dense", seed=1,
+                        max_sim_s=25.0)
+    ep = Episode.start(cfg, town_assets("downtown"), parse_steps(cfg.command))
+    seen = {"vehicles": 0, "people": 0, "steps": 0}
+
+    def within(results, c, pos):
+        return {k for k, r in results.items() if pos in r and np.hypot(r[pos][0] - c[0], r[pos][1] - c[1]) < 30.0}
+
+    def subscribe(w, vehicles, people):  # the test's own subscriptions: what reading everyone gave before
+        tc = w.sumo.constants
+        for vid in vehicles:
+            if vid != "ego":
+                w.sumo.vehicle.subscribe(vid, [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE,
+                                               tc.VAR_ACCELERATION])
+        for pid in people:
+            w.sumo.person.subscribe(pid, [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID])
+
+    def check(w, _renderer, _goal):
+        subscribe(w, w.sumo.simulation.getDepartedIDList(), w.sumo.simulation.getDepartedPersonIDList())
+        assert w._vehicle_results() == w.sumo.vehicle.getAllSubscriptionResults(), w.sim_time_s
+        assert w._person_results() == w.sumo.person.getAllSubscriptionResults(), w.sim_time_s
+        pos, c = w.sumo.constants.VAR_POSITION, w.ego_centre()
+        near_v, near_p = w._near_results()
+        assert near_v is not w._vehicle_results()  # the context subscription, not everyone's
+        all_v, all_p = within(w._vehicle_results(), c, pos), within(w._person_results(), c, pos)
+        assert all_v == within(near_v, c, pos) and all_p == within(near_p, c, pos), w.sim_time_s
+        assert all(near_v[k] == w._vehicle_results()[k] for k in all_v)
+        assert all(near_p[k] == w._person_results()[k] for k in all_p)
+        seen["vehicles"] += len(all_v)
+        seen["people"] += len(all_p)
+        seen["steps"] += 1
+
+    try:
+        subscribe(ep.world, ep.world.sumo.vehicle.getIDList(), ep.world.sumo.person.getIDList())
+        EpisodeRunner(ep, InProcTransport(make_agent("oracle")), on_step=check).run()
+    finally:
+        ep.close()
+    assert seen["steps"] > 50 and seen["vehicles"] > seen["steps"] and seen["people"] > seen["steps"], seen
+
+
+def test_a_person_cleared_from_under_the_car_at_its_start_is_in_no_observation(town_assets, monkeypatch):
+    """The spawn takes out whoever stands where the car is put; the first observation must not list
+    them (reading libsumo's subscriptions, it did: they hold the last step's results of a person
+    removed since, 77 of 3630 episodes of the regression and generated suites)."""
+    from cosim.world import SPAWN_PERSON_CLEAR_M, World
+
+    cleared = []
+    clear = World._clear_people_under_ego
+
+    def recording(self, margin_m=SPAWN_PERSON_CLEAR_M):
+        cleared.extend(p.id for p in self._people_on_ego(margin_m))
+        clear(self, margin_m)
+    monkeypatch.setattr(World, "_clear_people_under_ego", recording)
+    cfg = EpisodeConfig(town="grid", command="Turn right at the next intersection", traffic="dense", seed=1)
+    ep = Episode.start(cfg, town_assets("grid"), parse_steps(cfg.command))
+    try:
+        w = ep.world
+        assert cleared  # this start puts the car on someone
+        seen = {p.id for p in w.persons()}
+        assert not seen & set(cleared) and seen == set(w.sumo.person.getIDList())
+        assert not {o.id for o in w.snapshot().obstacles} & set(cleared)
+    finally:
+        ep.close()
