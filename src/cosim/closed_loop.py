@@ -24,7 +24,7 @@ from cosim.infractions import driving_score, route_completion
 from cosim.pictures import write_artefacts
 from cosim.result import EpisodeResult
 from cosim.route import route_with_turn
-from cosim.trace import EpisodeTrace
+from cosim.trace import EpisodeTrace, StripFrame
 from cosim.transport import SimTransport
 from cosim.world import STEP_S, EgoPose, World
 from lego_protocol.commands import PAPER_TYPE, CommandError, step_spec
@@ -136,15 +136,17 @@ class EpisodeRunner:
         keep = k % self.strip_every == 0
         wants = self.transport.wants_frames
         labels = self.on_labels is not None
-        frame = ep.render(with_labels=labels) if wants or keep or labels else None
+        frame = ep.render(with_labels=labels) if wants or labels else None
         if labels:
             self.on_labels(w.sim_time_s, frame.labels)
         obs = ep.observe(snap, frame.image if wants else None, self.track)
         if self.on_observation is not None:
             self.on_observation(obs)
         ok = self.pipeline.send(obs, e, w.sim_time_s, k)
-        if ok and keep:
-            ep.trace.frames.append((w.step_index, frame.image, (e.x_m, e.y_m, e.yaw_rad)))
+        if ok and keep:  # drawn for the strip only if its pictures are written
+            pose = (e.x_m, e.y_m, e.yaw_rad)
+            ep.trace.frames.append(StripFrame(w.step_index, pose, frame.image) if frame is not None else
+                                   StripFrame(w.step_index, pose, users=w.road_users(), tl_states=w.tl_states()))
         if ok:
             centre = w.ego_params.centre_m
             for ob in snap.obstacles:  # centre to centre

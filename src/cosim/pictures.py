@@ -40,7 +40,8 @@ def camera_strip(trace: EpisodeTrace, n: int, renderer: Renderer, goal: Goal, wi
     idx = np.unique(np.linspace(0, len(trace.frames) - 1, min(n, len(trace.frames))).round().astype(int))
     tiles = []
     for i in idx:
-        step, img, pose = trace.frames[i]
+        f = trace.frames[i]
+        step, img, pose = f.step, f.draw(renderer), f.pose
         over = shade_goal(img, renderer.goal_mask(pose, goal.region))
         if step in trace.predicted:
             png, gx, gy = trace.predicted[step]

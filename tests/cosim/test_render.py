@@ -108,3 +108,26 @@ def test_overlapping_junction_surfaces_do_not_cancel(town_assets):
     uv, _ = cam.project(pts)
     vals = lab[uv[:, 1].astype(int), uv[:, 0].astype(int)]
     assert np.isin(vals, [L.ROAD, L.MARKING, L.CROSSING]).all(), vals
+
+
+@pytest.mark.sim
+def test_a_strip_frame_drawn_later_is_the_frame_its_step_would_have_drawn(town_assets):
+    """An agent that reads no frames has its strip's frames drawn only when the pictures are written
+    (`StripFrame`): from what its step kept, the same image as drawing it then."""
+    from cosim.episode import Episode, EpisodeConfig
+    from cosim.trace import StripFrame
+    from lego_protocol.commands import parse_steps
+
+    cfg = EpisodeConfig(town="grid", command="Keep the lane", traffic="dense", seed=2, weather="rain")
+    ep = Episode.start(cfg, town_assets("grid"), parse_steps(cfg.command))
+    try:
+        w, e = ep.world, ep.world.ego
+        then = ep.render().image
+        kept = StripFrame(w.step_index, (e.x_m, e.y_m, e.yaw_rad), users=w.road_users(), tl_states=w.tl_states())
+        for _ in range(30):
+            w.step()
+        assert w.road_users() != kept.users  # the traffic moved on
+        assert np.array_equal(kept.draw(ep.renderer), then)
+        assert StripFrame(0, kept.pose, then).draw(None) is then  # one drawn for the agent is kept as it is
+    finally:
+        ep.close()
