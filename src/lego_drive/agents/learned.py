@@ -151,6 +151,7 @@ class LeGoDriveAgent:
         if threads:  # beside a simulator torch gets one core
             torch.set_num_threads(threads)
         self.model, self.checkpoint, self.checkpoint_path = load_agent_checkpoint(checkpoint)
+        self.model.eval()  # once: eval() walks every module, 3 ms a call
         try:  # MiniLMEncoder checks its files' SHA-256 before it loads them
             self.encoder = text_encoder or MiniLMEncoder()
         except TextEncoderError as e:
@@ -258,7 +259,6 @@ class LeGoDriveAgent:
         batch = model_inputs(obs, decode_frame(obs), w, h)
         text = step_text(step)
         emb = self.encoder.encode([text])
-        self.model.eval()
         out = self.model.goal_net(batch["image"], emb)
         px = self.model.goal_pixel(out)
         goal = pixel_to_ground(px, batch["K"], batch["T_cam_from_ego"])[0].double().numpy()
