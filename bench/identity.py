@@ -3,6 +3,7 @@ same results.jsonl episode by episode, timings aside.
 
     python bench/identity.py --against 5a26321                 # smoke, backbones, regression
     python bench/identity.py --against HEAD~3 --suites smoke
+    python bench/identity.py --against HEAD~3 --suites generated,pedestrians     # the long ones
     python bench/identity.py compare runs/a runs/b             # two finished runs
 
 The other revision is checked out into a git worktree and run with its own `src/` first on the
@@ -18,6 +19,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -32,7 +34,10 @@ SUITES = {  # name -> how `lego-drive suite run` names it
     "backbone_planner": str(ROOT / "suites" / "backbone_planner.toml"),
     "backbone_learned": str(ROOT / "suites" / "backbone_learned.toml"),
     "regression": "regression",
+    "generated": "generated",  # the generated towns (not run by default: 750 episodes)
+    "pedestrians": "pedestrians",  # the living street's people (not run by default: 891 episodes)
 }
+DEFAULT_SUITES = ("smoke", "backbone_oracle", "backbone_planner", "backbone_learned", "regression")
 MAIN = "import sys; from scenario_suite.cli import main; sys.exit(main())"
 
 
@@ -72,7 +77,7 @@ def compare(a: Path, b: Path, ignore: tuple[str, ...] = ()) -> dict:
 def run_suite(src: Path, suite: str, out: Path, workers: int, reuse: bool) -> None:
     """One suite at the checkout whose src/ is `src`; with `reuse`, a finished run in `out` is kept
     and a half-finished one completed."""
-    if reuse and (out / "summary.json").exists():
+    if reuse and (out / "summary.json").exists() and (out / "results.jsonl").exists():
         return
     if not reuse and out.exists():
         shutil.rmtree(out)
@@ -82,9 +87,11 @@ def run_suite(src: Path, suite: str, out: Path, workers: int, reuse: bool) -> No
     if out.exists():
         cmd += ["--resume", "--force"]
     out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out.parent / f"{out.name}.log", "w") as log:  # the suite's own tables and summary
-        rc = subprocess.run(cmd, env=env, cwd=src.parent, stdout=log, stderr=subprocess.STDOUT).returncode
-    if rc not in (0, 1):  # 1: a threshold failed, which is a result like any other
+    # an empty working directory: a run folder named like a library suite must not be read as its file
+    with open(out.parent / f"{out.name}.log", "w") as log, tempfile.TemporaryDirectory() as cwd:
+        rc = subprocess.run(cmd, env=env, cwd=cwd, stdout=log, stderr=subprocess.STDOUT).returncode
+    # 1: a threshold failed, which is a result like any other; but a crash exits 1 too, and writes no summary
+    if rc not in (0, 1) or not (out / "summary.json").exists():
         raise SystemExit(f"{suite} at {src}: exit status {rc}; see {out.parent / (out.name + '.log')}")
 
 
@@ -92,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="*", help="compare A B: two finished runs")
     ap.add_argument("--against", help="the revision to compare this checkout with")
-    ap.add_argument("--suites", default=",".join(SUITES), help=f"comma-separated, of {', '.join(SUITES)}")
+    ap.add_argument("--suites", default=",".join(DEFAULT_SUITES),
+                    help=f"comma-separated, of {', '.join(SUITES)} (default: {', '.join(DEFAULT_SUITES)})")
     ap.add_argument("--base-out", type=Path, default=ROOT / "runs" / "identity", help="where the runs are kept")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--only-base", action="store_true", help="only run (or finish) the reference's suites")
