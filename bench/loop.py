@@ -1,9 +1,10 @@
 """Closed-loop speed, simulated seconds per wall second, measured in one run on the same episodes:
 
 - raw:          libsumo stepping the same traffic (vehicles, cyclists and the people walking, as an
-                episode has them), no readout, no ego (the targets' reference); without the people, to
-                show what SUMO's striping model costs; and with every road user subscribed to, as
-                `World` did before 2026-12-18, to show what that cost;
+                episode has them), no readout, no ego (the targets' reference: measured before and
+                after the loops, the faster kept); without the people, to show what SUMO's
+                striping model costs; and with every road user subscribed to, as `World` did
+                before 2026-12-18, to show what that cost;
 - world_render: the episode loop (world, Snapshot, frames at 2 Hz, codec, controller) with a
                 trivial agent that answers a straight cruise, so planning costs nothing;
 - inproc:       the same loop with the oracle agent in-process;
@@ -137,7 +138,7 @@ def main() -> None:
     assets = TownAssets.load(TOWN)
     out = {"town": TOWN, "episodes": len(EPISODES), "plan_latency_s": EpisodeConfig().plan_latency_s}
     for traffic in DENSITIES:
-        raw, n_veh, n_people = raw_rate(assets, traffic)
+        raw_first, n_veh, n_people = raw_rate(assets, traffic)
         raw_empty, _, _ = raw_rate(assets, traffic, people=False)
         raw_subscribed, _, _ = raw_rate(assets, traffic, subscribed=True)
         wr, _ = loop_rate(assets, "world_render", traffic)
@@ -152,8 +153,13 @@ def main() -> None:
         zpf, _ = loop_rate(assets, "zenoh", traffic, {"wants_frames": True}, secure=False)
         steps: list = []
         zl, _ = loop_rate(assets, "zenoh", traffic, agent="lego-drive", plan_ms=steps)
+        # the reference again after the loops, the faster of the two kept: on a shared machine a
+        # single measurement taken in a slow minute would flatter every ratio against it
+        raw_last, _, _ = raw_rate(assets, traffic)
+        raw = max(raw_first, raw_last)
         target_frames = FRAMES_TARGET_X[traffic]
         out[traffic] = {"vehicles": n_veh, "people": n_people, "raw_sumo_x_realtime": round(raw, 1),
+                        "raw_sumo_before_after_loops_x_realtime": [round(raw_first, 1), round(raw_last, 1)],
                         "raw_sumo_without_people_x_realtime": round(raw_empty, 1),
                         "raw_sumo_everyone_subscribed_x_realtime": round(raw_subscribed, 1),
                         "world_render_x_realtime": round(wr, 1), "inproc_oracle_x_realtime": round(ip, 1),
