@@ -101,11 +101,11 @@ def raw_rate(assets: TownAssets, traffic: str, steps: int = 3000, people: bool =
 
 
 def _subscribe(w: World, vehicles, people) -> None:
-    tc = w.sumo.constants
+    """Each of them subscribed to the variables `World` reads of them."""
     for vid in vehicles:
-        w.sumo.vehicle.subscribe(vid, [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE, tc.VAR_ACCELERATION])
+        w.sumo.vehicle.subscribe(vid, w._vars)
     for pid in people:
-        w.sumo.person.subscribe(pid, [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID])
+        w.sumo.person.subscribe(pid, w._person_vars)
 
 
 def loop_rate(assets, mode: str, traffic: str, options: dict | None = None, agent: str = "oracle",

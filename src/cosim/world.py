@@ -79,7 +79,7 @@ class VehicleState:
         return geo.box_corners(self.x_m, self.y_m, self.yaw_rad, self.length_m, self.width_m)
 
 
-@dataclass
+@dataclass(frozen=True)  # a new pose per step: the body, its corners and SUMO's range query are cached per pose
 class EgoPose:
     x_m: float
     y_m: float
@@ -353,8 +353,7 @@ class World:
         """Everyone walking, as boxes of a person's size centred where SUMO has them (class "pedestrian")."""
         if self._persons is None:
             results = self._person_results()
-            self._persons = [self._person(pid, results[pid]) for pid in sorted(results)
-                             if self.sumo.constants.VAR_POSITION in results[pid]]
+            self._persons = [self._person(pid, results[pid]) for pid in sorted(results)]
         return self._persons
 
     def _person(self, pid: str, r: dict) -> VehicleState:
@@ -367,7 +366,7 @@ class World:
         """Everyone walking: {id: {variable: value}} as a subscription would give it, read once per step."""
         if "persons" not in self._step_cache:
             p, tc = self.sumo.person, self.sumo.constants
-            self._step_cache["persons"] = self._read(self._walking, lambda i: {
+            self._step_cache["persons"] = self._read(self._walking, self._walking.discard, lambda i: {
                 tc.VAR_POSITION: p.getPosition(i), tc.VAR_ANGLE: p.getAngle(i), tc.VAR_SPEED: p.getSpeed(i),
                 tc.VAR_ROAD_ID: p.getRoadID(i)})
         return self._step_cache["persons"]
@@ -376,13 +375,13 @@ class World:
         """The other vehicles: {id: {variable: value}} as a subscription would give it, read once per step."""
         if "vehicles" not in self._step_cache:
             v, tc = self.sumo.vehicle, self.sumo.constants
-            self._step_cache["vehicles"] = self._read(self._dims, lambda i: {
+            self._step_cache["vehicles"] = self._read(self._dims, lambda i: self._dims.pop(i, None), lambda i: {
                 tc.VAR_POSITION: v.getPosition(i), tc.VAR_ANGLE: v.getAngle(i), tc.VAR_SPEED: v.getSpeed(i),
                 tc.VAR_STOPSTATE: v.getStopState(i), tc.VAR_ACCELERATION: v.getAcceleration(i)})
         return self._step_cache["vehicles"]
 
-    def _read(self, ids, variables) -> dict:
-        """`variables(id)` of each of `ids`; one SUMO no longer knows is dropped (from `ids` too)."""
+    def _read(self, ids, forget, variables) -> dict:
+        """`variables(id)` of each of `ids`; one SUMO no longer knows is dropped (`forget(id)`)."""
         out, gone = {}, []
         for i in ids:
             try:
@@ -390,8 +389,7 @@ class World:
             except self.sumo.TraCIException:
                 gone.append(i)
         for i in gone:
-            self._walking.discard(i)
-            self._dims.pop(i, None)
+            forget(i)
         return out
 
     def _near_results(self) -> tuple[dict, dict]:
@@ -427,7 +425,7 @@ class World:
     def _state(self, vid: str, r: dict) -> VehicleState | None:
         tc = self.sumo.constants
         dims = self._dims.get(vid)
-        if dims is None or tc.VAR_POSITION not in r:
+        if dims is None:
             return None
         cls, length, width, height = dims
         fx, fy = r[tc.VAR_POSITION]
@@ -479,7 +477,7 @@ class World:
             results = self._near_results()[1]
             near = [self._person(pid, results[pid]) for pid in sorted(
                 pid for pid, r in results.items()
-                if pos in r and abs(r[pos][0] - cx) < reach and abs(r[pos][1] - cy) < reach)]
+                if abs(r[pos][0] - cx) < reach and abs(r[pos][1] - cy) < reach)]
         if not near:
             return []
         mine = geo.box_corners(c[0], c[1], self.ego.yaw_rad, p.length_m + 2 * margin_m, p.width_m + 2 * margin_m)
@@ -497,7 +495,7 @@ class World:
         # prefilter on SUMO's front-bumper positions: nothing over 15 m + a bus length away can touch us
         results = self._near_results()[0]
         near = [vid for vid, r in results.items()
-                if pos in r and abs(r[pos][0] - cx) < 30.0 and abs(r[pos][1] - cy) < 30.0]
+                if abs(r[pos][0] - cx) < 30.0 and abs(r[pos][1] - cy) < 30.0]
         if not near:
             return []
         mine = self.ego_corners()

@@ -343,13 +343,11 @@ def test_the_road_users_read_each_step_are_what_subscribing_to_everyone_gives(to
         return {k for k, r in results.items() if pos in r and np.hypot(r[pos][0] - c[0], r[pos][1] - c[1]) < 30.0}
 
     def subscribe(w, vehicles, people):  # the test's own subscriptions: what reading everyone gave before
-        tc = w.sumo.constants
         for vid in vehicles:
             if vid != "ego":
-                w.sumo.vehicle.subscribe(vid, [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE,
-                                               tc.VAR_ACCELERATION])
+                w.sumo.vehicle.subscribe(vid, w._vars)
         for pid in people:
-            w.sumo.person.subscribe(pid, [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID])
+            w.sumo.person.subscribe(pid, w._person_vars)
 
     def check(w, _renderer, _goal):
         subscribe(w, w.sumo.simulation.getDepartedIDList(), w.sumo.simulation.getDepartedPersonIDList())
