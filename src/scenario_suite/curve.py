@@ -73,7 +73,7 @@ def run_curve(out: str | Path, req: CurveRequest, progress: bool = True) -> dict
     for n in req.points:
         rc = point_recipe(base, n)
         if n in done and done[n].get("recipe_towns") == list(rc.towns):
-            points.append(done[n])
+            points.append(_with_kinds(done[n], out / f"gen{n}"))
             continue
         card = make_model(out / f"gen{n}", rc, progress=progress, run_dev=False)
         row = {"generated_towns": n, "recipe_towns": list(rc.towns), "dataset_hash": card["dataset_hash"],
@@ -94,10 +94,29 @@ def run_curve(out: str | Path, req: CurveRequest, progress: bool = True) -> dict
 def _held_out(suite, checkpoint: Path, out: Path, workers: int, progress: bool) -> dict:
     from scenario_suite.model_recipe import learned_closed_loop
 
-    s = learned_closed_loop(suite, checkpoint, out, workers, progress)
+    return _suite_row(learned_closed_loop(suite, checkpoint, out, workers, progress))
+
+
+def _suite_row(s: dict) -> dict:
+    """A suite's summary as the curve keeps it: the totals and the success per command kind."""
     return {"episodes": s["episodes"], "success_rate": s["success_rate"], "collisions": s["collisions"],
             "collisions_pedestrian": s["infractions"].get("collisions_pedestrian", 0),
-            "driving_score": s.get("driving_score")}
+            "driving_score": s.get("driving_score"), "by_kind": s["by_kind"]}
+
+
+def _with_kinds(point: dict, folder: Path) -> dict:
+    """A kept point whose suite rows predate the per-kind figures, re-summarised from the results
+    its run left in `folder` (nothing is driven again); rows without results stay as they are."""
+    from scenario_suite.batch import ResultsLog
+    from scenario_suite.suite import summarise
+
+    rows = {}
+    for name, row in point["suites"].items():
+        f = folder / name / "results.jsonl"
+        if "by_kind" not in row and f.is_file():
+            row = _suite_row(summarise(list(ResultsLog(f).results.values())))
+        rows[name] = row
+    return {**point, "suites": rows}
 
 
 def curve_markdown(curve: dict) -> str:
@@ -113,7 +132,24 @@ def curve_markdown(curve: dict) -> str:
         sr = p["offline_sr_3m"]
         rows.append(f"| {p['generated_towns']} | {len(p['recipe_towns'])} | {'' if sr is None else f'{sr:.3f}'} | "
                     + " | ".join(cells) + " |")
-    return f"# Generalisation curve ({curve['recipe']} recipe, same frame budget at every point)\n\n" + "\n".join(rows) + "\n"
+    text = f"# Generalisation curve ({curve['recipe']} recipe, same frame budget at every point)\n\n" + "\n".join(rows) + "\n"
+    for k in names:
+        text += _kinds_markdown(k, curve["points"])
+    return text
+
+
+def _kinds_markdown(name: str, points: list[dict]) -> str:
+    """Success per command kind on suite `name`, one column per point (what the totals average over)."""
+    rows = {p["generated_towns"]: p["suites"].get(name, {}).get("by_kind") for p in points}
+    kinds = sorted({k for r in rows.values() if r for k in r})
+    if not kinds:
+        return ""
+    lines = [f"\n## {name}: success per command kind\n", "| kind | " + " | ".join(f"+{n}" for n in rows) + " |",
+             "| " + " | ".join(["---"] * (1 + len(rows))) + " |"]
+    for k in kinds:
+        cells = [f"{r[k]['success']}/{r[k]['episodes']}" if r and k in r else "" for r in rows.values()]
+        lines.append(f"| {k} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def plot_curve(curve: dict, path: Path) -> None:

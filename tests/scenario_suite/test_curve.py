@@ -61,8 +61,15 @@ def test_each_point_is_measured_held_out_and_kept_on_resume(tmp_path, monkeypatc
     for p in curve["points"]:
         r = p["suites"]["tiny_test"]
         assert r["episodes"] == 1 and 0.0 <= r["success_rate"] <= 1.0
+        assert r["by_kind"] == {"keep_lane": {"success": int(r["success_rate"]), "episodes": 1}}
     out = tmp_path / "curve"
     assert json.loads((out / "curve.json").read_text()) == curve
     assert "tiny_test" in (out / "curve.md").read_text() and (out / "curve.png").stat().st_size > 1000
+    assert "tiny_test: success per command kind" in (out / "curve.md").read_text()
     again = run_curve(out, req, progress=False)  # resumed: both points kept, nothing trained again
     assert again == curve and len(made) == 2
+    old = json.loads((out / "curve.json").read_text())  # a curve written before the per-kind figures
+    for p in old["points"]:
+        del p["suites"]["tiny_test"]["by_kind"]
+    (out / "curve.json").write_text(json.dumps(old))
+    assert run_curve(out, req, progress=False) == curve and len(made) == 2  # re-read from the results
