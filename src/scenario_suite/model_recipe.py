@@ -68,14 +68,12 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     `run_dev=False` leaves out the dev closed loop (the generalisation curve measures on test suites)."""
     from lego_drive.evaluate import evaluate
     from lego_drive.train import preset, train
-    from scenario_suite.dataset.make import make_dataset
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     timings = {}
-    manifest = make_dataset(out / "data", DatasetRequest(train=rc.train, val=rc.val, seed=rc.data_seed,
-                                                        towns=rc.towns), workers=rc.workers, progress=progress)
+    manifest = make_recipe_dataset(rc, out / "data", progress)
     timings["dataset_s"] = round(time.perf_counter() - t0, 1)
     overrides = {k: v for k, v in (("goal_epochs", rc.goal_epochs), ("planner_epochs", rc.planner_epochs)) if v}
     cfg = preset(rc.preset, **overrides)
@@ -97,6 +95,14 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     (out / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True))
     (out / "MODEL_CARD.md").write_text(card_markdown(card))
     return card
+
+
+def make_recipe_dataset(rc: Recipe, folder: Path, progress: bool = True) -> dict:
+    """The recipe's dataset into `folder` (resumed if begun); its manifest."""
+    from scenario_suite.dataset.make import make_dataset
+
+    return make_dataset(folder, DatasetRequest(train=rc.train, val=rc.val, seed=rc.data_seed, towns=rc.towns),
+                        workers=rc.workers, progress=progress)
 
 
 _NO_DEV = {"suite": "none", "episodes": 0, "success_rate": None, "collisions": None, "driving_score": None}

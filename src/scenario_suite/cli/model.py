@@ -1,4 +1,5 @@
-"""`lego-drive model make`: the shipped model's whole recipe from today's code, with its model card."""
+"""`lego-drive model make|curve|seeds`: the shipped model's whole recipe from today's code with its model
+card, the generalisation curve, and the methods compared over seeds."""
 from __future__ import annotations
 
 import json
@@ -6,14 +7,19 @@ import json
 
 def register(sub) -> None:
     m = sub.add_parser("model", help="make the shipped model from today's code (dataset, training, evaluation, card)")
-    m.add_argument("action", choices=["make", "curve"],
+    m.add_argument("action", choices=["make", "curve", "seeds"],
                    help="make: the recipe's model and card; curve: its held-out success against how many "
-                        "generated towns it trains on")
+                        "generated towns it trains on; seeds: cascade, Decoupled and E2E each from several "
+                        "seeds, offline, mean ± spread")
     m.add_argument("--recipe", default="shipped", help="shipped (about an hour on 2 cores) or tiny (a toy run)")
-    m.add_argument("--out", help="output folder (default runs/model/<recipe> or runs/curve/<recipe>)")
+    m.add_argument("--out", help="output folder (default runs/model/<recipe>, runs/curve/<recipe> or "
+                                 "runs/seeds/<recipe>)")
     m.add_argument("--points", default="0,20,50,200", help="curve: generated towns beside the six, per point")
     m.add_argument("--suites", default="test,generated_test", help="curve: the held-out suites it is measured on")
     m.add_argument("--workers", type=int, default=2, help="curve: closed-loop episode processes")
+    m.add_argument("--seeds", default="0,1,2", help="seeds: the training seeds of every method")
+    m.add_argument("--methods", default="cascade,decoupled,e2e", help="seeds: the methods compared")
+    m.add_argument("--data", help="seeds: train on this dataset instead of making the recipe's")
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(fn=run)
 
@@ -21,6 +27,8 @@ def register(sub) -> None:
 def run(args) -> int:
     if args.action == "curve":
         return _curve(args)
+    if args.action == "seeds":
+        return _seeds(args)
     from scenario_suite.model_recipe import make_model, recipe
 
     rc = recipe(args.recipe)
@@ -36,12 +44,9 @@ def run(args) -> int:
 def _curve(args) -> int:
     from scenario_suite.curve import CurveError, CurveRequest, check, run_curve
 
-    try:
-        points = tuple(int(p) for p in args.points.split(",") if p.strip())
-    except ValueError:
-        raise CurveError(f"--points takes counts of generated towns, e.g. 0,20,50, not {args.points!r}") from None
-    req = CurveRequest(points=points, recipe=args.recipe, workers=args.workers,
-                       suites=tuple(s.strip() for s in args.suites.split(",") if s.strip()))
+    points = _ints(args.points, CurveError("--points takes counts of generated towns, e.g. 0,20,50, "
+                                           f"not {args.points!r}"))
+    req = CurveRequest(points=points, recipe=args.recipe, workers=args.workers, suites=_names(args.suites))
     check(req)  # before any folder is made
     out = args.out or f"runs/curve/{args.recipe}"
     curve = run_curve(out, req, progress=not args.quiet)
@@ -49,3 +54,30 @@ def _curve(args) -> int:
                       for p in curve["points"]}))
     print(f"wrote {out}/curve.json, curve.md, curve.png")
     return 0
+
+
+def _seeds(args) -> int:
+    from scenario_suite.method_seeds import SeedsError, SeedsRequest, check, run_seeds
+
+    seeds = _ints(args.seeds, SeedsError(f"--seeds takes training seeds, e.g. 0,1,2, not {args.seeds!r}"))
+    req = SeedsRequest(seeds=seeds, recipe=args.recipe, data=args.data, methods=_names(args.methods))
+    check(req)  # before any folder is made
+    out = args.out or f"runs/seeds/{args.recipe}"
+    result = run_seeds(out, req, progress=not args.quiet)
+    overall = {m: t["all"] for m, t in result["stats"].items()}
+    print(json.dumps({m: {k: f"{a[k]['mean']:.3f} ± {a[k]['sd']:.3f}" for k in ("sr_3m", "min_fde_m", "mask_iou")}
+                      for m, a in overall.items()}))
+    print(f"wrote {out}/seeds.json, seeds.md, seeds.png")
+    return 0
+
+
+def _ints(text: str, error: ValueError) -> tuple[int, ...]:
+    """A comma-separated list of integers, or `error` raised."""
+    try:
+        return tuple(int(p) for p in text.split(",") if p.strip())
+    except ValueError:
+        raise error from None
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(s.strip() for s in text.split(",") if s.strip())

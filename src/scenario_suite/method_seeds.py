@@ -1,0 +1,175 @@
+"""The paper's method comparison with error bars: cascade, Decoupled and E2E, each trained from
+several seeds on the same data with the same preset and epochs, evaluated offline on val, and
+reported per command type as mean ± spread.
+
+Only the training seed changes (weights' initialisation, batch order); the dataset is the recipe's
+(or one given) and is the same for every model, so a spread is what the seed alone moves. A
+difference between two methods is said to exceed the spread when their ranges over the seeds do
+not overlap: every seed of one beats every seed of the other. `lego-drive model seeds` writes
+`seeds.json`, `seeds.md` and `seeds.png`; a killed run started again resumes (training from each
+`last.pt`, a seed whose evaluation is written is kept).
+"""
+from __future__ import annotations
+
+import json
+import statistics
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+METHODS = ("cascade", "decoupled", "e2e")
+TYPES = ("I", "II", "III", "all")
+# the figures compared: the paper's table columns and the goal network's own; True where higher is better
+METRICS = {"sr_3m": True, "sr_2m": True, "min_fde_m": False, "min_fde_gt_m": False, "smoothness": False,
+           "mask_iou": True, "goal_px_err": False}
+
+
+class SeedsError(ValueError):
+    """A request the comparison cannot run (checked before anything is written)."""
+
+
+@dataclass(frozen=True)
+class SeedsRequest:
+    seeds: tuple[int, ...] = (0, 1, 2)
+    methods: tuple[str, ...] = METHODS
+    recipe: str = "shipped"  # its dataset, preset and epochs
+    data: str | None = None  # an existing dataset to train on instead of making the recipe's
+
+
+def check(req: SeedsRequest):
+    """The recipe; SeedsError for too few or repeated seeds, an unknown method or recipe, or a data folder
+    without a dataset."""
+    from scenario_suite.model_recipe import RecipeError, recipe
+
+    if len(req.seeds) < 2 or len(set(req.seeds)) != len(req.seeds) or any(
+            not isinstance(s, int) or s < 0 for s in req.seeds):
+        raise SeedsError(f"a spread needs two or more distinct seeds (0 or more), not {list(req.seeds)}")
+    bad = [m for m in req.methods if m not in METHODS]
+    if bad or not req.methods:
+        raise SeedsError(f"unknown method(s) {bad or list(req.methods)}; methods: {', '.join(METHODS)}")
+    if req.data is not None and not (Path(req.data) / "manifest.json").is_file():
+        raise SeedsError(f"{req.data} holds no dataset (no manifest.json): make one with `lego-drive dataset make`")
+    try:
+        return recipe(req.recipe)
+    except RecipeError as e:
+        raise SeedsError(str(e)) from None
+
+
+def run_seeds(out: str | Path, req: SeedsRequest, progress: bool = True) -> dict:
+    """Every seed's models into `out`/seed<S>/, their offline figures, and the comparison (also written)."""
+    from lego_drive.data.records import read_manifest
+    from lego_drive.evaluate import evaluate
+    from lego_drive.train import preset, train_all
+    from scenario_suite.model_recipe import make_recipe_dataset
+
+    rc = check(req)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = Path(req.data) if req.data else out / "data"
+    if req.data is None:
+        make_recipe_dataset(rc, data, progress)
+    base = preset(rc.preset, **{k: v for k, v in (("goal_epochs", rc.goal_epochs),
+                                                  ("planner_epochs", rc.planner_epochs)) if v})
+    runs = {}
+    for seed in req.seeds:
+        folder = out / f"seed{seed}"
+        done = folder / "eval" / "metrics.json"
+        if not done.is_file():
+            modes = tuple(m for m in METHODS if m in req.methods)
+            trained = train_all(data, folder, replace(base, seed=seed), progress=progress, modes=modes)
+            evaluate(data, {m: folder / m / "checkpoint.pt" for m in modes}, folder / "eval", split="val")
+            (folder / "train_seconds.json").write_text(json.dumps(
+                {m: trained[m]["total_train_seconds"] for m in modes}))
+        runs[seed] = json.loads(done.read_text())
+    table = compare({s: {m: r[m] for m in req.methods} for s, r in runs.items()})
+    result = {"recipe": rc.name, "dataset_hash": read_manifest(data)["content_hash"], "seeds": list(req.seeds),
+              "methods": list(req.methods), "preset": base.preset, **table}
+    (out / "seeds.json").write_text(json.dumps(result, indent=2, sort_keys=True))
+    (out / "seeds.md").write_text(seeds_markdown(result))
+    plot_seeds(result, out / "seeds.png")
+    return result
+
+
+def compare(runs: dict[int, dict[str, dict]]) -> dict:
+    """{"stats": {method: {type: {metric: {mean, sd, min, max, values}}}}, "differences": [...]} from
+    {seed: {method: {type: {metric: value}}}}; a difference is each pair of methods on each type and
+    metric, `exceeds_spread` when their ranges over the seeds do not overlap."""
+    seeds = sorted(runs)
+    methods = list(runs[seeds[0]])
+    stats: dict = {}
+    for m in methods:
+        for t in TYPES:
+            for k in METRICS:
+                vals = [runs[s][m].get(t, {}).get(k) for s in seeds]
+                if any(not isinstance(v, (int, float)) for v in vals):
+                    continue
+                stats.setdefault(m, {}).setdefault(t, {})[k] = {
+                    "mean": round(statistics.fmean(vals), 4), "sd": round(statistics.stdev(vals), 4),
+                    "min": round(min(vals), 4), "max": round(max(vals), 4), "values": [round(v, 4) for v in vals]}
+    diffs = []
+    for i, a in enumerate(methods):
+        for b in methods[i + 1:]:
+            for t in TYPES:
+                for k, higher in METRICS.items():
+                    sa, sb = stats.get(a, {}).get(t, {}).get(k), stats.get(b, {}).get(t, {}).get(k)
+                    if sa is None or sb is None:
+                        continue
+                    apart = sa["min"] > sb["max"] or sb["min"] > sa["max"]
+                    better = None
+                    if apart:
+                        better = a if (sa["mean"] > sb["mean"]) == higher else b
+                    diffs.append({"a": a, "b": b, "type": t, "metric": k, "delta": round(sa["mean"] - sb["mean"], 4),
+                                  "exceeds_spread": apart, "better": better})
+    return {"stats": stats, "differences": diffs}
+
+
+def seeds_markdown(result: dict) -> str:
+    stats, n = result["stats"], len(result["seeds"])
+    lines = [f"# Cascade, Decoupled and E2E over {n} seeds ({result['recipe']} recipe, {result['preset']})", "",
+             f"Dataset `{result['dataset_hash']}` for every model; seeds {', '.join(map(str, result['seeds']))}; "
+             "mean ± sample standard deviation over the seeds (seeds.png: bars from the lowest to the highest).", ""]
+    for t in TYPES:
+        lines += [f"## Type {t}" if t != "all" else "## All types", "",
+                  "| method | " + " | ".join(METRICS) + " |", "| " + " | ".join(["---"] * (1 + len(METRICS))) + " |"]
+        for m in result["methods"]:
+            cells = []
+            for k in METRICS:
+                s = stats.get(m, {}).get(t, {}).get(k)
+                cells.append("" if s is None else f"{s['mean']:.3f} ± {s['sd']:.3f}")
+            lines.append(f"| {m} | " + " | ".join(cells) + " |")
+        lines.append("")
+    apart = [d for d in result["differences"] if d["exceeds_spread"]]
+    lines += ["## Differences that exceed the spread (the seeds' ranges do not overlap)", ""]
+    lines += [f"- type {d['type']}, {d['metric']}: {d['better']} better ({d['a']} − {d['b']} = {d['delta']:+.4f})"
+              for d in apart] or ["- none: every difference between the methods is within what the seed moves"]
+    return "\n".join(lines) + "\n"
+
+
+def plot_seeds(result: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shown = ("sr_3m", "min_fde_m", "mask_iou")
+    fig, axes = plt.subplots(1, len(shown), figsize=(3.4 * len(shown), 3.2), dpi=120)
+    width = 0.8 / len(result["methods"])
+    for ax, k in zip(axes, shown):
+        for j, m in enumerate(result["methods"]):
+            xs, ys, lo, hi = [], [], [], []
+            for i, t in enumerate(TYPES):
+                s = result["stats"].get(m, {}).get(t, {}).get(k)
+                if s is None:
+                    continue
+                xs.append(i + (j - (len(result["methods"]) - 1) / 2) * width)
+                ys.append(s["mean"])
+                lo.append(s["mean"] - s["min"])
+                hi.append(s["max"] - s["mean"])
+            ax.bar(xs, ys, width, yerr=[lo, hi], capsize=2, label=m)
+        ax.set_xticks(range(len(TYPES)), TYPES)
+        ax.set_title(k + (" (higher is better)" if METRICS[k] else " (lower is better)"), fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{len(result['seeds'])} seeds each: mean, bars from min to max", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
