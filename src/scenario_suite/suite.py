@@ -232,10 +232,11 @@ def check_suite(suite: Suite, path: Path | str = "suite") -> Suite:
 
     if suite.transport not in TRANSPORTS:
         raise SuiteError(f"{path}: transport = {suite.transport!r}: expected {' or '.join(TRANSPORTS)}")
-    from lego_drive.agents import AgentLoadError, resolve_factory
+    from lego_drive.agents import AgentLoadError, check_options, resolve_factory
 
     try:
         resolve_factory(suite.agent)
+        check_options(suite.agent, suite.agent_options)
     except AgentLoadError as e:
         raise SuiteError(f"{path}: agent = {suite.agent!r}: {e}") from None
     from cosim.episode import ConfigError
@@ -290,6 +291,9 @@ def with_overrides(suite: Suite, where: str, seeds: str = "", agent: str = "", a
         suite = replace(suite, agent=agent)
     if agent_options:
         suite = replace(suite, agent_options={**suite.agent_options, **agent_options})
+    from lego_drive.agents import check_options
+
+    check_options(suite.agent, suite.agent_options)  # a misspelt threshold, a missing checkpoint: AgentLoadError
     if track:
         suite = replace(suite, track=track)
     from scenario_suite.splits import check_split

@@ -283,3 +283,33 @@ def test_step_progress_finishes_a_stop_only_after_standing_by_its_goal():
     assert prog.done(obs, np.array([0.5, 0.0]), "pass", "turn_right", cfg)
     prog.next(ego)
     assert prog.finished
+
+
+def test_thresholds_are_changed_by_name_and_a_misspelt_or_mistyped_one_is_refused(minilm, tmp_path):
+    from lego_drive.agents import AgentLoadError, check_options
+    from scenario_suite.suite import SuiteError, load_suite, with_overrides
+
+    a = LeGoDriveAgent(text_encoder=minilm, confirm_radius_m=4, confirm_predictions=2)
+    assert a.cfg.confirm_radius_m == 4.0 and isinstance(a.cfg.confirm_radius_m, float)
+    assert a.cfg.confirm_predictions == 2 and a.cfg.fade == LearnedAgentConfig().fade
+    for bad, msg in (({"confirm_radus_m": 4}, "unknown learned-agent option"),
+                     ({"confirm_radius_m": True}, "expected a float"), ({"confirm_predictions": 2.5}, "expected an int"),
+                     ({"confirm_radius_m": float("nan")}, "expected a float")):
+        with pytest.raises(AgentError, match=msg):
+            LeGoDriveAgent(text_encoder=minilm, **bad)
+        with pytest.raises(AgentLoadError, match=msg):
+            check_options("lego-drive", bad)
+    check_options("lego-drive", {"checkpoint": str(a.checkpoint_path), "threads": 1})
+    with pytest.raises(AgentLoadError, match="is not a file"):
+        check_options("lego-drive", {"checkpoint": str(tmp_path / "missing.pt")})
+    check_options("examples.lane_keeper:make", {"anything": 1})  # another agent's options are its own
+    dev = load_suite("dev")
+    assert with_overrides(dev, "cli", agent="lego-drive", agent_options={"confirm_radius_m": 4.0}).agent_options == {
+        "confirm_radius_m": 4.0}
+    with pytest.raises(AgentLoadError, match="unknown learned-agent option"):
+        with_overrides(dev, "cli", agent="lego-drive", agent_options={"confirm_radus_m": 4.0})
+    suite = tmp_path / "s.toml"
+    suite.write_text('name = "s"\nsplit = "dev"\nagent = "lego-drive"\ntowns = ["grid"]\ncommands = ["Keep the lane"]\n'
+                     'traffic = ["light"]\nweather = ["day"]\nseeds = [0]\n[agent_options]\nfade = "high"\n')
+    with pytest.raises(SuiteError, match="fade = 'high': expected a float"):
+        load_suite(str(suite))

@@ -82,6 +82,28 @@ def resolve_factory(name: str) -> Callable:
                          f"package.module:factory")
 
 
+def check_options(name: str, options: dict) -> None:
+    """What can be told of a built-in learned agent's options without building it (a suite checks this
+    before it writes anything): its thresholds' names and types, and that a named checkpoint exists.
+    AgentLoadError says what is wrong; other agents' options are their factories' to judge."""
+    if name not in LEARNED_AGENTS:
+        return
+    from pathlib import Path
+
+    from lego_drive.agents.learned_config import DEFAULT_CONFIG, with_thresholds
+
+    opts = dict(options)
+    checkpoint = opts.pop("checkpoint", None)
+    for key in ("keep_predictions", "threads"):
+        opts.pop(key, None)
+    if checkpoint is not None and not Path(str(checkpoint)).is_file():
+        raise AgentLoadError(f"agent {name!r}: checkpoint {checkpoint} is not a file")
+    try:
+        with_thresholds(DEFAULT_CONFIG, opts)
+    except ValueError as e:
+        raise AgentLoadError(f"agent {name!r}: {e}") from None
+
+
 def make_agent(name: str, **options) -> Callable:
     factory = resolve_factory(name)
     if name in AGENTS:  # the built-ins raise their own clear errors (a bad checkpoint: AgentError)

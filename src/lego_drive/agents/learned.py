@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 import torch
 
-from lego_drive.agents.learned_config import DEFAULT_CONFIG, LearnedAgentConfig
+from lego_drive.agents.learned_config import DEFAULT_CONFIG, LearnedAgentConfig, with_thresholds
 from lego_drive.agents.learned_goal import (GoalEstimator, GoalTrack, _pose, behind_named_vehicle, plausible,
                                             snap_to_lane, space_behind)
 from lego_drive.agents.learned_progress import TURN_OF_KIND, StepProgress
@@ -144,10 +144,16 @@ class LeGoDriveAgent:
     reads_goal_hint = False
 
     def __init__(self, checkpoint: str | None = None, config: LearnedAgentConfig | None = None,
-                 keep_predictions: bool = False, text_encoder=None, understand=None, threads: int | None = 1):
+                 keep_predictions: bool = False, text_encoder=None, understand=None, threads: int | None = 1,
+                 **thresholds):
+        """`thresholds`: fields of `LearnedAgentConfig` to change (`--agent-option confirm_radius_m=4`)."""
         from lego_drive.language import CommandUnderstanding
         from lego_drive.text import MiniLMEncoder, TextEncoderError
 
+        try:  # before anything is loaded: a misspelt threshold is the user's error, said at once
+            cfg = with_thresholds(config or LearnedAgentConfig(), thresholds)
+        except ValueError as e:
+            raise AgentError(str(e)) from None
         if threads:  # beside a simulator torch gets one core
             torch.set_num_threads(threads)
         self.model, self.checkpoint, self.checkpoint_path = load_agent_checkpoint(checkpoint)
@@ -157,7 +163,7 @@ class LeGoDriveAgent:
         except TextEncoderError as e:
             raise AgentError(str(e)) from None
         self.understand = understand or CommandUnderstanding(self.encoder)
-        self.cfg = config or LearnedAgentConfig()
+        self.cfg = cfg
         self.net_cfg = self.model.goal_net.cfg
         self.planner = PlannerAgent(planner=self.model.planner)
         self.keep_predictions = keep_predictions

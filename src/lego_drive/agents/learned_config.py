@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 from lego_protocol.messages import PLAN_HORIZON_S
 
@@ -81,3 +81,20 @@ class LearnedAgentConfig:
 
 
 DEFAULT_CONFIG = LearnedAgentConfig()
+
+
+def with_thresholds(base: LearnedAgentConfig, overrides: dict) -> LearnedAgentConfig:
+    """`base` with the named thresholds changed (what a re-tune on dev tries: `--agent-option
+    confirm_radius_m=4`); ValueError naming an unknown threshold or a value of the wrong type."""
+    known = {f.name: f.type for f in fields(LearnedAgentConfig)}
+    unknown = sorted(set(overrides) - set(known))
+    if unknown:
+        raise ValueError(f"unknown learned-agent option(s) {', '.join(unknown)}; thresholds: {', '.join(known)}")
+    for name, value in overrides.items():
+        kind = known[name]
+        ok = isinstance(value, bool) if kind == "bool" else (
+            isinstance(value, int) and not isinstance(value, bool) if kind == "int" else
+            isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value))
+        if not ok:
+            raise ValueError(f"learned-agent option {name} = {value!r}: expected {'an' if kind == 'int' else 'a'} {kind}")
+    return replace(base, **{k: float(v) if known[k] == "float" else v for k, v in overrides.items()})
