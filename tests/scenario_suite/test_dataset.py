@@ -83,7 +83,7 @@ def test_dataset_loads_at_two_resolutions(small):
 # The small dataset's content hash (64 / 16 frames, seed 3), pinned: a change to what the generator
 # draws (the towns, the world, the oracle that drives it, the renderer, the labels) shows up here.
 # When such a change is meant, re-pin it on purpose and say why in the commit.
-PINNED_SMALL_HASH = "e556f8dc7daf7739ad7507ae88b45e56cdebbb988ce945f6a2d598032340f700"
+PINNED_SMALL_HASH = "976d4086b57080528086dc74863affdc9f7b7607b9ff63a1ca49f63d8d199264"
 
 
 @pytest.mark.training

@@ -32,14 +32,18 @@ DRIVE_COMMANDS = ("Keep the lane", "Switch to the left lane", "Switch to the rig
                   "Go straight at the intersection", "Stop at the bus stop", "Park in the parking area",
                   "Park behind the bike in front", "Park behind the car in front", "Park behind the bus in front",
                   "Stop at the cafe", "Stop at the gas station", "Stop at the food stall",
-                  "Slow down at the cafe", "Slow down at the food stall", "Slow down at the gas station")
+                  "Slow down at the cafe", "Slow down at the food stall", "Slow down at the gas station",
+                  "Stop before the crosswalk")
 # How often each drive command is drawn. Lane goals are in view on almost every frame of any drive;
 # a bus stop, a parking area or a bike to park behind only on the drives that go to one, and the
 # closed loop must stop at them from 60 m down to a few metres: those drives are drawn 3x as often.
-DRIVE_WEIGHTS = (1, 1, 1, 2, 2, 1, 3, 3, 3, 2, 2, 3, 2, 2, 1, 1, 1)
+# The crosswalk's (the five towns with sidewalks) too: without them 134 of 7240 first steps stopped at one.
+DRIVE_WEIGHTS = (1, 1, 1, 2, 2, 1, 3, 3, 3, 2, 2, 3, 2, 2, 1, 1, 1, 3)
 LANE_STEPS = [("keep_lane", "", ""), ("lane_left", "", ""), ("lane_right", "", ""), ("turn_left", "", ""),
               ("turn_right", "", ""), ("straight", "", "")]
-OBJECT_STEPS = ([("stop_bus_stop", "", ""), ("park_area", "", "")]
+# every object kind the benchmark asks for: a kind no frame shows is one the goal network cannot learn
+# (before the crosswalk was here, the six-town model stopped before 2 of 55 crosswalks of generated_test)
+OBJECT_STEPS = ([("stop_bus_stop", "", ""), ("park_area", "", ""), ("stop_crossing", "", "")]
                 + [("park_behind", v, "") for v in ("bike", "car", "bus")]
                 + [(k, p, s) for k in ("stop_at", "slow_at") for p in ("food_stall", "gas_station", "cafe")
                    for s in ("", "left", "right")])
@@ -69,7 +73,8 @@ class LabelRules:
     # a type I or II kind is drawn with these weights among those groundable on a frame (1 for the
     # rest): the rarest landmarks would otherwise be a few percent of the data. Turns are groundable
     # on few frames (a junction within reach, its road in view): 4x took them from 139 to 152 first
-    # steps of about 7000
+    # steps of about 7000. A crosswalk is never groundable beside another landmark (a weight of 3 drew
+    # the same dataset byte for byte): its frames come from the drives that stop at one
     kind_weights: tuple[tuple[str, float], ...] = (("stop_bus_stop", 4.0), ("park_area", 3.0), ("park_behind", 3.0),
                                                    ("stop_at", 2.0), ("turn_left", 4.0), ("turn_right", 4.0),
                                                    ("straight", 2.0))
