@@ -59,6 +59,7 @@ def run_curve(out: str | Path, req: CurveRequest, progress: bool = True) -> dict
 
     suites = check(req)
     out = Path(out)
+    _same_generator(out, req.points)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "curve.json"
     done = {p["generated_towns"]: p for p in json.loads(path.read_text())["points"]} if path.is_file() else {}
@@ -89,6 +90,19 @@ def run_curve(out: str | Path, req: CurveRequest, progress: bool = True) -> dict
     (out / "curve.md").write_text(curve_markdown(curve))
     plot_curve(curve, out / "curve.png")
     return curve
+
+
+def _same_generator(out: Path, points) -> None:
+    """CurveError if a point already begun in `out` drew its data with other dataset code: a curve
+    whose points come from two generators compares them, not the towns (checked before anything runs)."""
+    from scenario_suite.dataset.make import REQUEST_FILE, generator_hash
+
+    today = generator_hash()
+    for n in points:
+        f = out / f"gen{n}" / "data" / REQUEST_FILE
+        if f.is_file() and (old := json.loads(f.read_text()).get("generator")) != today:
+            raise CurveError(f"point {n} in {out} was drawn by other dataset code (generator {old}, today's "
+                             f"{today}): run the curve into another --out")
 
 
 def _held_out(suite, checkpoint: Path, out: Path, workers: int, progress: bool) -> dict:

@@ -73,3 +73,18 @@ def test_each_point_is_measured_held_out_and_kept_on_resume(tmp_path, monkeypatc
         del p["suites"]["tiny_test"]["by_kind"]
     (out / "curve.json").write_text(json.dumps(old))
     assert run_curve(out, req, progress=False) == curve and len(made) == 2  # re-read from the results
+
+
+def test_a_point_drawn_by_other_dataset_code_is_refused_before_anything_runs(tmp_path):
+    from scenario_suite.dataset.make import generator_hash
+
+    out = tmp_path / "curve"
+    (out / "gen20" / "data").mkdir(parents=True)
+    (out / "gen20" / "data" / "request.json").write_text(json.dumps({"generator": "0123456789abcdef"}))
+    with pytest.raises(CurveError, match="point 20 .* other dataset code"):
+        run_curve(out, CurveRequest(points=(0, 20)), progress=False)
+    assert sorted(p.name for p in out.iterdir()) == ["gen20"]  # nothing trained, no curve written
+    (out / "gen20" / "data" / "request.json").write_text(json.dumps({"generator": generator_hash()}))
+    from scenario_suite.curve import _same_generator
+
+    _same_generator(out, (0, 20))  # today's code: the point resumes
