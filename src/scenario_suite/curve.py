@@ -29,13 +29,14 @@ class CurveRequest:
 def check(req: CurveRequest) -> list:
     """The request's suites, loaded; CurveError for bad points, an unknown recipe or a non-test suite."""
     from scenario_suite.model_recipe import RecipeError, recipe
-    from scenario_suite.splits import TEST_GEN_SEED_MIN
+    from scenario_suite.splits import UNSEEN_DEV_GEN_MIN
     from scenario_suite.suite import SuiteError, load_suite
 
     if not req.points or any(not isinstance(n, int) or n < 0 for n in req.points):
         raise CurveError(f"points are counts of generated towns (0 or more), not {list(req.points)}")
-    if max(req.points) > TEST_GEN_SEED_MIN:
-        raise CurveError(f"at most {TEST_GEN_SEED_MIN} generated dev towns exist (gen:0-{TEST_GEN_SEED_MIN - 1})")
+    if max(req.points) > UNSEEN_DEV_GEN_MIN:
+        raise CurveError(f"at most {UNSEEN_DEV_GEN_MIN} generated towns may be trained on (gen:0-"
+                         f"{UNSEEN_DEV_GEN_MIN - 1}; the dev towns from gen:{UNSEEN_DEV_GEN_MIN} on stay unseen)")
     try:
         recipe(req.recipe)
         suites = [load_suite(name) for name in req.suites]

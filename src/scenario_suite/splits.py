@@ -5,7 +5,9 @@
   on: the real nets inside the eclipse-sumo wheel (`TEST_NETS`) and the OSM extract it ships
   (`TEST_OSM`), imported with `towns import-osm`'s rules.
 - Generated towns (`gen:SEED`): seeds from `TEST_GEN_SEED_MIN` on are test towns; below it they
-  are there to train and tune on.
+  are dev towns, and those from `UNSEEN_DEV_GEN_MIN` to it are dev towns no dataset draws: where a
+  choice between training sets (how many generated towns the recipe takes) is made on towns none
+  of them saw, without looking at a test figure.
 
 A suite declares its split; `load_suite` refuses a dev suite that reaches into the test split
 (a test seed or a test net) and a test suite that runs a town at a dev seed. The dataset
@@ -20,6 +22,7 @@ SPLITS = ("dev", "test")
 TEST_SEED_MIN = 10_000
 DEV_SEEDS = range(0, 100)
 TEST_GEN_SEED_MIN = 1000  # generated towns gen:1000 and up are held out for the test split
+UNSEEN_DEV_GEN_MIN = 900  # gen:900 to gen:999: dev towns kept from every dataset (the `generated_unseen` suite)
 # inside the eclipse-sumo wheel, relative to SUMO_HOME
 TEST_NETS = ("tools/game/fkk_in/ingolstadt.net.xml.gz", "tools/game/fokr_bs_demo/fokr_bs.net.xml.gz",
              "tools/game/A10KW/osm.net.xml", "tools/game/DRT/osm.net.xml")
@@ -43,6 +46,14 @@ def is_test_town(name: str) -> bool:
 
     gen = parse_name(name)
     return gen is not None and gen[0] >= TEST_GEN_SEED_MIN
+
+
+def is_unseen_dev_town(name: str) -> bool:
+    """Whether a town name is a generated dev town that no dataset may draw."""
+    from sumo_scenarios.generate import parse_name
+
+    gen = parse_name(name)
+    return gen is not None and UNSEEN_DEV_GEN_MIN <= gen[0] < TEST_GEN_SEED_MIN
 
 
 def check_split(suite, error=ValueError, where: str = "") -> None:

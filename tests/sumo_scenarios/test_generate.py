@@ -94,6 +94,30 @@ def test_a_dataset_refuses_a_generated_test_town():
         DatasetRequest(towns=("grid", f"gen:{TEST_GEN_SEED_MIN}")).validate()
 
 
+def test_the_unseen_dev_towns_are_dev_towns_no_dataset_or_curve_trains_on(tmp_path, capsys):
+    from scenario_suite.cli import main
+    from scenario_suite.curve import CurveError, CurveRequest, check
+    from scenario_suite.dataset.make import DatasetError, DatasetRequest
+    from scenario_suite.splits import TEST_GEN_SEED_MIN, UNSEEN_DEV_GEN_MIN, check_split, is_unseen_dev_town
+    from scenario_suite.suite import load_suite
+
+    assert is_unseen_dev_town(f"gen:{UNSEEN_DEV_GEN_MIN}") and is_unseen_dev_town(f"gen:{TEST_GEN_SEED_MIN - 1}")
+    assert not is_unseen_dev_town(f"gen:{UNSEEN_DEV_GEN_MIN - 1}") and not is_unseen_dev_town(f"gen:{TEST_GEN_SEED_MIN}")
+    assert not is_unseen_dev_town("grid")
+    with pytest.raises(DatasetError, match="a dev town no dataset draws"):
+        DatasetRequest(towns=("grid", f"gen:{UNSEEN_DEV_GEN_MIN + 5}")).validate()
+    DatasetRequest(towns=("grid", f"gen:{UNSEEN_DEV_GEN_MIN - 1}")).validate()
+    out = tmp_path / "ds"
+    assert main(["dataset", "make", "--towns", "gen:895-905", "--out", str(out), "--train", "4", "--val", "2",
+                 "--quiet"]) == 2
+    assert "a dev town no dataset draws" in capsys.readouterr().err and not out.exists()
+    with pytest.raises(CurveError, match="at most 900 generated towns"):
+        check(CurveRequest(points=(0, UNSEEN_DEV_GEN_MIN + 1)))
+    unseen = load_suite("generated_unseen")
+    assert unseen.split == "dev" and all(is_unseen_dev_town(t) for t in unseen.towns) and len(unseen.towns) == 12
+    check_split(unseen)
+
+
 def test_only_offered_keeps_the_commands_each_place_grounds(tmp_path):
     from scenario_suite.suite import load_suite
 

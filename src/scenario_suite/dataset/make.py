@@ -72,7 +72,7 @@ class DatasetRequest:
                 raise DatasetError(f"{self.net} is held out for the test split (scenario_suite.splits): no dataset "
                                    f"draws it")
         else:
-            from scenario_suite.splits import is_test_town
+            from scenario_suite.splits import UNSEEN_DEV_GEN_MIN, is_test_town, is_unseen_dev_town
             from sumo_scenarios.towns import check_town_names
 
             check_town_names(self.towns, DatasetError)
@@ -80,6 +80,10 @@ class DatasetRequest:
             if held:
                 raise DatasetError(f"town {held[0]!r} is held out for the test split (scenario_suite.splits): no "
                                    f"dataset draws it")
+            held = [t for t in self.towns if is_unseen_dev_town(t)]
+            if held:
+                raise DatasetError(f"town {held[0]!r} is a dev town no dataset draws (gen:{UNSEEN_DEV_GEN_MIN} on, "
+                                   f"scenario_suite.splits): train on generated towns below it")
         check_names(self.traffic, DENSITIES, "traffic density", DatasetError)
         check_names(self.looks, LOOK_NAMES, "look", DatasetError)
         if not (self.towns and self.traffic and self.looks):
