@@ -73,7 +73,7 @@ def run_seeds(out: str | Path, req: SeedsRequest, progress: bool = True) -> dict
     for seed in req.seeds:
         folder = out / f"seed{seed}"
         done = folder / "eval" / "metrics.json"
-        if not done.is_file():
+        if not done.is_file() or not set(req.methods) <= set(json.loads(done.read_text())):  # a method added later
             modes = tuple(m for m in METHODS if m in req.methods)
             trained = train_all(data, folder, replace(base, seed=seed), progress=progress, modes=modes)
             evaluate(data, {m: folder / m / "checkpoint.pt" for m in modes}, folder / "eval", split="val")

@@ -73,3 +73,9 @@ def test_each_method_is_trained_from_each_seed_on_the_same_data_and_kept_on_resu
     monkeypatch.setattr("lego_drive.train.train_all", no_training)
     assert main(argv) == 0
     assert json.loads((out / "seeds.json").read_text()) == result
+    monkeypatch.undo()
+    more = argv[:argv.index("--methods") + 1] + ["cascade,decoupled,e2e"] + argv[argv.index("--methods") + 2:]
+    assert main(more) == 0  # a method asked for later is trained beside the finished ones
+    wider = json.loads((out / "seeds.json").read_text())
+    assert set(wider["stats"]) == {"cascade", "decoupled", "e2e"}
+    assert wider["stats"]["e2e"] == result["stats"]["e2e"]  # the finished models were not trained again
