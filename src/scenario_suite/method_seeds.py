@@ -58,8 +58,8 @@ def run_seeds(out: str | Path, req: SeedsRequest, progress: bool = True) -> dict
     """Every seed's models into `out`/seed<S>/, their offline figures, and the comparison (also written)."""
     from lego_drive.data.records import read_manifest
     from lego_drive.evaluate import evaluate
-    from lego_drive.train import preset, train_all
-    from scenario_suite.model_recipe import make_recipe_dataset
+    from lego_drive.train import train_all
+    from scenario_suite.model_recipe import make_recipe_dataset, recipe_train_config
 
     rc = check(req)
     out = Path(out)
@@ -67,8 +67,7 @@ def run_seeds(out: str | Path, req: SeedsRequest, progress: bool = True) -> dict
     data = Path(req.data) if req.data else out / "data"
     if req.data is None:
         make_recipe_dataset(rc, data, progress)
-    base = preset(rc.preset, **{k: v for k, v in (("goal_epochs", rc.goal_epochs),
-                                                  ("planner_epochs", rc.planner_epochs)) if v})
+    base = recipe_train_config(rc)
     runs = {}
     for seed in req.seeds:
         folder = out / f"seed{seed}"

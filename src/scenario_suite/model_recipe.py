@@ -67,7 +67,7 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     """Run every step of `rc` into `out`; the model card (also out/model_card.json and MODEL_CARD.md).
     `run_dev=False` leaves out the dev closed loop (the generalisation curve measures on test suites)."""
     from lego_drive.evaluate import evaluate
-    from lego_drive.train import preset, train
+    from lego_drive.train import train
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -75,8 +75,7 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     timings = {}
     manifest = make_recipe_dataset(rc, out / "data", progress)
     timings["dataset_s"] = round(time.perf_counter() - t0, 1)
-    overrides = {k: v for k, v in (("goal_epochs", rc.goal_epochs), ("planner_epochs", rc.planner_epochs)) if v}
-    cfg = preset(rc.preset, **overrides)
+    cfg = recipe_train_config(rc)
     goal = train("goal", out / "data", out / "goal", cfg, progress=progress)
     e2e = train("e2e", out / "data", out / "e2e", cfg, init=str(out / "goal" / "checkpoint.pt"), progress=progress)
     checkpoint = out / "e2e" / "checkpoint.pt"
@@ -95,6 +94,14 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     (out / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True))
     (out / "MODEL_CARD.md").write_text(card_markdown(card))
     return card
+
+
+def recipe_train_config(rc: Recipe):
+    """The recipe's `lego_drive.train.TrainConfig`: its preset with the recipe's epochs where it sets them."""
+    from lego_drive.train import preset
+
+    return preset(rc.preset, **{k: v for k, v in (("goal_epochs", rc.goal_epochs),
+                                                  ("planner_epochs", rc.planner_epochs)) if v})
 
 
 def make_recipe_dataset(rc: Recipe, folder: Path, progress: bool = True) -> dict:

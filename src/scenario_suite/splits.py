@@ -40,20 +40,23 @@ def is_test_net(path: str | Path) -> bool:
     return Path(path).resolve() in _wheel_paths(TEST_NETS + TEST_OSM)
 
 
-def is_test_town(name: str) -> bool:
-    """Whether a town name is a generated town the test split holds out."""
+def _generated_seed(name: str) -> int | None:
     from sumo_scenarios.generate import parse_name
 
     gen = parse_name(name)
-    return gen is not None and gen[0] >= TEST_GEN_SEED_MIN
+    return None if gen is None else gen[0]
+
+
+def is_test_town(name: str) -> bool:
+    """Whether a town name is a generated town the test split holds out."""
+    seed = _generated_seed(name)
+    return seed is not None and seed >= TEST_GEN_SEED_MIN
 
 
 def is_unseen_dev_town(name: str) -> bool:
     """Whether a town name is a generated dev town that no dataset may draw."""
-    from sumo_scenarios.generate import parse_name
-
-    gen = parse_name(name)
-    return gen is not None and UNSEEN_DEV_GEN_MIN <= gen[0] < TEST_GEN_SEED_MIN
+    seed = _generated_seed(name)
+    return seed is not None and UNSEEN_DEV_GEN_MIN <= seed < TEST_GEN_SEED_MIN
 
 
 def check_split(suite, error=ValueError, where: str = "") -> None:

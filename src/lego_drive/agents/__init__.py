@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 import os
 import sys
 from importlib.metadata import entry_points
@@ -92,10 +93,9 @@ def check_options(name: str, options: dict) -> None:
 
     from lego_drive.agents.learned_config import DEFAULT_CONFIG, with_thresholds
 
-    opts = dict(options)
-    checkpoint = opts.pop("checkpoint", None)
-    for key in ("keep_predictions", "threads"):
-        opts.pop(key, None)
+    own = set(inspect.signature(_builtin(name)).parameters) - {"thresholds"}  # the rest are thresholds
+    opts = {k: v for k, v in options.items() if k not in own}
+    checkpoint = options.get("checkpoint")
     if checkpoint is not None and not Path(str(checkpoint)).is_file():
         raise AgentLoadError(f"agent {name!r}: checkpoint {checkpoint} is not a file")
     try:
