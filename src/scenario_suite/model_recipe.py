@@ -28,9 +28,10 @@ class Recipe:
     train: int = 4500  # dataset frames
     val: int = 1000
     data_seed: int = 0
-    # the six towns (the dataset's own default) and 20 generated dev towns: the living street drawn
-    # on streets nobody laid out by hand, the frame budget the six towns had alone
-    towns: tuple[str, ...] = DatasetRequest.towns + tuple(f"gen:{i}" for i in range(20))
+    # the six towns alone (the dataset's own default), chosen on `dev`: at the same frame budget the
+    # six towns drove dev 237/320 and the six + gen:0-19 210/320 (docs/model.md). How many generated
+    # towns to add is chosen on `generated_unseen`, never on the curve's test suites.
+    towns: tuple[str, ...] = DatasetRequest.towns
     preset: str = "cpu-small"  # lego_drive.train.PRESETS
     goal_epochs: int | None = None  # None: the preset's
     planner_epochs: int | None = None

@@ -91,6 +91,22 @@ def test_the_small_dataset_hash_is_pinned(small):
     assert read_manifest(small)["content_hash"] == PINNED_SMALL_HASH, "the dataset generator draws other data now"
 
 
+def test_the_generator_hash_covers_every_module_a_drive_runs():
+    """A resumed dataset is refused when the code that draws it changed; code a drive imports but the
+    hash leaves out would slip through (lego_protocol's geometry, which the oracle steers by, once did)."""
+    code = ("import sys, json, scenario_suite.dataset.drive, scenario_suite.dataset.make;"
+            "print(json.dumps(sorted(getattr(m, '__file__', None) or '' for m in list(sys.modules.values()))))")
+    files = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+    from scenario_suite.dataset import make
+
+    src = make.Path(make.__file__).resolve().parents[2]
+    ours = [str(make.Path(f).resolve().relative_to(src)) for f in files if f and make.Path(f).resolve().is_relative_to(src)]
+    # package markers and the name checks that refuse a request (they draw nothing)
+    uncovered = [f for f in ours if not any(f == p or f.startswith(p + "/") for p in make._GENERATOR_SOURCES)
+                 and not f.endswith("__init__.py") and f != "scenario_suite/names.py"]
+    assert len(ours) > 30 and uncovered == []
+
+
 @pytest.mark.training
 def test_same_seed_same_hash_with_one_worker(small, tmp_path):
     m = make_dataset(tmp_path / "again", DatasetRequest(train=64, val=16, seed=3), workers=1, progress=False)

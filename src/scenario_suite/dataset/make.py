@@ -145,9 +145,11 @@ def run_drive(root: Path, spec: DriveSpec, rules: LabelRules) -> dict:
     return summary
 
 
-_GENERATOR_SOURCES = ("cosim", "sumo_scenarios", "lego_drive/data/grammar.py", "lego_drive/data/records.py",
-                      "lego_drive/data/projection.py", "lego_drive/agents", "lego_drive/frenet.py",
-                      "scenario_suite/dataset")
+# what a drive runs: the world, the towns, the protocol's geometry the oracle steers by, the oracle
+# itself (not the learned agent beside it: re-tuning its thresholds draws the same data)
+_GENERATOR_SOURCES = ("cosim", "sumo_scenarios", "lego_protocol", "lego_drive/data/grammar.py",
+                      "lego_drive/data/records.py", "lego_drive/data/projection.py", "lego_drive/agents/oracle.py",
+                      "lego_drive/frenet.py", "scenario_suite/dataset")
 
 
 def generator_hash() -> str:
