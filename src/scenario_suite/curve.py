@@ -77,7 +77,7 @@ def run_curve(out: str | Path, req: CurveRequest, progress: bool = True) -> dict
         if n in done and done[n].get("recipe_towns") == list(rc.towns):
             points.append(_with_kinds(done[n], out / f"gen{n}"))
             continue
-        card = make_model(out / f"gen{n}", rc, progress=progress, run_dev=False)
+        card = make_model(out / f"gen{n}", rc, progress=progress, run_dev=False, run_test=False)
         row = {"generated_towns": n, "recipe_towns": list(rc.towns), "dataset_hash": card["dataset_hash"],
                "train_seconds": card["train_seconds"], "offline_sr_3m": card["offline"].get("sr_3m"),
                "suites": {}}

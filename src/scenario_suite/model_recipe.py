@@ -1,5 +1,5 @@
 """The shipped model's recipe, run from today's code: dataset, goal module, E2E, offline tables,
-the `dev` closed loop, and a model card beside the checkpoint.
+the `dev` closed loop, the held-out `test` closed loop, and a model card beside the checkpoint.
 
 `lego-drive model make` (`make model`) runs `RECIPES["shipped"]`; `--recipe tiny` runs the same
 steps at toy size (what the test runs). Each step's output is kept under `out/`, so a killed run
@@ -37,13 +37,17 @@ class Recipe:
     planner_epochs: int | None = None
     dev_suite: str = "dev"  # the closed loop it is measured on (never a test suite)
     dev_seeds: tuple[int, ...] = ()  # () = the suite's own
+    # the held-out figure the card reports (never tuned on: the dev loop is where thresholds are chosen)
+    test_suite: str = "test"
+    test_seeds: tuple[int, ...] = ()
+    test_towns: tuple[str, ...] = ()  # () = the suite's towns and nets; else these towns alone
     workers: int = 2
 
 
 RECIPES = {
     "shipped": Recipe("shipped"),
     "tiny": Recipe("tiny", train=24, val=8, towns=("grid",), preset="tiny", goal_epochs=1, planner_epochs=1,
-                   dev_suite="smoke", dev_seeds=(0,)),
+                   dev_suite="smoke", dev_seeds=(0,), test_seeds=(10000,), test_towns=("grid",)),
 }
 
 
@@ -64,9 +68,10 @@ def _commit() -> str:
         return "unknown"
 
 
-def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool = True) -> dict:
+def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool = True,
+               run_test: bool = True) -> dict:
     """Run every step of `rc` into `out`; the model card (also out/model_card.json and MODEL_CARD.md).
-    `run_dev=False` leaves out the dev closed loop (the generalisation curve measures on test suites)."""
+    `run_dev=False`, `run_test=False` leave out the closed loops (the generalisation curve runs its own)."""
     from lego_drive.evaluate import evaluate
     from lego_drive.train import train
 
@@ -86,11 +91,14 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     t2 = time.perf_counter()
     dev = _closed_loop(rc, checkpoint, out / "dev", progress) if run_dev else _NO_DEV
     timings["dev_closed_loop_s"] = round(time.perf_counter() - t2, 1)
+    t3 = time.perf_counter()
+    test = _test_loop(rc, checkpoint, out / "test", progress) if run_test else _NO_TEST
+    timings["test_closed_loop_s"] = round(time.perf_counter() - t3, 1)
     timings["total_s"] = round(time.perf_counter() - t0, 1)
     card = {"recipe": asdict(rc), "code_commit": _commit(), "dataset_hash": manifest["content_hash"],
             "checkpoint": str(checkpoint.relative_to(out)),  # beside the card
             "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
-            "timings": timings, "offline": offline["e2e"]["all"], "dev": dev}
+            "timings": timings, "offline": offline["e2e"]["all"], "dev": dev, "test": test}
     card["against_shipped"] = against_shipped(card)
     (out / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True))
     (out / "MODEL_CARD.md").write_text(card_markdown(card))
@@ -114,6 +122,7 @@ def make_recipe_dataset(rc: Recipe, folder: Path, progress: bool = True) -> dict
 
 
 _NO_DEV = {"suite": "none", "episodes": 0, "success_rate": None, "collisions": None, "driving_score": None}
+_NO_TEST = {**_NO_DEV, "by_kind": {}, "pedestrian_collisions": None}
 
 
 def shipped_card() -> dict | None:
@@ -134,7 +143,9 @@ def against_shipped(card: dict) -> dict | None:
                for k in ("sr_3m", "sr_2m", "min_fde_m", "mask_iou", "goal_px_err")}
     return {"shipped_commit": ref.get("code_commit"), "same_dataset": ref.get("dataset_hash") == card["dataset_hash"],
             "offline_delta": {k: v for k, v in offline.items() if v is not None},
-            "dev_success_delta": _delta(card["dev"].get("success_rate"), ref.get("dev", {}).get("success_rate"))}
+            "dev_success_delta": _delta(card["dev"].get("success_rate"), ref.get("dev", {}).get("success_rate")),
+            "test_success_delta": _delta(card.get("test", {}).get("success_rate"),
+                                         ref.get("test", {}).get("success_rate"))}
 
 
 def _delta(mine, theirs) -> float | None:
@@ -152,23 +163,45 @@ def _closed_loop(rc: Recipe, checkpoint: Path, out: Path, progress: bool) -> dic
         raise RecipeError(f"the recipe's closed loop must be a dev suite, and {rc.dev_suite} is {suite.split}")
     s = learned_closed_loop(replace(suite, seeds=list(rc.dev_seeds) or suite.seeds), checkpoint, out, rc.workers,
                             progress)
-    return {"suite": rc.dev_suite, "episodes": s["episodes"], "success_rate": s["success_rate"],
-            "collisions": s["collisions"], "driving_score": s.get("driving_score")}
+    return _loop_figures(rc.dev_suite, s)
+
+
+def _test_loop(rc: Recipe, checkpoint: Path, out: Path, progress: bool) -> dict:
+    """The held-out figure: reported on the card, never used to choose anything in the recipe."""
+    from scenario_suite.suite import load_suite
+
+    suite = load_suite(rc.test_suite)
+    if suite.split != "test":
+        raise RecipeError(f"the recipe's held-out loop must be a test suite, and {rc.test_suite} is {suite.split}")
+    if rc.test_towns:
+        suite = replace(suite, towns=list(rc.test_towns), nets=[])
+    s = learned_closed_loop(replace(suite, seeds=list(rc.test_seeds) or suite.seeds), checkpoint, out, rc.workers,
+                            progress)
+    return _loop_figures(rc.test_suite, s)
+
+
+def _loop_figures(name: str, s: dict) -> dict:
+    """What the card keeps of a closed loop's summary."""
+    return {"suite": name, "episodes": s["episodes"], "success_rate": s["success_rate"],
+            "collisions": s["collisions"], "driving_score": s.get("driving_score"),
+            "pedestrian_collisions": int(s.get("infractions", {}).get("collisions_pedestrian", 0)),
+            "by_kind": s.get("by_kind", {})}
 
 
 def learned_closed_loop(suite, checkpoint: Path, out: Path, workers: int, progress: bool) -> dict:
     """`suite` driven by the learned agent with `checkpoint` into `out` (resumed if begun): its summary
-    (`scenario_suite.suite.summarise`)."""
+    (`scenario_suite.suite.summarise`), also written with its tables (out/summary.json, out/tables.md)."""
     from scenario_suite.batch import run_suite
-    from scenario_suite.suite import summarise
+    from scenario_suite.suite import finish_run
 
     suite = replace(suite, agent="lego-drive", agent_options={"checkpoint": str(checkpoint)})
-    return summarise(run_suite(suite, out, workers=workers, progress=progress, resume=True, monitor=False,
-                               media=False))
+    results = run_suite(suite, out, workers=workers, progress=progress, resume=True, monitor=False, media=False)
+    return finish_run(suite, out, results)[0]
 
 
 def card_markdown(card: dict) -> str:
     off, dev, rc = card["offline"], card["dev"], card["recipe"]
+    test = card.get("test", _NO_TEST)
     rows = "\n".join(f"| {k} | {v} |" for k, v in sorted(off.items()) if not isinstance(v, (dict, list)))
     return f"""# Model card: {rc['name']}
 
@@ -177,7 +210,8 @@ def card_markdown(card: dict) -> str:
   content hash `{card['dataset_hash']}`
 - training ({rc['preset']}): goal module {card['train_seconds']['goal']} s, E2E {card['train_seconds']['e2e']} s
 - the whole recipe: {card['timings']['total_s']} s (dataset {card['timings']['dataset_s']} s, offline evaluation
-  {card['timings']['offline_eval_s']} s, dev closed loop {card['timings']['dev_closed_loop_s']} s, training the rest)
+  {card['timings']['offline_eval_s']} s, dev closed loop {card['timings']['dev_closed_loop_s']} s, test closed loop
+  {card['timings'].get('test_closed_loop_s', 0.0)} s, training the rest)
 - checkpoint: `{card['checkpoint']}`
 
 ## Offline (val)
@@ -186,23 +220,43 @@ def card_markdown(card: dict) -> str:
 {rows}
 
 ## Closed loop ({dev['suite']}, dev split)
-{_dev_line(dev)}
-{_against_markdown(card.get("against_shipped"))}"""
+{_loop_line(dev)} Tables: `dev/tables.md`.
+
+## Closed loop ({test['suite']}, test split: held out, reported, never tuned on)
+{_loop_line(test)} Tables: `test/tables.md`.
+{_kinds_markdown(dev, test)}{_against_markdown(card.get("against_shipped"))}"""
 
 
-def _dev_line(dev: dict) -> str:
-    if dev["success_rate"] is None:
+def _loop_line(loop: dict) -> str:
+    if loop["success_rate"] is None:
         return "Not run."
-    return (f"{dev['episodes']} episodes: success {dev['success_rate']:.3f}, {dev['collisions']} collisions, driving "
-            f"score {dev['driving_score']}.")
+    people = loop.get("pedestrian_collisions")
+    return (f"{loop['episodes']} episodes: success {loop['success_rate']:.3f}, {loop['collisions']} collisions"
+            f"{'' if people is None else f' ({people} with a person)'}, driving score {loop['driving_score']}.")
+
+
+def _kinds_markdown(dev: dict, test: dict) -> str:
+    kinds = sorted(set(dev.get("by_kind", {})) | set(test.get("by_kind", {})))
+    if not kinds:
+        return ""
+
+    def cell(loop, k):
+        c = loop.get("by_kind", {}).get(k)
+        return f"{c['success']}/{c['episodes']}" if c else "-"
+    rows = "\n".join(f"| {k} | {cell(dev, k)} | {cell(test, k)} |" for k in kinds)
+    return f"""
+| kind | dev | test |
+| --- | --- | --- |
+{rows}
+"""
 
 
 def _against_markdown(a: dict | None) -> str:
     if not a:
         return ""
     deltas = ", ".join(f"{k} {v:+.4f}" for k, v in a["offline_delta"].items()) or "none comparable"
-    dev = "n/a" if a["dev_success_delta"] is None else f"{a['dev_success_delta']:+.4f}"
+    dev, test = ("n/a" if a.get(k) is None else f"{a[k]:+.4f}" for k in ("dev_success_delta", "test_success_delta"))
     return f"""
 ## Against the shipped checkpoint (its card, commit `{a['shipped_commit']}`)
-Same dataset: {'yes' if a['same_dataset'] else 'no'}. Offline: {deltas}. Dev success: {dev}.
+Same dataset: {'yes' if a['same_dataset'] else 'no'}. Offline: {deltas}. Dev success: {dev}. Test success: {test}.
 """

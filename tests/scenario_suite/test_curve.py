@@ -45,8 +45,8 @@ def test_each_point_is_measured_held_out_and_kept_on_resume(tmp_path, monkeypatc
     suite.write_text(HELD_OUT)
     made = []
 
-    def trained(out, rc, progress=True, run_dev=True):  # the shipped checkpoint stands in for training
-        assert not run_dev
+    def trained(out, rc, progress=True, run_dev=True, run_test=True):  # the shipped checkpoint stands in
+        assert not run_dev and not run_test  # the curve measures its own suites
         made.append(rc.towns)
         (out / "e2e").mkdir(parents=True)
         shutil.copy(SHIPPED_DIR / "lego_drive_e2e.pt", out / "e2e" / "checkpoint.pt")

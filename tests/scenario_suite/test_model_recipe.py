@@ -12,7 +12,8 @@ def test_an_unknown_recipe_is_refused_before_anything_runs(tmp_path, capsys):
         recipe("huge")
     assert main(["model", "make", "--recipe", "huge", "--out", str(tmp_path / "m")]) == 2
     assert not (tmp_path / "m").exists()
-    assert RECIPES["shipped"].dev_suite == "dev"  # the card's closed loop is a dev figure, never test
+    # thresholds are chosen on the dev loop; test is reported beside it
+    assert RECIPES["shipped"].dev_suite == "dev" and RECIPES["shipped"].test_suite == "test"
 
 
 @pytest.mark.training
@@ -26,9 +27,15 @@ def test_the_tiny_recipe_makes_a_model_and_its_card(tmp_path, capsys):
     assert card["train_seconds"]["goal"] > 0 and card["train_seconds"]["e2e"] > 0
     assert 0.0 <= card["offline"]["sr_3m"] <= 1.0
     assert card["dev"]["suite"] == "smoke" and card["dev"]["episodes"] > 0
+    # the held-out figure, on the test split's seeds (grid alone at toy size): every kind grid grounds
+    test = card["test"]
+    assert test["suite"] == "test" and test["episodes"] == sum(k["episodes"] for k in test["by_kind"].values()) > 5
+    assert {"park_behind", "slow_at", "stop_at"} <= set(test["by_kind"]) and test["pedestrian_collisions"] >= 0
+    assert (out / "test" / "tables.md").is_file() and (out / "dev" / "tables.md").is_file()
     assert card["code_commit"]
     md = (out / "MODEL_CARD.md").read_text()
-    assert card["dataset_hash"] in md and "Closed loop (smoke, dev split)" in md
+    assert card["dataset_hash"] in md and "Closed loop (smoke, dev split)" in md and "Closed loop (test, test split" in md
+    assert "| slow_at | - |" in md  # a kind the dev loop did not drive
     assert card["against_shipped"] is None  # the shipped card is another recipe's
 
 
@@ -45,3 +52,15 @@ def test_a_card_says_how_close_it_came_to_the_shipped_one(monkeypatch):
     assert "Against the shipped checkpoint" in mr._against_markdown(a)
     monkeypatch.setattr(mr, "shipped_card", lambda: None)
     assert mr.against_shipped(mine) is None
+
+
+def test_the_held_out_loop_must_be_a_test_suite_and_the_dev_loop_a_dev_suite(tmp_path):
+    from dataclasses import replace
+
+    import scenario_suite.model_recipe as mr
+
+    with pytest.raises(RecipeError, match="held-out loop must be a test suite, and dev is dev"):
+        mr._test_loop(replace(RECIPES["tiny"], test_suite="dev"), tmp_path / "x.pt", tmp_path / "t", False)
+    with pytest.raises(RecipeError, match="closed loop must be a dev suite, and test is test"):
+        mr._closed_loop(replace(RECIPES["tiny"], dev_suite="test"), tmp_path / "x.pt", tmp_path / "d", False)
+    assert not (tmp_path / "t").exists() and not (tmp_path / "d").exists()
