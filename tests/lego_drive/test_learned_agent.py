@@ -313,3 +313,19 @@ def test_thresholds_are_changed_by_name_and_a_misspelt_or_mistyped_one_is_refuse
                      'traffic = ["light"]\nweather = ["day"]\nseeds = [0]\n[agent_options]\nfade = "high"\n')
     with pytest.raises(SuiteError, match="fade = 'high': expected a float"):
         load_suite(str(suite))
+
+
+def test_a_goal_seen_but_not_confirmed_is_approached_at_its_mode_s_speed(minilm):
+    """A stop's goal at `approach_mps`; a slow-down's at `slow_approach_mps` (its own threshold)."""
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+
+    a = LeGoDriveAgent(text_encoder=minilm, approach_mps=6.0, slow_approach_mps=3.5)
+    asked = []
+    a._plan = lambda obs, goal, mode, slow_mps=None, kind="": asked.append((kind, mode, slow_mps))
+    obs = example_observation("none", 64, 48)
+    for command in ("Slow down at the cafe", "Stop at the cafe"):
+        ep = a._sync(replace(obs, command=command, run_id=command))
+        a._confirming(obs, ep)
+    assert asked == [("slow_at", "slow", 3.5), ("stop_at", "slow", 6.0)]

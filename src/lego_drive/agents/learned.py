@@ -237,8 +237,8 @@ class LeGoDriveAgent:
         return self._plan(obs, self._lane_ahead(obs, self.cfg.search_ahead_m), "pass", kind=ep.step.kind)
 
     def _confirming(self, obs: Observation, ep: _Episode) -> Plan:
-        return self._plan(obs, self._lane_ahead(obs, self.cfg.approach_ahead_m), "slow", self.cfg.approach_mps,
-                          ep.step.kind)
+        speed = self.cfg.slow_approach_mps if MODE_OF_KIND[ep.step.kind] == "slow" else self.cfg.approach_mps
+        return self._plan(obs, self._lane_ahead(obs, self.cfg.approach_ahead_m), "slow", speed, ep.step.kind)
 
     def _tracking(self, obs: Observation, ep: _Episode) -> Plan:
         mode, goal_ego = MODE_OF_KIND[ep.step.kind], self._track_goal(obs, ep)
