@@ -43,8 +43,9 @@ bench: setup
 gallery: setup
 	$(BIN)/lego-drive gallery --out docs/gallery.png
 
-# the shipped model from today's code: dataset, goal module, E2E, offline tables, the dev closed loop
-# and a model card (runs/model/shipped/MODEL_CARD.md); about an hour on 2 cores, never during a benchmark
+# the shipped model from today's code: dataset, goal module, E2E, offline tables, the dev and test closed loops
+# and a model card (runs/model/shipped/MODEL_CARD.md); about 75 min on 2 cores, never during a benchmark;
+# `lego-drive model ship` then puts it in the package
 model: setup
 	$(BIN)/lego-drive model make --recipe shipped --out runs/model/shipped
 

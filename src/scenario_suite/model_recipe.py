@@ -125,6 +125,44 @@ _NO_DEV = {"suite": "none", "episodes": 0, "success_rate": None, "collisions": N
 _NO_TEST = {**_NO_DEV, "by_kind": {}, "pedestrian_collisions": None}
 
 
+SHIPPED_CHECKPOINT = "lego_drive_e2e.pt"
+
+
+def ship_model(out: str | Path, dest: str | Path | None = None) -> dict:
+    """Copy a finished recipe run's checkpoint and card into the package (`dest`, default
+    `lego_drive/models/`): the card then names the shipped file and its SHA-256. Checked first,
+    nothing copied otherwise: the card exists, has its closed loops, and is the checkpoint's
+    (the same dataset hash)."""
+    import hashlib
+    import shutil
+
+    from lego_drive.train import SHIPPED_DIR, TrainError, load_checkpoint
+
+    out, dest = Path(out), Path(dest) if dest else SHIPPED_DIR
+    card_path = out / "model_card.json"
+    if not card_path.is_file():
+        raise RecipeError(f"{out} holds no model card: run `lego-drive model make --out {out}` to the end first")
+    card = json.loads(card_path.read_text())
+    src = out / card["checkpoint"]
+    try:
+        _, ck = load_checkpoint(src)
+    except (FileNotFoundError, TrainError) as e:
+        raise RecipeError(f"the card's checkpoint does not load: {e}") from None
+    if ck.get("dataset_hash") != card["dataset_hash"]:
+        raise RecipeError(f"{src} was trained on {ck.get('dataset_hash')!r}, the card says {card['dataset_hash']!r}")
+    missing = [k for k in ("dev", "test") if card.get(k, {}).get("success_rate") is None]
+    if missing:
+        raise RecipeError(f"the card has no {' or '.join(missing)} closed loop: a shipped model is measured on both")
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, dest / SHIPPED_CHECKPOINT)
+    shipped = {**card, "checkpoint": SHIPPED_CHECKPOINT,
+               "checkpoint_sha256": hashlib.sha256((dest / SHIPPED_CHECKPOINT).read_bytes()).hexdigest(),
+               "against_shipped": None}  # it is the shipped one now
+    (dest / "model_card.json").write_text(json.dumps(shipped, indent=2, sort_keys=True))
+    (dest / "MODEL_CARD.md").write_text(card_markdown(shipped))
+    return shipped
+
+
 def shipped_card() -> dict | None:
     """The model card shipped beside the package's checkpoint, if there is one."""
     from lego_drive.train import SHIPPED_DIR
@@ -208,11 +246,13 @@ def card_markdown(card: dict) -> str:
 - code commit: `{card['code_commit']}`
 - dataset: {rc['train']} train / {rc['val']} val frames of {', '.join(rc['towns'])}, seed {rc['data_seed']},
   content hash `{card['dataset_hash']}`
-- training ({rc['preset']}): goal module {card['train_seconds']['goal']} s, E2E {card['train_seconds']['e2e']} s
-- the whole recipe: {card['timings']['total_s']} s (dataset {card['timings']['dataset_s']} s, offline evaluation
+- training ({rc['preset']}): goal module {card['train_seconds']['goal']} s, E2E {card['train_seconds']['e2e']} s (the
+  checkpoints' own count, over every resumed part)
+- this call of the recipe: {card['timings']['total_s']} s (a resumed call counts only what it redid: dataset
+  {card['timings']['dataset_s']} s, offline evaluation
   {card['timings']['offline_eval_s']} s, dev closed loop {card['timings']['dev_closed_loop_s']} s, test closed loop
   {card['timings'].get('test_closed_loop_s', 0.0)} s, training the rest)
-- checkpoint: `{card['checkpoint']}`
+- checkpoint: `{card['checkpoint']}`{f" (SHA-256 `{card['checkpoint_sha256']}`)" if card.get('checkpoint_sha256') else ""}
 
 ## Offline (val)
 | metric | value |

@@ -38,6 +38,27 @@ def test_the_tiny_recipe_makes_a_model_and_its_card(tmp_path, capsys):
     assert "| slow_at | - |" in md  # a kind the dev loop did not drive
     assert card["against_shipped"] is None  # the shipped card is another recipe's
 
+    # shipping copies the checkpoint and a card that names it; a card that is not the checkpoint's is refused
+    import hashlib
+
+    from scenario_suite.model_recipe import ship_model
+
+    shipped = ship_model(out, tmp_path / "pkg")
+    ck = (tmp_path / "pkg" / "lego_drive_e2e.pt").read_bytes()
+    assert ck == (out / "e2e" / "checkpoint.pt").read_bytes()
+    assert shipped["checkpoint_sha256"] == hashlib.sha256(ck).hexdigest()
+    assert json.loads((tmp_path / "pkg" / "model_card.json").read_text())["checkpoint"] == "lego_drive_e2e.pt"
+    assert "Closed loop (test, test split" in (tmp_path / "pkg" / "MODEL_CARD.md").read_text()
+    (out / "model_card.json").write_text(json.dumps({**card, "dataset_hash": "other"}))
+    with pytest.raises(RecipeError, match="trained on"):
+        ship_model(out, tmp_path / "pkg2")
+    (out / "model_card.json").write_text(json.dumps({**card, "test": {"success_rate": None}}))
+    with pytest.raises(RecipeError, match="no test closed loop"):
+        ship_model(out, tmp_path / "pkg2")
+    assert not (tmp_path / "pkg2").exists()
+    assert main(["model", "ship", "--out", str(tmp_path / "nothing")]) == 2
+    assert "holds no model card" in capsys.readouterr().err
+
 
 def test_a_card_says_how_close_it_came_to_the_shipped_one(monkeypatch):
     import scenario_suite.model_recipe as mr

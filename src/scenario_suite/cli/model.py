@@ -7,8 +7,9 @@ import json
 
 def register(sub) -> None:
     m = sub.add_parser("model", help="make the shipped model from today's code (dataset, training, evaluation, card)")
-    m.add_argument("action", choices=["make", "curve", "seeds"],
-                   help="make: the recipe's model and card; curve: its held-out success against how many "
+    m.add_argument("action", choices=["make", "ship", "curve", "seeds"],
+                   help="make: the recipe's model and card; ship: copy a made model and its card into the "
+                        "package (lego_drive/models/); curve: its held-out success against how many "
                         "generated towns it trains on; seeds: cascade, Decoupled and E2E each from several "
                         "seeds, offline, mean ± spread")
     m.add_argument("--recipe", default="shipped", help="shipped (about an hour on 2 cores) or tiny (a toy run)")
@@ -29,15 +30,22 @@ def run(args) -> int:
         return _curve(args)
     if args.action == "seeds":
         return _seeds(args)
-    from scenario_suite.model_recipe import make_model, recipe
+    from scenario_suite.model_recipe import make_model, recipe, ship_model
 
     rc = recipe(args.recipe)
     out = args.out or f"runs/model/{rc.name}"
+    if args.action == "ship":
+        card = ship_model(out)
+        print(f"shipped {out} as lego_drive/models/{card['checkpoint']} "
+              f"(sha256 {card['checkpoint_sha256'][:12]}...) with its card: dev {card['dev']['success_rate']:.3f}, "
+              f"test {card['test']['success_rate']:.3f}")
+        return 0
     card = make_model(out, rc, progress=not args.quiet)
     print(json.dumps({"dataset_hash": card["dataset_hash"], "sr_3m": card["offline"].get("sr_3m"),
-                      "dev_success_rate": card["dev"]["success_rate"], "total_s": card["timings"]["total_s"]}))
+                      "dev_success_rate": card["dev"]["success_rate"],
+                      "test_success_rate": card["test"]["success_rate"], "total_s": card["timings"]["total_s"]}))
     print(f"wrote {out}/ (model_card.json, MODEL_CARD.md, e2e/checkpoint.pt); ship it with "
-          f"cp {out}/e2e/checkpoint.pt src/lego_drive/models/lego_drive_e2e.pt")
+          f"lego-drive model ship --out {out}")
     return 0
 
 
