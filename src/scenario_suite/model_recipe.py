@@ -260,10 +260,10 @@ def card_markdown(card: dict) -> str:
 {rows}
 
 ## Closed loop ({dev['suite']}, dev split)
-{_loop_line(dev)} Tables: `dev/tables.md`.
+{_loop_line(dev)} Tables: the run's `dev/tables.md`.
 
 ## Closed loop ({test['suite']}, test split: held out, reported, never tuned on)
-{_loop_line(test)} Tables: `test/tables.md`.
+{_loop_line(test)} Tables: the run's `test/tables.md`.
 {_kinds_markdown(dev, test)}{_against_markdown(card.get("against_shipped"))}"""
 
 

@@ -34,8 +34,8 @@ class LearnedAgentConfig:
     # goal leaves (its 1.2 m), so the car stands where the judge looks for it
     park_gap_m: float = 1.2
     approach_mps: float = 6.0  # speed while a stop goal is seen but not yet confirmed (stops in 6 m)
-    # ... and while a slow-down's goal is: the judge counts the most speed within 3 m of its goal, so a
-    # slow-down confirmed a few metres short at 6 m/s has no room left to get under its 4 m/s
+    # ... and while a slow-down's goal is (the judge counts the most speed within 3 m of its goal). 3.0
+    # drove dev 239/320 against 243/320 at 6.0 with make model's checkpoint (docs/model.md)
     slow_approach_mps: float = 6.0
     # this close to a confirmed stop goal (its body centre; and as close to its side) and this slow,
     # brake to rest instead of planning on: the planner crept at walking pace towards a goal a metre
