@@ -107,29 +107,23 @@ def _same_generator(out: Path, points) -> None:
 
 
 def _held_out(suite, checkpoint: Path, out: Path, workers: int, progress: bool) -> dict:
-    from scenario_suite.model_recipe import learned_closed_loop
+    from scenario_suite.model_recipe import learned_closed_loop, suite_figures
 
-    return _suite_row(learned_closed_loop(suite, checkpoint, out, workers, progress))
-
-
-def _suite_row(s: dict) -> dict:
-    """A suite's summary as the curve keeps it: the totals and the success per command kind."""
-    return {"episodes": s["episodes"], "success_rate": s["success_rate"], "collisions": s["collisions"],
-            "collisions_pedestrian": s["infractions"].get("collisions_pedestrian", 0),
-            "driving_score": s.get("driving_score"), "by_kind": s["by_kind"]}
+    return suite_figures(learned_closed_loop(suite, checkpoint, out, workers, progress))
 
 
 def _with_kinds(point: dict, folder: Path) -> dict:
     """A kept point whose suite rows predate the per-kind figures, re-summarised from the results
     its run left in `folder` (nothing is driven again); rows without results stay as they are."""
     from scenario_suite.batch import ResultsLog
+    from scenario_suite.model_recipe import suite_figures
     from scenario_suite.suite import summarise
 
     rows = {}
     for name, row in point["suites"].items():
         f = folder / name / "results.jsonl"
         if "by_kind" not in row and f.is_file():
-            row = _suite_row(summarise(list(ResultsLog(f).results.values())))
+            row = suite_figures(summarise(list(ResultsLog(f).results.values())))
         rows[name] = row
     return {**point, "suites": rows}
 

@@ -89,10 +89,10 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     offline = evaluate(out / "data", {"e2e": checkpoint}, out / "eval", split="val")
     timings["offline_eval_s"] = round(time.perf_counter() - t1, 1)
     t2 = time.perf_counter()
-    dev = _closed_loop(rc, checkpoint, out / "dev", progress) if run_dev else _NO_DEV
+    dev = _recipe_loop(rc, "dev", checkpoint, out / "dev", progress) if run_dev else _NOT_RUN
     timings["dev_closed_loop_s"] = round(time.perf_counter() - t2, 1)
     t3 = time.perf_counter()
-    test = _test_loop(rc, checkpoint, out / "test", progress) if run_test else _NO_TEST
+    test = _recipe_loop(rc, "test", checkpoint, out / "test", progress) if run_test else _NOT_RUN
     timings["test_closed_loop_s"] = round(time.perf_counter() - t3, 1)
     timings["total_s"] = round(time.perf_counter() - t0, 1)
     card = {"recipe": asdict(rc), "code_commit": _commit(), "dataset_hash": manifest["content_hash"],
@@ -121,8 +121,8 @@ def make_recipe_dataset(rc: Recipe, folder: Path, progress: bool = True) -> dict
                         workers=rc.workers, progress=progress)
 
 
-_NO_DEV = {"suite": "none", "episodes": 0, "success_rate": None, "collisions": None, "driving_score": None}
-_NO_TEST = {**_NO_DEV, "by_kind": {}, "pedestrian_collisions": None}
+_NOT_RUN = {"suite": "none", "episodes": 0, "success_rate": None, "collisions": None, "collisions_pedestrian": None,
+            "driving_score": None, "by_kind": {}}
 
 
 SHIPPED_CHECKPOINT = "lego_drive_e2e.pt"
@@ -193,37 +193,27 @@ def _delta(mine, theirs) -> float | None:
     return None
 
 
-def _closed_loop(rc: Recipe, checkpoint: Path, out: Path, progress: bool) -> dict:
+def _recipe_loop(rc: Recipe, split: str, checkpoint: Path, out: Path, progress: bool) -> dict:
+    """The recipe's `dev` loop (where thresholds are chosen) or its held-out `test` loop (reported on
+    the card, never used to choose anything), with the learned agent and `checkpoint`."""
     from scenario_suite.suite import load_suite
 
-    suite = load_suite(rc.dev_suite)
-    if suite.split != "dev":
-        raise RecipeError(f"the recipe's closed loop must be a dev suite, and {rc.dev_suite} is {suite.split}")
-    s = learned_closed_loop(replace(suite, seeds=list(rc.dev_seeds) or suite.seeds), checkpoint, out, rc.workers,
-                            progress)
-    return _loop_figures(rc.dev_suite, s)
+    name, seeds, towns, what = ((rc.dev_suite, rc.dev_seeds, (), "closed loop") if split == "dev" else
+                                (rc.test_suite, rc.test_seeds, rc.test_towns, "held-out loop"))
+    suite = load_suite(name)
+    if suite.split != split:
+        raise RecipeError(f"the recipe's {what} must be a {split} suite, and {name} is {suite.split}")
+    if towns:
+        suite = replace(suite, towns=list(towns), nets=[])
+    s = learned_closed_loop(replace(suite, seeds=list(seeds) or suite.seeds), checkpoint, out, rc.workers, progress)
+    return {"suite": name, **suite_figures(s)}
 
 
-def _test_loop(rc: Recipe, checkpoint: Path, out: Path, progress: bool) -> dict:
-    """The held-out figure: reported on the card, never used to choose anything in the recipe."""
-    from scenario_suite.suite import load_suite
-
-    suite = load_suite(rc.test_suite)
-    if suite.split != "test":
-        raise RecipeError(f"the recipe's held-out loop must be a test suite, and {rc.test_suite} is {suite.split}")
-    if rc.test_towns:
-        suite = replace(suite, towns=list(rc.test_towns), nets=[])
-    s = learned_closed_loop(replace(suite, seeds=list(rc.test_seeds) or suite.seeds), checkpoint, out, rc.workers,
-                            progress)
-    return _loop_figures(rc.test_suite, s)
-
-
-def _loop_figures(name: str, s: dict) -> dict:
-    """What the card keeps of a closed loop's summary."""
-    return {"suite": name, "episodes": s["episodes"], "success_rate": s["success_rate"],
-            "collisions": s["collisions"], "driving_score": s.get("driving_score"),
-            "pedestrian_collisions": int(s.get("infractions", {}).get("collisions_pedestrian", 0)),
-            "by_kind": s.get("by_kind", {})}
+def suite_figures(s: dict) -> dict:
+    """What a card or a curve keeps of a suite's summary: the totals and the success per command kind."""
+    return {"episodes": s["episodes"], "success_rate": s["success_rate"], "collisions": s["collisions"],
+            "collisions_pedestrian": s["infractions"].get("collisions_pedestrian", 0),
+            "driving_score": s.get("driving_score"), "by_kind": s["by_kind"]}
 
 
 def learned_closed_loop(suite, checkpoint: Path, out: Path, workers: int, progress: bool) -> dict:
@@ -239,7 +229,7 @@ def learned_closed_loop(suite, checkpoint: Path, out: Path, workers: int, progre
 
 def card_markdown(card: dict) -> str:
     off, dev, rc = card["offline"], card["dev"], card["recipe"]
-    test = card.get("test", _NO_TEST)
+    test = card.get("test", _NOT_RUN)
     rows = "\n".join(f"| {k} | {v} |" for k, v in sorted(off.items()) if not isinstance(v, (dict, list)))
     return f"""# Model card: {rc['name']}
 
@@ -270,7 +260,7 @@ def card_markdown(card: dict) -> str:
 def _loop_line(loop: dict) -> str:
     if loop["success_rate"] is None:
         return "Not run."
-    people = loop.get("pedestrian_collisions")
+    people = loop.get("collisions_pedestrian")
     return (f"{loop['episodes']} episodes: success {loop['success_rate']:.3f}, {loop['collisions']} collisions"
             f"{'' if people is None else f' ({people} with a person)'}, driving score {loop['driving_score']}.")
 

@@ -30,7 +30,7 @@ def test_the_tiny_recipe_makes_a_model_and_its_card(tmp_path, capsys):
     # the held-out figure, on the test split's seeds (grid alone at toy size): every kind grid grounds
     test = card["test"]
     assert test["suite"] == "test" and test["episodes"] == sum(k["episodes"] for k in test["by_kind"].values()) > 5
-    assert {"park_behind", "slow_at", "stop_at"} <= set(test["by_kind"]) and test["pedestrian_collisions"] >= 0
+    assert {"park_behind", "slow_at", "stop_at"} <= set(test["by_kind"]) and test["collisions_pedestrian"] >= 0
     assert (out / "test" / "tables.md").is_file() and (out / "dev" / "tables.md").is_file()
     assert card["code_commit"]
     md = (out / "MODEL_CARD.md").read_text()
@@ -81,7 +81,7 @@ def test_the_held_out_loop_must_be_a_test_suite_and_the_dev_loop_a_dev_suite(tmp
     import scenario_suite.model_recipe as mr
 
     with pytest.raises(RecipeError, match="held-out loop must be a test suite, and dev is dev"):
-        mr._test_loop(replace(RECIPES["tiny"], test_suite="dev"), tmp_path / "x.pt", tmp_path / "t", False)
+        mr._recipe_loop(replace(RECIPES["tiny"], test_suite="dev"), "test", tmp_path / "x.pt", tmp_path / "t", False)
     with pytest.raises(RecipeError, match="closed loop must be a dev suite, and test is test"):
-        mr._closed_loop(replace(RECIPES["tiny"], dev_suite="test"), tmp_path / "x.pt", tmp_path / "d", False)
+        mr._recipe_loop(replace(RECIPES["tiny"], dev_suite="test"), "dev", tmp_path / "x.pt", tmp_path / "d", False)
     assert not (tmp_path / "t").exists() and not (tmp_path / "d").exists()
