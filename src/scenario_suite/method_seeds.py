@@ -7,7 +7,8 @@ Only the training seed changes (weights' initialisation, batch order); the datas
 difference between two methods is said to exceed the spread when their ranges over the seeds do
 not overlap: every seed of one beats every seed of the other. `lego-drive model seeds` writes
 `seeds.json`, `seeds.md` and `seeds.png`; a killed run started again resumes (training from each
-`last.pt`, a seed whose evaluation is written is kept).
+`last.pt`, a seed whose evaluation is written is kept; a seed trained on another dataset is refused,
+so a seed's folder kept from an earlier run counts only if its data was this run's).
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from pathlib import Path
 
 METHODS = ("cascade", "decoupled", "e2e")
 TYPES = ("I", "II", "III", "all")
+DATA_FILE = "dataset.json"  # in each seed's folder: the content hash of the dataset it was trained on
 # the figures compared: the paper's table columns and the goal network's own; True where higher is better
 METRICS = {"sr_3m": True, "sr_2m": True, "min_fde_m": False, "min_fde_gt_m": False, "smoothness": False,
            "mask_iou": True, "goal_px_err": False}
@@ -63,10 +65,14 @@ def run_seeds(out: str | Path, req: SeedsRequest, progress: bool = True) -> dict
 
     rc = check(req)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     data = Path(req.data) if req.data else out / "data"
+    if (data / "manifest.json").is_file():  # a given dataset, or the run's own already made
+        _same_data(out, req.seeds, read_manifest(data)["content_hash"])
+    out.mkdir(parents=True, exist_ok=True)
     if req.data is None:
         make_recipe_dataset(rc, data, progress)
+    dataset_hash = read_manifest(data)["content_hash"]
+    _same_data(out, req.seeds, dataset_hash)
     base = recipe_train_config(rc)
     runs = {}
     for seed in req.seeds:
@@ -78,14 +84,26 @@ def run_seeds(out: str | Path, req: SeedsRequest, progress: bool = True) -> dict
             evaluate(data, {m: folder / m / "checkpoint.pt" for m in modes}, folder / "eval", split="val")
             (folder / "train_seconds.json").write_text(json.dumps(
                 {m: trained[m]["total_train_seconds"] for m in modes}))
+            (folder / DATA_FILE).write_text(json.dumps({"dataset_hash": dataset_hash}))
         runs[seed] = json.loads(done.read_text())
     table = compare({s: {m: r[m] for m in req.methods} for s, r in runs.items()})
-    result = {"recipe": rc.name, "dataset_hash": read_manifest(data)["content_hash"], "seeds": list(req.seeds),
+    result = {"recipe": rc.name, "dataset_hash": dataset_hash, "seeds": list(req.seeds),
               "methods": list(req.methods), "preset": base.preset, **table}
     (out / "seeds.json").write_text(json.dumps(result, indent=2, sort_keys=True))
     (out / "seeds.md").write_text(seeds_markdown(result))
     plot_seeds(result, out / "seeds.png")
     return result
+
+
+def _same_data(out: Path, seeds, dataset_hash: str) -> None:
+    """SeedsError if a seed begun in `out` was trained on another dataset: a spread over models that
+    saw different data measures the data too, not the seed alone. A seed folder kept from another
+    run (another session's evaluation, say) is checked the same way."""
+    for seed in seeds:
+        f = out / f"seed{seed}" / DATA_FILE
+        if f.is_file() and (old := json.loads(f.read_text()).get("dataset_hash")) != dataset_hash:
+            raise SeedsError(f"seed {seed} in {out} was trained on dataset {str(old)[:12]}…, not this run's "
+                             f"{dataset_hash[:12]}…: run the comparison into another --out")
 
 
 def compare(runs: dict[int, dict[str, dict]]) -> dict:

@@ -1,6 +1,6 @@
 """`lego-drive model seeds`: bad requests refused before anything is written; the spread and the
 differences that exceed it computed right; every method trained from each seed on the same data,
-written as JSON, a table and a plot, and kept when the run resumes."""
+written as JSON, a table and a plot, kept when the run resumes, and refused when trained on other data."""
 import json
 
 import pytest
@@ -79,3 +79,11 @@ def test_each_method_is_trained_from_each_seed_on_the_same_data_and_kept_on_resu
     wider = json.loads((out / "seeds.json").read_text())
     assert set(wider["stats"]) == {"cascade", "decoupled", "e2e"}
     assert wider["stats"]["e2e"] == result["stats"]["e2e"]  # the finished models were not trained again
+
+    # a seed trained on other data is refused, not averaged in, and nothing is written
+    record = out / "seed1" / "dataset.json"
+    assert json.loads(record.read_text()) == {"dataset_hash": manifest["content_hash"]}
+    record.write_text(json.dumps({"dataset_hash": "0" * 64}))
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    assert main(more) == 2
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before
