@@ -5,7 +5,9 @@ Each point is the recipe (`model_recipe.RECIPES`) with its towns made the six to
 gen:N-1: its own dataset, goal module and E2E (`make_model`, no dev loop), then every suite of the
 request with that checkpoint (test suites only: the curve is a held-out figure, nothing is tuned on
 it). `lego-drive model curve` writes `curve.json`, `curve.md` and `curve.png`; a killed run started
-again resumes (each point's steps resume, a finished point is kept).
+again resumes (each point's steps resume, each suite measured is kept). A suite added to the request
+is measured on a kept point whose checkpoint is still in its folder, and left blank where only the
+point's row survives.
 """
 from __future__ import annotations
 
@@ -67,25 +69,29 @@ def run_curve(out: str | Path, req: CurveRequest, progress: bool = True) -> dict
     base = recipe(req.recipe)
     points = []
 
-    def save() -> dict:  # after every point: a killed run keeps the points it finished
+    def save() -> dict:
         curve = {"recipe": req.recipe, "points": sorted(points, key=lambda p: p["generated_towns"])}
         path.write_text(json.dumps(curve, indent=2, sort_keys=True))
         return curve
 
     for n in req.points:
         rc = point_recipe(base, n)
+        folder = out / f"gen{n}"
         if n in done and done[n].get("recipe_towns") == list(rc.towns):
-            points.append(_with_kinds(done[n], out / f"gen{n}"))
-            continue
-        card = make_model(out / f"gen{n}", rc, progress=progress, run_dev=False, run_test=False)
-        row = {"generated_towns": n, "recipe_towns": list(rc.towns), "dataset_hash": card["dataset_hash"],
-               "train_seconds": card["train_seconds"], "offline_sr_3m": card["offline"].get("sr_3m"),
-               "suites": {}}
-        checkpoint = out / f"gen{n}" / card["checkpoint"]
-        for suite in suites:
-            row["suites"][suite.name] = _held_out(suite, checkpoint, out / f"gen{n}" / suite.name, req.workers,
-                                                  progress)
+            row = _with_kinds(done[n], folder)
+            checkpoint = _kept_checkpoint(folder)
+        else:
+            card = make_model(folder, rc, progress=progress, run_dev=False, run_test=False)
+            row = {"generated_towns": n, "recipe_towns": list(rc.towns), "dataset_hash": card["dataset_hash"],
+                   "train_seconds": card["train_seconds"], "offline_sr_3m": card["offline"].get("sr_3m"),
+                   "suites": {}}
+            checkpoint = folder / card["checkpoint"]
         points.append(row)
+        for suite in suites:
+            if suite.name in row["suites"] or checkpoint is None:
+                continue  # measured already, or a kept point whose checkpoint is gone: left blank
+            row["suites"][suite.name] = _held_out(suite, checkpoint, folder / suite.name, req.workers, progress)
+            save()  # after every suite: a killed run keeps what it measured
         save()
     curve = save()
     (out / "curve.md").write_text(curve_markdown(curve))
@@ -104,6 +110,16 @@ def _same_generator(out: Path, points) -> None:
         if f.is_file() and (old := json.loads(f.read_text()).get("generator")) != today:
             raise CurveError(f"point {n} in {out} was drawn by other dataset code (generator {old}, today's "
                              f"{today}): run the curve into another --out")
+
+
+def _kept_checkpoint(folder: Path) -> Path | None:
+    """A kept point's checkpoint, where its run folder still holds it (to measure a suite added to the
+    request since); None where only its row survives (a curve.json copied from the docs)."""
+    card = folder / "model_card.json"
+    if not card.is_file():
+        return None
+    checkpoint = folder / json.loads(card.read_text())["checkpoint"]
+    return checkpoint if checkpoint.is_file() else None
 
 
 def _held_out(suite, checkpoint: Path, out: Path, workers: int, progress: bool) -> dict:

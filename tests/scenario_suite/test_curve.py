@@ -50,8 +50,10 @@ def test_each_point_is_measured_held_out_and_kept_on_resume(tmp_path, monkeypatc
         made.append(rc.towns)
         (out / "e2e").mkdir(parents=True)
         shutil.copy(SHIPPED_DIR / "lego_drive_e2e.pt", out / "e2e" / "checkpoint.pt")
-        return {"dataset_hash": f"h{len(rc.towns)}", "train_seconds": {"goal": 1.0, "e2e": 1.0},
+        card = {"dataset_hash": f"h{len(rc.towns)}", "train_seconds": {"goal": 1.0, "e2e": 1.0},
                 "offline": {"sr_3m": 0.5}, "checkpoint": "e2e/checkpoint.pt"}
+        (out / "model_card.json").write_text(json.dumps(card))
+        return card
 
     monkeypatch.setattr(mr, "make_model", trained)
     req = CurveRequest(points=(0, 2), suites=(str(suite),), workers=1)
@@ -73,6 +75,18 @@ def test_each_point_is_measured_held_out_and_kept_on_resume(tmp_path, monkeypatc
         del p["suites"]["tiny_test"]["by_kind"]
     (out / "curve.json").write_text(json.dumps(old))
     assert run_curve(out, req, progress=False) == curve and len(made) == 2  # re-read from the results
+
+    second = tmp_path / "tiny_test2.toml"  # a suite added to the request: measured on the kept checkpoints
+    second.write_text(HELD_OUT.replace('"tiny_test"', '"tiny_test2"'))
+    wider = run_curve(out, CurveRequest(points=(0, 2), suites=(str(suite), str(second)), workers=1), progress=False)
+    assert len(made) == 2 and all(sorted(p["suites"]) == ["tiny_test", "tiny_test2"] for p in wider["points"])
+    assert all(p["suites"]["tiny_test2"]["episodes"] == 1 for p in wider["points"])
+    shutil.rmtree(out / "gen2" / "e2e")  # a kept row whose checkpoint is gone (a curve.json from the docs)
+    third = tmp_path / "tiny_test3.toml"
+    third.write_text(HELD_OUT.replace('"tiny_test"', '"tiny_test3"'))
+    kept = run_curve(out, CurveRequest(points=(0, 2), suites=(str(third),), workers=1), progress=False)
+    assert len(made) == 2 and "tiny_test3" in kept["points"][0]["suites"]
+    assert "tiny_test3" not in kept["points"][1]["suites"]  # left blank, nothing trained again
 
 
 def test_a_point_drawn_by_other_dataset_code_is_refused_before_anything_runs(tmp_path):
