@@ -400,7 +400,7 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
             for key, v in parts.items():
                 sums[key] = sums.get(key, 0.0) + v
             if bar:
-                bar.set_postfix(phase=phase, loss=f"{float(loss):.3f}")
+                bar.set_postfix(phase=phase, loss=f"{float(loss.detach()):.3f}")
                 bar.update()
         spent += time.perf_counter() - t0
         history.append({"epoch": epoch, "phase": phase, **{k: round(v / steps_per_epoch, 5) for k, v in sums.items()},

@@ -160,7 +160,7 @@ def train(steps: int = 1500, batch: int = 32, lr: float = 1e-3, seed: int = 0, o
         sched.step()
         history.append(parts)
         if bar:
-            bar.set_postfix(loss=f"{float(loss):.3f}")
+            bar.set_postfix(loss=f"{float(loss.detach()):.3f}")
             bar.update()
     if bar:
         bar.close()
