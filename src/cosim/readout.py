@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from cosim.crosswalks import body_on, people_on
+from cosim.crosswalks import STEPPING_ON_M, body_on, people_on
 from cosim.route import Piece, centre_line
 from cosim.world import SIDEWALK_RANGE_M, VehicleState, World
 from lego_protocol import geometry as geo
@@ -56,11 +56,14 @@ def _obstacles(w, pose, k: int, rng: float) -> list[Obstacle]:
     """The `k` nearest road users within `rng`: vehicles and the people in the road; then up to `k`
     people on the sidewalks within `SIDEWALK_RANGE_M`, after them (a planner that reads the first
     `k` sees the road first)."""
+    # only those within range are read in full; a millimetre over it, so that no rounding of the
+    # distance drops one `_nearest` would keep
+    reach = rng + 1e-3
     in_road, kerb = [], []
-    for p in w.persons():
+    for p in w.persons_near(pose[:2], reach):
         (in_road if w.in_road(p) else kerb).append(p)
-    return _nearest(w.vehicles() + in_road, pose, k, rng) + _nearest(kerb, pose, k,
-                                                                              min(rng, SIDEWALK_RANGE_M))
+    return _nearest(w.vehicles_near(pose[:2], reach) + in_road, pose, k, rng) + _nearest(kerb, pose, k,
+                                                                                    min(rng, SIDEWALK_RANGE_M))
 
 def _nearest(vehicles: list[VehicleState], pose, k: int, rng: float) -> list[Obstacle]:
     if not vehicles:
@@ -106,7 +109,10 @@ def _crossings(w, centre: np.ndarray, line: LaneLine, step_m: float = 0.5) -> li
         if not len(on) or s[on[-1]] < 0.0:
             continue  # not on the way, or left behind
         enter, leave = float(s[on[0]]), float(s[on[-1]])
-        out.append(CrossingAhead(box.edge_id, enter, leave - enter + step_m, people_on(box, w.persons())))
+        # everyone on a crossing, or stepping onto it, is within its box's reach (and a margin for
+        # SUMO's walking stripes)
+        near = w.persons_near(box.centre, math.hypot(box.half_length_m + STEPPING_ON_M, box.half_width_m) + 3.0)
+        out.append(CrossingAhead(box.edge_id, enter, leave - enter + step_m, people_on(box, near)))
     out.sort(key=lambda cr: cr.distance_m)
     return out
 

@@ -365,20 +365,76 @@ class World:
     def _person_results(self) -> dict:
         """Everyone walking: {id: {variable: value}} as a subscription would give it, read once per step."""
         if "persons" not in self._step_cache:
-            p, tc = self.sumo.person, self.sumo.constants
-            self._step_cache["persons"] = self._read(self._walking, self._walking.discard, lambda i: {
-                tc.VAR_POSITION: p.getPosition(i), tc.VAR_ANGLE: p.getAngle(i), tc.VAR_SPEED: p.getSpeed(i),
-                tc.VAR_ROAD_ID: p.getRoadID(i)})
+            self._step_cache["persons"] = self._read(self._walking, self._walking.discard, self._person_row)
         return self._step_cache["persons"]
+
+    def _person_row(self, pid: str, position=None) -> dict:
+        p, tc = self.sumo.person, self.sumo.constants
+        return {tc.VAR_POSITION: p.getPosition(pid) if position is None else position, tc.VAR_ANGLE: p.getAngle(pid),
+                tc.VAR_SPEED: p.getSpeed(pid), tc.VAR_ROAD_ID: p.getRoadID(pid)}
 
     def _vehicle_results(self) -> dict:
         """The other vehicles: {id: {variable: value}} as a subscription would give it, read once per step."""
         if "vehicles" not in self._step_cache:
-            v, tc = self.sumo.vehicle, self.sumo.constants
-            self._step_cache["vehicles"] = self._read(self._dims, lambda i: self._dims.pop(i, None), lambda i: {
-                tc.VAR_POSITION: v.getPosition(i), tc.VAR_ANGLE: v.getAngle(i), tc.VAR_SPEED: v.getSpeed(i),
-                tc.VAR_STOPSTATE: v.getStopState(i), tc.VAR_ACCELERATION: v.getAcceleration(i)})
+            self._step_cache["vehicles"] = self._read(self._dims, self._forget_vehicle, self._vehicle_row)
         return self._step_cache["vehicles"]
+
+    def _vehicle_row(self, vid: str, position=None) -> dict:
+        v, tc = self.sumo.vehicle, self.sumo.constants
+        return {tc.VAR_POSITION: v.getPosition(vid) if position is None else position, tc.VAR_ANGLE: v.getAngle(vid),
+                tc.VAR_SPEED: v.getSpeed(vid), tc.VAR_STOPSTATE: v.getStopState(vid),
+                tc.VAR_ACCELERATION: v.getAcceleration(vid)}
+
+    def _forget_vehicle(self, vid: str) -> None:
+        self._dims.pop(vid, None)
+
+    def _rows_near(self, kind: str, ids, forget, row, xy, reach_m) -> dict:
+        """{id: row}, by id, of those of `ids` whose SUMO position lies within `reach_m(id)` of `xy`,
+        each row as `_read` reads it this step. Everyone's position is read, the other variables
+        only for those near: the snapshot's need (the renderer still reads everyone in full). From
+        the full read where this step has made it."""
+        pos = self.sumo.constants.VAR_POSITION
+        full = self._step_cache.get(kind)
+        if full is not None:
+            positions, rows = {i: r[pos] for i, r in full.items()}, full
+        else:
+            getter = (self.sumo.person if kind == "persons" else self.sumo.vehicle).getPosition
+            if kind + "_xy" not in self._step_cache:
+                self._step_cache[kind + "_xy"] = self._read(ids, forget, getter)
+            positions, rows = self._step_cache[kind + "_xy"], self._step_cache.setdefault(kind + "_rows", {})
+        cx, cy = float(xy[0]), float(xy[1])
+        near = sorted(i for i, (x, y) in positions.items() if math.hypot(x - cx, y - cy) <= reach_m(i))
+        gone = [i for i in near if i not in rows and not self._read_into(rows, i, row, positions[i])]
+        for i in gone:
+            forget(i)
+            positions.pop(i)
+        return {i: rows[i] for i in near if i in rows}
+
+    def _read_into(self, rows: dict, i: str, row, position) -> bool:
+        try:
+            rows[i] = row(i, position)
+            return True
+        except self.sumo.TraCIException:
+            return False
+
+    def persons_near(self, xy, radius_m: float) -> list[VehicleState]:
+        """The people walking within `radius_m` of `xy` (world m), as `persons()` gives them (by id)."""
+        if self._persons is not None:
+            return [q for q in self._persons if math.hypot(q.x_m - xy[0], q.y_m - xy[1]) <= radius_m]
+        rows = self._rows_near("persons", self._walking, self._walking.discard, self._person_row, xy,
+                               lambda _: radius_m)
+        return [self._person(pid, r) for pid, r in rows.items()]
+
+    def vehicles_near(self, xy, radius_m: float) -> list[VehicleState]:
+        """The other vehicles whose centre lies within `radius_m` of `xy` (world m), as `vehicles()`
+        gives them (by id)."""
+        if self._vehicles is not None:
+            return [v for v in self._vehicles if math.hypot(v.x_m - xy[0], v.y_m - xy[1]) <= radius_m]
+        # SUMO gives the front bumper: the centre lies within half a length of it
+        rows = self._rows_near("vehicles", self._dims, self._forget_vehicle, self._vehicle_row, xy,
+                               lambda vid: radius_m + self._dims[vid][1] / 2)
+        near = (self._state(vid, r) for vid, r in rows.items())
+        return [v for v in near if v and math.hypot(v.x_m - xy[0], v.y_m - xy[1]) <= radius_m]
 
     def _read(self, ids, forget, variables) -> dict:
         """`variables(id)` of each of `ids`; one SUMO no longer knows is dropped (`forget(id)`)."""
@@ -445,8 +501,8 @@ class World:
         self.sumo.vehicle.remove(vid)
         self._dims.pop(vid, None)
         self._vehicles = None
-        self._step_cache.pop("vehicles", None)
-        self._step_cache.pop("near", None)
+        for key in ("vehicles", "vehicles_xy", "vehicles_rows", "near"):
+            self._step_cache.pop(key, None)
 
     def _clear_people_under_ego(self, margin_m: float = SPAWN_PERSON_CLEAR_M) -> None:
         """Take out whoever walks where the ego is put (on a crossing, say): the car would start on them."""
@@ -454,8 +510,8 @@ class World:
             self.sumo.person.remove(person.id)
             self._walking.discard(person.id)
             self._persons = None
-            self._step_cache.pop("persons", None)
-            self._step_cache.pop("near", None)
+            for key in ("persons", "persons_xy", "persons_rows", "near"):
+                self._step_cache.pop(key, None)
 
     def _clear_around(self, xy: np.ndarray, heading: float, ahead: float, behind: float) -> None:
         for veh in self.vehicles():

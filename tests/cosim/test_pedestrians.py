@@ -372,6 +372,44 @@ def test_the_road_users_read_each_step_are_what_subscribing_to_everyone_gives(to
     assert seen["steps"] > 50 and seen["vehicles"] > seen["steps"] and seen["people"] > seen["steps"], seen
 
 
+def test_the_snapshot_reads_in_full_only_the_road_users_near_and_sees_what_reading_everyone_gives(town_assets):
+    """`World.persons_near` and `vehicles_near` (the snapshot's readers: everyone's position, the
+    rest only for those near) give at every step of a dense downtown drive what filtering
+    `persons()` and `vehicles()` gives, and the snapshot's obstacles and crossings are the same
+    whether or not everyone was read first; most people are not read in full."""
+    from cosim.closed_loop import EpisodeRunner
+    from cosim.transport import InProcTransport
+    from lego_drive.agents import make_agent
+
+    cfg = EpisodeConfig(town="downtown", command="Turn right at the next intersection", traffic="dense", seed=3,
+                        max_sim_s=20.0)
+    ep = Episode.start(cfg, town_assets("downtown"), parse_steps(cfg.command))
+    seen = {"steps": 0, "obstacles": 0, "crossing_people": 0, "read": 0, "walking": 0}
+
+    def check(w, _renderer, _goal):
+        xy = np.array([w.ego.x_m, w.ego.y_m])
+        first = w.snapshot()
+        if "persons" not in w._step_cache:  # nobody else read everyone this step
+            seen["read"] += len(w._step_cache.get("persons_rows", {}))
+            seen["walking"] += len(w._step_cache.get("persons_xy", {}))
+        near_p, near_v = w.persons_near(xy, 30.0), w.vehicles_near(xy, 30.0)
+        everyone_p, everyone_v = w.persons(), w.vehicles()
+        assert near_p == [q for q in everyone_p if np.hypot(q.x_m - xy[0], q.y_m - xy[1]) <= 30.0], w.sim_time_s
+        assert near_v == [v for v in everyone_v if np.hypot(v.x_m - xy[0], v.y_m - xy[1]) <= 30.0], w.sim_time_s
+        again = w.snapshot()
+        assert first.obstacles == again.obstacles and first.crossings == again.crossings, w.sim_time_s
+        seen["steps"] += 1
+        seen["obstacles"] += len(first.obstacles)
+        seen["crossing_people"] += sum(c.people for c in first.crossings)
+
+    try:
+        EpisodeRunner(ep, InProcTransport(make_agent("oracle")), on_step=check).run()
+    finally:
+        ep.close()
+    assert seen["steps"] > 50 and seen["obstacles"] > 2 * seen["steps"] and seen["crossing_people"] > 0, seen
+    assert seen["read"] < seen["walking"] / 2, seen
+
+
 def test_a_person_cleared_from_under_the_car_at_its_start_is_in_no_observation(town_assets, monkeypatch):
     """The spawn takes out whoever stands where the car is put; the first observation must not list
     them (reading libsumo's subscriptions, it did: they hold the last step's results of a person
