@@ -95,7 +95,10 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     test = _recipe_loop(rc, "test", checkpoint, out / "test", progress) if run_test else _NOT_RUN
     timings["test_closed_loop_s"] = round(time.perf_counter() - t3, 1)
     timings["total_s"] = round(time.perf_counter() - t0, 1)
+    import torch
+
     card = {"recipe": asdict(rc), "code_commit": _commit(), "dataset_hash": manifest["content_hash"],
+            "libraries": {**manifest.get("libraries", {}), "torch": torch.__version__},
             "checkpoint": str(checkpoint.relative_to(out)),  # beside the card
             "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
             "timings": timings, "offline": offline["e2e"]["all"], "dev": dev, "test": test}
@@ -227,6 +230,15 @@ def learned_closed_loop(suite, checkpoint: Path, out: Path, workers: int, progre
     return finish_run(suite, out, results)[0]
 
 
+def _libraries_line(card: dict) -> str:
+    """The packages that drew the frames and trained the model (a card from before they were
+    recorded has none)."""
+    libs = card.get("libraries")
+    if not libs:
+        return ""
+    return "\n- drawn and trained with " + ", ".join(f"{k} {v}" for k, v in sorted(libs.items()))
+
+
 def card_markdown(card: dict) -> str:
     off, dev, rc = card["offline"], card["dev"], card["recipe"]
     test = card.get("test", _NOT_RUN)
@@ -235,7 +247,7 @@ def card_markdown(card: dict) -> str:
 
 - code commit: `{card['code_commit']}`
 - dataset: {rc['train']} train / {rc['val']} val frames of {', '.join(rc['towns'])}, seed {rc['data_seed']},
-  content hash `{card['dataset_hash']}`
+  content hash `{card['dataset_hash']}`{_libraries_line(card)}
 - training ({rc['preset']}): goal module {card['train_seconds']['goal']} s, E2E {card['train_seconds']['e2e']} s (the
   checkpoints' own count, over every resumed part)
 - this call of the recipe: {card['timings']['total_s']} s (a resumed call counts only what it redid: dataset

@@ -91,6 +91,16 @@ def test_the_small_dataset_hash_is_pinned(small):
     assert read_manifest(small)["content_hash"] == PINNED_SMALL_HASH, "the dataset generator draws other data now"
 
 
+@pytest.mark.training
+def test_the_manifest_names_the_libraries_that_drew_the_frames(small):
+    """The same commit draws other bytes with another OpenCV or numpy: the manifest says which drew it."""
+    import cv2
+
+    libs = read_manifest(small)["libraries"]
+    assert libs["numpy"] == np.__version__ and libs["opencv-python-headless"].startswith(cv2.__version__)
+    assert libs["eclipse-sumo"] != "not installed" and libs["python"] == ".".join(map(str, sys.version_info[:3]))
+
+
 def test_the_generator_hash_covers_every_module_a_drive_runs():
     """A resumed dataset is refused when the code that draws it changed; code a drive imports but the
     hash leaves out would slip through (lego_protocol's geometry, which the oracle steers by, once did)."""

@@ -33,7 +33,11 @@ def test_the_tiny_recipe_makes_a_model_and_its_card(tmp_path, capsys):
     assert {"park_behind", "slow_at", "stop_at"} <= set(test["by_kind"]) and test["collisions_pedestrian"] >= 0
     assert (out / "test" / "tables.md").is_file() and (out / "dev" / "tables.md").is_file()
     assert card["code_commit"]
+    import torch
+
+    assert card["libraries"] == {**manifest["libraries"], "torch": torch.__version__}
     md = (out / "MODEL_CARD.md").read_text()
+    assert f"torch {torch.__version__}" in md and f"numpy {manifest['libraries']['numpy']}" in md
     assert card["dataset_hash"] in md and "Closed loop (smoke, dev split)" in md and "Closed loop (test, test split" in md
     assert "| slow_at | - |" in md  # a kind the dev loop did not drive
     assert card["against_shipped"] is None  # the shipped card is another recipe's

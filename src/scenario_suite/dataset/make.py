@@ -259,6 +259,25 @@ def _schedule(root: Path, req: DatasetRequest, rules: LabelRules, workers: int, 
     return {s: [done[s][k] for k in range(prefix(s)[1])] for s in SPLITS}
 
 
+# the installed packages whose arithmetic reaches a frame's bytes (pyproject.toml pins lower bounds only)
+LIBRARIES = ("numpy", "opencv-python-headless", "eclipse-sumo", "libsumo")
+
+
+def library_versions() -> dict:
+    """{package: version} of `LIBRARIES` and Python: a dataset drawn twice from one commit hashes the
+    same only where these are the same too, so the manifest says which ones drew it."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version(), "machine": platform.machine()}
+    for name in LIBRARIES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
 def code_version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -373,7 +392,8 @@ def make_dataset(root: str | Path, req: DatasetRequest = DatasetRequest(), worke
                 "counts": {s: split_counts(records[s]) for s in SPLITS},
                 "seeds": {s: [x["seed"] for x in summaries[s]] for s in SPLITS},
                 "candidates": {s: _drop_shares(summaries[s]) for s in SPLITS},
-                "code_version": code_version(), "generator": generator, "content_hash": content_hash(root),
+                "code_version": code_version(), "libraries": library_versions(), "generator": generator,
+                "content_hash": content_hash(root),
                 "generation_s": round(time.perf_counter() - t0, 2), "workers": workers}
     tmp = root / (MANIFEST_FILE + ".tmp")
     tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True))
