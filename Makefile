@@ -33,6 +33,7 @@ bench: setup
 	$(BIN)/python bench/zenoh_rtt.py
 	$(BIN)/python bench/loop.py
 	$(BIN)/python bench/profile_loop.py
+	$(BIN)/python bench/snapshot.py
 	$(BIN)/python bench/planner.py
 	$(BIN)/python bench/dataset.py
 	$(BIN)/python bench/goalnet.py
