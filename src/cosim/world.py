@@ -404,18 +404,17 @@ class World:
             positions, rows = self._step_cache[kind + "_xy"], self._step_cache.setdefault(kind + "_rows", {})
         cx, cy = float(xy[0]), float(xy[1])
         near = sorted(i for i, (x, y) in positions.items() if math.hypot(x - cx, y - cy) <= reach_m(i))
-        gone = [i for i in near if i not in rows and not self._read_into(rows, i, row, positions[i])]
-        for i in gone:
-            forget(i)
-            positions.pop(i)
+        unread = [i for i in near if i not in rows]
+        rows.update(self._read(unread, forget, lambda i: row(i, positions[i])))
+        for i in unread:
+            if i not in rows:  # gone since its position was read
+                positions.pop(i)
         return {i: rows[i] for i in near if i in rows}
 
-    def _read_into(self, rows: dict, i: str, row, position) -> bool:
-        try:
-            rows[i] = row(i, position)
-            return True
-        except self.sumo.TraCIException:
-            return False
+    def _forget_reads(self, kind: str) -> None:
+        """Drop this step's reads of `kind` ("vehicles" or "persons"), full and near, after one was removed."""
+        for key in (kind, kind + "_xy", kind + "_rows", "near"):
+            self._step_cache.pop(key, None)
 
     def persons_near(self, xy, radius_m: float) -> list[VehicleState]:
         """The people walking within `radius_m` of `xy` (world m), as `persons()` gives them (by id)."""
@@ -501,8 +500,7 @@ class World:
         self.sumo.vehicle.remove(vid)
         self._dims.pop(vid, None)
         self._vehicles = None
-        for key in ("vehicles", "vehicles_xy", "vehicles_rows", "near"):
-            self._step_cache.pop(key, None)
+        self._forget_reads("vehicles")
 
     def _clear_people_under_ego(self, margin_m: float = SPAWN_PERSON_CLEAR_M) -> None:
         """Take out whoever walks where the ego is put (on a crossing, say): the car would start on them."""
@@ -510,8 +508,7 @@ class World:
             self.sumo.person.remove(person.id)
             self._walking.discard(person.id)
             self._persons = None
-            for key in ("persons", "persons_xy", "persons_rows", "near"):
-                self._step_cache.pop(key, None)
+            self._forget_reads("persons")
 
     def _clear_around(self, xy: np.ndarray, heading: float, ahead: float, behind: float) -> None:
         for veh in self.vehicles():
