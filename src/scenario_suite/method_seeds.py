@@ -8,7 +8,9 @@ difference between two methods is said to exceed the spread when their ranges ov
 not overlap: every seed of one beats every seed of the other. `lego-drive model seeds` writes
 `seeds.json`, `seeds.md` and `seeds.png`; a killed run started again resumes (training from each
 `last.pt`, a seed whose evaluation is written is kept; a seed trained on another dataset is refused,
-so a seed's folder kept from an earlier run counts only if its data was this run's).
+so a seed's folder kept from an earlier run counts only if its data was this run's). The
+comparison is written again as each seed after the first finishes, so a run killed before its
+last seed leaves the spread of the seeds it finished (`seeds_requested` says what was asked).
 """
 from __future__ import annotations
 
@@ -86,9 +88,16 @@ def run_seeds(out: str | Path, req: SeedsRequest, progress: bool = True) -> dict
                 {m: trained[m]["total_train_seconds"] for m in modes}))
             (folder / DATA_FILE).write_text(json.dumps({"dataset_hash": dataset_hash}))
         runs[seed] = json.loads(done.read_text())
-    table = compare({s: {m: r[m] for m in req.methods} for s, r in runs.items()})
-    result = {"recipe": rc.name, "dataset_hash": dataset_hash, "seeds": list(req.seeds),
-              "methods": list(req.methods), "preset": base.preset, **table}
+        if len(runs) >= 2:  # a run killed before its last seed still leaves the spread of those done
+            result = _write(out, {"recipe": rc.name, "dataset_hash": dataset_hash, "seeds": list(runs),
+                                  "seeds_requested": list(req.seeds), "methods": list(req.methods),
+                                  "preset": base.preset}, runs)
+    return result
+
+
+def _write(out: Path, head: dict, runs: dict) -> dict:
+    """The comparison of the seeds in `runs` as seeds.json, seeds.md and seeds.png in `out`."""
+    result = {**head, **compare({s: {m: r[m] for m in head["methods"]} for s, r in runs.items()})}
     (out / "seeds.json").write_text(json.dumps(result, indent=2, sort_keys=True))
     (out / "seeds.md").write_text(seeds_markdown(result))
     plot_seeds(result, out / "seeds.png")
@@ -141,8 +150,11 @@ def compare(runs: dict[int, dict[str, dict]]) -> dict:
 
 def seeds_markdown(result: dict) -> str:
     stats, n = result["stats"], len(result["seeds"])
+    asked = result.get("seeds_requested", result["seeds"])
+    partial = (f" (so far: {len(asked) - n} of the {len(asked)} requested still to train)"
+               if len(asked) > n else "")
     lines = [f"# Cascade, Decoupled and E2E over {n} seeds ({result['recipe']} recipe, {result['preset']})", "",
-             f"Dataset `{result['dataset_hash']}` for every model; seeds {', '.join(map(str, result['seeds']))}; "
+             f"Dataset `{result['dataset_hash']}` for every model; seeds {', '.join(map(str, result['seeds']))}{partial}; "
              "mean ± sample standard deviation over the seeds (seeds.png: bars from the lowest to the highest).", ""]
     for t in TYPES:
         lines += [f"## Type {t}" if t != "all" else "## All types", "",

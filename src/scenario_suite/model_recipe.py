@@ -69,9 +69,11 @@ def _commit() -> str:
 
 
 def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool = True,
-               run_test: bool = True) -> dict:
+               run_test: bool = True, spread: dict | None = None) -> dict:
     """Run every step of `rc` into `out`; the model card (also out/model_card.json and MODEL_CARD.md).
-    `run_dev=False`, `run_test=False` leave out the closed loops (the generalisation curve runs its own)."""
+    `run_dev=False`, `run_test=False` leave out the closed loops (the generalisation curve runs its own);
+    `spread`, a `model seeds` result of this recipe (`read_spread`), has the card say whether its
+    distance from the shipped card is within what a change of seed moves."""
     from lego_drive.evaluate import evaluate
     from lego_drive.train import train
 
@@ -102,7 +104,7 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
             "checkpoint": str(checkpoint.relative_to(out)),  # beside the card
             "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
             "timings": timings, "offline": offline["e2e"]["all"], "dev": dev, "test": test}
-    card["against_shipped"] = against_shipped(card)
+    card["against_shipped"] = against_shipped(card, spread)
     (out / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True))
     (out / "MODEL_CARD.md").write_text(card_markdown(card))
     return card
@@ -166,6 +168,19 @@ def ship_model(out: str | Path, dest: str | Path | None = None) -> dict:
     return shipped
 
 
+def judge_card(out: str | Path, spread: dict | None) -> dict:
+    """A made model's card judged again against the shipped card and `spread` (a seeds result that
+    finished after the model did), rewritten in place; RecipeError, writing nothing, if `out` has no card."""
+    path = Path(out) / "model_card.json"
+    if not path.is_file():
+        raise RecipeError(f"{out} holds no model card: run `lego-drive model make --out {out}` to the end first")
+    card = json.loads(path.read_text())
+    card["against_shipped"] = against_shipped(card, spread)
+    path.write_text(json.dumps(card, indent=2, sort_keys=True))
+    (Path(out) / "MODEL_CARD.md").write_text(card_markdown(card))
+    return card
+
+
 def shipped_card() -> dict | None:
     """The model card shipped beside the package's checkpoint, if there is one."""
     from lego_drive.train import SHIPPED_DIR
@@ -174,19 +189,61 @@ def shipped_card() -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def against_shipped(card: dict) -> dict | None:
+def against_shipped(card: dict, spread: dict | None = None) -> dict | None:
     """How this run's figures compare with the shipped card's, when both come from the same recipe:
-    whether the data is the same (its hash) and the differences of the offline and dev figures."""
+    whether the data is the same (its hash), the differences of the offline and dev figures, and with
+    `spread` (a `model seeds` result of the recipe) whether each offline difference is within it."""
     ref = shipped_card()
     if ref is None or ref.get("recipe", {}).get("name") != card["recipe"]["name"]:
         return None
     offline = {k: _delta(card["offline"].get(k), ref.get("offline", {}).get(k))
                for k in ("sr_3m", "sr_2m", "min_fde_m", "mask_iou", "goal_px_err")}
-    return {"shipped_commit": ref.get("code_commit"), "same_dataset": ref.get("dataset_hash") == card["dataset_hash"],
-            "offline_delta": {k: v for k, v in offline.items() if v is not None},
-            "dev_success_delta": _delta(card["dev"].get("success_rate"), ref.get("dev", {}).get("success_rate")),
-            "test_success_delta": _delta(card.get("test", {}).get("success_rate"),
-                                         ref.get("test", {}).get("success_rate"))}
+    out = {"shipped_commit": ref.get("code_commit"), "same_dataset": ref.get("dataset_hash") == card["dataset_hash"],
+           "offline_delta": {k: v for k, v in offline.items() if v is not None},
+           "dev_success_delta": _delta(card["dev"].get("success_rate"), ref.get("dev", {}).get("success_rate")),
+           "test_success_delta": _delta(card.get("test", {}).get("success_rate"),
+                                        ref.get("test", {}).get("success_rate"))}
+    if spread is not None:
+        out["seed_spread"] = seed_spread(card["offline"], ref.get("offline", {}), spread)
+    return out
+
+
+SPREAD_METHOD = "e2e"  # the shipped checkpoint is an E2E model: its figures are judged by E2E's seeds
+
+
+def read_spread(path: str | Path, recipe_name: str) -> dict:
+    """A `model seeds` result (its seeds.json) for `recipe_name`, to judge a card by; RecipeError,
+    before anything runs, if it is missing, not JSON, another recipe's, or has no E2E figures."""
+    path = Path(path)
+    try:
+        spread = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise RecipeError(f"no seed spread at {path}: run `lego-drive model seeds` first (it writes seeds.json)") from None
+    except (OSError, ValueError) as e:
+        raise RecipeError(f"{path} is not a `model seeds` result: {e}") from None
+    if not isinstance(spread, dict) or not isinstance(spread.get("stats"), dict):
+        raise RecipeError(f"{path} is not a `model seeds` result (no stats)")
+    if spread.get("recipe") != recipe_name:
+        raise RecipeError(f"{path} is recipe {spread.get('recipe')!r}'s spread, not {recipe_name!r}'s")
+    if not isinstance(spread["stats"].get(SPREAD_METHOD, {}).get("all"), dict):
+        raise RecipeError(f"{path} has no {SPREAD_METHOD} figures: run `model seeds` with --methods {SPREAD_METHOD}")
+    return spread
+
+
+def seed_spread(offline: dict, shipped_offline: dict, spread: dict) -> dict:
+    """Per offline figure (val, every type): this run minus the shipped card, the range E2E's seeds span
+    (max - min), and `within` when the difference is no larger: a retrain moved it no more than a
+    change of seed moves it. A figure missing from any of the three is left out."""
+    stats = spread["stats"][SPREAD_METHOD]["all"]
+    figures = {}
+    for k, s in sorted(stats.items()):
+        delta = _delta(offline.get(k), shipped_offline.get(k))
+        if delta is None:
+            continue
+        width = round(s["max"] - s["min"], 4)
+        figures[k] = {"delta": delta, "range": width, "within": abs(delta) <= width}
+    return {"seeds": spread.get("seeds"), "dataset_hash": spread.get("dataset_hash"), "figures": figures,
+            "within": sum(f["within"] for f in figures.values())}
 
 
 def _delta(mine, theirs) -> float | None:
@@ -301,4 +358,21 @@ def _against_markdown(a: dict | None) -> str:
     return f"""
 ## Against the shipped checkpoint (its card, commit `{a['shipped_commit']}`)
 Same dataset: {'yes' if a['same_dataset'] else 'no'}. Offline: {deltas}. Dev success: {dev}. Test success: {test}.
+{_spread_markdown(a.get("seed_spread"))}"""
+
+
+def _spread_markdown(s: dict | None) -> str:
+    if not s:
+        return ""
+    rows = "\n".join(f"| {k} | {f['delta']:+.4f} | {f['range']:.4f} | {'yes' if f['within'] else 'no'} |"
+                     for k, f in s["figures"].items())
+    seeds = ", ".join(str(x) for x in s.get("seeds") or [])
+    return f"""
+Within the seed spread: {s['within']} of {len(s['figures'])} offline figures (E2E over seeds {seeds}, dataset
+`{str(s.get('dataset_hash'))[:12]}…`; within when the difference from the shipped card is no larger than
+the range the seeds span).
+
+| figure | this run - shipped | seeds' range | within |
+| --- | --- | --- | --- |
+{rows}
 """

@@ -73,6 +73,18 @@ def test_each_method_is_trained_from_each_seed_on_the_same_data_and_kept_on_resu
     monkeypatch.setattr("lego_drive.train.train_all", no_training)
     assert main(argv) == 0
     assert json.loads((out / "seeds.json").read_text()) == result
+    # killed while training a third seed: the two finished ones' comparison is on disk, and says so
+    three = argv[:argv.index("--seeds") + 1] + ["0,1,2"] + argv[argv.index("--seeds") + 2:]
+    def killed(*a, **k):
+        raise RuntimeError("killed")
+
+    monkeypatch.setattr("lego_drive.train.train_all", killed)  # seeds 0 and 1 are done: only seed 2 trains
+    with pytest.raises(RuntimeError, match="killed"):
+        main(three)
+    partial = json.loads((out / "seeds.json").read_text())
+    assert partial["seeds"] == [0, 1] and partial["seeds_requested"] == [0, 1, 2]
+    assert partial["stats"] == result["stats"]
+    assert "1 of the 3 requested still to train" in (out / "seeds.md").read_text()
     monkeypatch.undo()
     more = argv[:argv.index("--methods") + 1] + ["cascade,decoupled,e2e"] + argv[argv.index("--methods") + 2:]
     assert main(more) == 0  # a method asked for later is trained beside the finished ones

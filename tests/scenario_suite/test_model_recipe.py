@@ -79,6 +79,63 @@ def test_a_card_says_how_close_it_came_to_the_shipped_one(monkeypatch):
     assert mr.against_shipped(mine) is None
 
 
+def _seeds_result(sr_3m_values, iou_values, recipe="shipped"):
+    from scenario_suite.method_seeds import compare
+
+    runs = {s: {"e2e": {"all": {"sr_3m": sr, "mask_iou": iou}}} for s, (sr, iou) in
+            enumerate(zip(sr_3m_values, iou_values))}
+    return {"recipe": recipe, "dataset_hash": "d" * 64, "seeds": sorted(runs), **compare(runs)}
+
+
+def test_a_card_says_whether_it_is_within_the_seed_spread_of_the_shipped_one(monkeypatch, tmp_path, capsys):
+    import scenario_suite.model_recipe as mr
+
+    monkeypatch.setattr(mr, "shipped_card", lambda: {"recipe": {"name": "shipped"}, "code_commit": "c0",
+                                                     "dataset_hash": "abc",
+                                                     "offline": {"sr_3m": 0.75, "mask_iou": 0.60, "smoothness": 0.1},
+                                                     "dev": {"success_rate": 0.85}})
+    mine = {"recipe": {"name": "shipped"}, "dataset_hash": "xyz", "dev": {"success_rate": 0.80},
+            "offline": {"sr_3m": 0.73, "mask_iou": 0.55, "smoothness": 0.2}}
+    spread = _seeds_result([0.72, 0.74, 0.75], [0.58, 0.60, 0.61])  # sr_3m spans 0.03, mask IoU 0.03
+    s = mr.against_shipped(mine, spread)["seed_spread"]
+    # sr_3m is 0.02 off, inside the seeds' 0.03; mask IoU 0.05 off, outside; smoothness has no seeds' figure
+    assert s["figures"] == {"mask_iou": {"delta": -0.05, "range": 0.03, "within": False},
+                            "sr_3m": {"delta": -0.02, "range": 0.03, "within": True}}
+    assert s["within"] == 1 and s["seeds"] == [0, 1, 2]
+    md = mr._against_markdown(mr.against_shipped(mine, spread))
+    assert "Within the seed spread: 1 of 2 offline figures" in md and "| mask_iou | -0.0500 | 0.0300 | no |" in md
+
+    # `model card` judges a made model again once the seeds are in; bad spreads are refused, nothing written
+    out = tmp_path / "made"
+    out.mkdir()
+    (out / "model_card.json").write_text(json.dumps(
+        {**mine, "recipe": {"name": "shipped", "train": 1, "val": 1, "towns": ["grid"], "data_seed": 0,
+                            "preset": "tiny"}, "code_commit": "c1", "checkpoint": "e2e/checkpoint.pt",
+         "train_seconds": {"goal": 1.0, "e2e": 1.0}, "test": {"suite": "test", "success_rate": None},
+         "timings": {"total_s": 1.0, "dataset_s": 0.0, "offline_eval_s": 0.0, "dev_closed_loop_s": 0.0},
+         "dev": {"suite": "dev", "success_rate": None}}))
+    good = tmp_path / "seeds.json"
+    good.write_text(json.dumps(spread))
+    before = (out / "model_card.json").read_text()
+    for text, msg in (("{not json", "not a `model seeds` result"), (json.dumps({"stats": {}, "recipe": "shipped"}),
+                                                                      "no e2e figures"),
+                      (json.dumps(_seeds_result([0.7, 0.8], [0.5, 0.6], recipe="tiny")), "recipe 'tiny'")):
+        bad = tmp_path / "bad.json"
+        bad.write_text(text)
+        assert main(["model", "card", "--out", str(out), "--spread", str(bad)]) == 2
+        assert msg in capsys.readouterr().err
+    assert main(["model", "card", "--out", str(out), "--spread", str(tmp_path / "none.json")]) == 2
+    assert "run `lego-drive model seeds` first" in capsys.readouterr().err
+    assert main(["model", "make", "--out", str(tmp_path / "m"), "--spread", str(tmp_path / "none.json")]) == 2
+    assert not (tmp_path / "m").exists() and (out / "model_card.json").read_text() == before
+    assert main(["model", "card", "--out", str(tmp_path / "nothing")]) == 2
+    assert main(["model", "card", "--out", str(out), "--spread", str(good)]) == 0
+    assert "1 of 2 offline figures within the seed spread" in capsys.readouterr().out
+    card = json.loads((out / "model_card.json").read_text())
+    assert card["against_shipped"]["seed_spread"]["within"] == 1
+    assert "Within the seed spread: 1 of 2" in (out / "MODEL_CARD.md").read_text()
+
+
 def test_the_held_out_loop_must_be_a_test_suite_and_the_dev_loop_a_dev_suite(tmp_path):
     from dataclasses import replace
 

@@ -1,4 +1,4 @@
-"""`lego-drive model make|curve|seeds`: the shipped model's whole recipe from today's code with its model
+"""`lego-drive model make|ship|card|curve|seeds`: the shipped model's whole recipe from today's code with its model
 card, the generalisation curve, and the methods compared over seeds."""
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ import json
 
 def register(sub) -> None:
     m = sub.add_parser("model", help="make the shipped model from today's code (dataset, training, evaluation, card)")
-    m.add_argument("action", choices=["make", "ship", "curve", "seeds"],
+    m.add_argument("action", choices=["make", "ship", "card", "curve", "seeds"],
                    help="make: the recipe's model and card; ship: copy a made model and its card into the "
-                        "package (lego_drive/models/); curve: its held-out success against how many "
+                        "package (lego_drive/models/); card: judge a made model's card again against the "
+                        "shipped one (and --spread); curve: its held-out success against how many "
                         "generated towns it trains on; seeds: cascade, Decoupled and E2E each from several "
                         "seeds, offline, mean ± spread")
     m.add_argument("--recipe", default="shipped", help="shipped (about an hour on 2 cores) or tiny (a toy run)")
@@ -21,6 +22,8 @@ def register(sub) -> None:
     m.add_argument("--seeds", default="0,1,2", help="seeds: the training seeds of every method")
     m.add_argument("--methods", default="cascade,decoupled,e2e", help="seeds: the methods compared")
     m.add_argument("--data", help="seeds: train on this dataset instead of making the recipe's")
+    m.add_argument("--spread", help="make, card: a `model seeds` result (seeds.json) of the recipe: the card says "
+                                    "whether its distance from the shipped card is within the seeds' range")
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(fn=run)
 
@@ -30,17 +33,26 @@ def run(args) -> int:
         return _curve(args)
     if args.action == "seeds":
         return _seeds(args)
-    from scenario_suite.model_recipe import make_model, recipe, ship_model
+    from scenario_suite.model_recipe import judge_card, make_model, read_spread, recipe, ship_model
 
     rc = recipe(args.recipe)
     out = args.out or f"runs/model/{rc.name}"
+    spread = read_spread(args.spread, rc.name) if args.spread else None  # before anything runs
+    if args.action == "card":
+        card = judge_card(out, spread)
+        s = (card.get("against_shipped") or {}).get("seed_spread")
+        print("no shipped card of this recipe to judge it by" if card["against_shipped"] is None else
+              f"{s['within']} of {len(s['figures'])} offline figures within the seed spread" if s else
+              "judged against the shipped card (no --spread)")
+        print(f"wrote {out}/model_card.json, MODEL_CARD.md")
+        return 0
     if args.action == "ship":
         card = ship_model(out)
         print(f"shipped {out} as lego_drive/models/{card['checkpoint']} "
               f"(sha256 {card['checkpoint_sha256'][:12]}...) with its card: dev {card['dev']['success_rate']:.3f}, "
               f"test {card['test']['success_rate']:.3f}")
         return 0
-    card = make_model(out, rc, progress=not args.quiet)
+    card = make_model(out, rc, progress=not args.quiet, spread=spread)
     print(json.dumps({"dataset_hash": card["dataset_hash"], "sr_3m": card["offline"].get("sr_3m"),
                       "dev_success_rate": card["dev"]["success_rate"],
                       "test_success_rate": card["test"]["success_rate"], "total_s": card["timings"]["total_s"]}))
