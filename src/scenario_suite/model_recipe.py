@@ -105,9 +105,25 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
             "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
             "timings": timings, "offline": offline["e2e"]["all"], "dev": dev, "test": test}
     card["against_shipped"] = against_shipped(card, spread)
-    (out / "model_card.json").write_text(json.dumps(card, indent=2, sort_keys=True))
-    (out / "MODEL_CARD.md").write_text(card_markdown(card))
+    write_card(out, card)
     return card
+
+
+CARD_FILE = "model_card.json"  # beside it, MODEL_CARD.md: the same card for people
+
+
+def write_card(folder: Path, card: dict) -> None:
+    """`card` into `folder` as model_card.json and MODEL_CARD.md."""
+    (folder / CARD_FILE).write_text(json.dumps(card, indent=2, sort_keys=True))
+    (folder / "MODEL_CARD.md").write_text(card_markdown(card))
+
+
+def read_card(out: Path) -> dict:
+    """A made model's card; RecipeError if `out` holds none (the recipe did not run to its end there)."""
+    path = out / CARD_FILE
+    if not path.is_file():
+        raise RecipeError(f"{out} holds no model card: run `lego-drive model make --out {out}` to the end first")
+    return json.loads(path.read_text())
 
 
 def recipe_train_config(rc: Recipe):
@@ -144,10 +160,7 @@ def ship_model(out: str | Path, dest: str | Path | None = None) -> dict:
     from lego_drive.train import SHIPPED_DIR, TrainError, load_checkpoint
 
     out, dest = Path(out), Path(dest) if dest else SHIPPED_DIR
-    card_path = out / "model_card.json"
-    if not card_path.is_file():
-        raise RecipeError(f"{out} holds no model card: run `lego-drive model make --out {out}` to the end first")
-    card = json.loads(card_path.read_text())
+    card = read_card(out)
     src = out / card["checkpoint"]
     try:
         _, ck = load_checkpoint(src)
@@ -163,21 +176,16 @@ def ship_model(out: str | Path, dest: str | Path | None = None) -> dict:
     shipped = {**card, "checkpoint": SHIPPED_CHECKPOINT,
                "checkpoint_sha256": hashlib.sha256((dest / SHIPPED_CHECKPOINT).read_bytes()).hexdigest(),
                "against_shipped": None}  # it is the shipped one now
-    (dest / "model_card.json").write_text(json.dumps(shipped, indent=2, sort_keys=True))
-    (dest / "MODEL_CARD.md").write_text(card_markdown(shipped))
+    write_card(dest, shipped)
     return shipped
 
 
 def judge_card(out: str | Path, spread: dict | None) -> dict:
     """A made model's card judged again against the shipped card and `spread` (a seeds result that
     finished after the model did), rewritten in place; RecipeError, writing nothing, if `out` has no card."""
-    path = Path(out) / "model_card.json"
-    if not path.is_file():
-        raise RecipeError(f"{out} holds no model card: run `lego-drive model make --out {out}` to the end first")
-    card = json.loads(path.read_text())
+    card = read_card(Path(out))
     card["against_shipped"] = against_shipped(card, spread)
-    path.write_text(json.dumps(card, indent=2, sort_keys=True))
-    (Path(out) / "MODEL_CARD.md").write_text(card_markdown(card))
+    write_card(Path(out), card)
     return card
 
 
@@ -185,7 +193,7 @@ def shipped_card() -> dict | None:
     """The model card shipped beside the package's checkpoint, if there is one."""
     from lego_drive.train import SHIPPED_DIR
 
-    path = SHIPPED_DIR / "model_card.json"
+    path = SHIPPED_DIR / CARD_FILE
     return json.loads(path.read_text()) if path.is_file() else None
 
 
