@@ -99,6 +99,8 @@ def test_the_manifest_names_the_libraries_that_drew_the_frames(small):
     libs = read_manifest(small)["libraries"]
     assert libs["numpy"] == np.__version__ and libs["opencv-python-headless"].startswith(cv2.__version__)
     assert libs["eclipse-sumo"] != "not installed" and libs["python"] == ".".join(map(str, sys.version_info[:3]))
+    # two machines with every version equal drew different bytes (docs/dataset.md): the CPU is named too
+    assert libs["cpu"] and libs["opencv-cpu-features"] == cv2.getCPUFeaturesLine()
 
 
 def test_the_generator_hash_covers_every_module_a_drive_runs():

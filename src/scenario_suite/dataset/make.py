@@ -264,18 +264,37 @@ LIBRARIES = ("numpy", "opencv-python-headless", "eclipse-sumo", "libsumo")
 
 
 def library_versions() -> dict:
-    """{package: version} of `LIBRARIES` and Python: a dataset drawn twice from one commit hashes the
-    same only where these are the same too, so the manifest says which ones drew it."""
+    """{package: version} of `LIBRARIES`, Python and the processor: a dataset drawn twice from one commit
+    hashes the same only where these are the same too, so the manifest says which ones drew it."""
     import platform
     from importlib.metadata import PackageNotFoundError, version
 
-    out = {"python": platform.python_version(), "machine": platform.machine()}
+    out = {"python": platform.python_version(), "machine": platform.machine(), "cpu": _cpu_model()}
     for name in LIBRARIES:
         try:
             out[name] = version(name)
         except PackageNotFoundError:
             out[name] = "not installed"
+    try:  # OpenCV picks its kernels by the CPU's instruction sets (AVX2, AVX-512): '?' marks one it lacks
+        import cv2
+
+        out["opencv-cpu-features"] = cv2.getCPUFeaturesLine()
+    except ImportError:
+        pass
     return out
+
+
+def _cpu_model() -> str:
+    """The processor's model name (Linux's /proc/cpuinfo), or the platform's word for it."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
 
 
 def code_version() -> str:
