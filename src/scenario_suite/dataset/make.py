@@ -275,12 +275,9 @@ def library_versions() -> dict:
             out[name] = version(name)
         except PackageNotFoundError:
             out[name] = "not installed"
-    try:  # OpenCV picks its kernels by the CPU's instruction sets (AVX2, AVX-512): '?' marks one it lacks
-        import cv2
+    import cv2  # the renderer's: it picks its kernels by the CPU's instruction sets (AVX2, AVX-512)
 
-        out["opencv-cpu-features"] = cv2.getCPUFeaturesLine()
-    except ImportError:
-        pass
+    out["opencv-cpu-features"] = cv2.getCPUFeaturesLine()  # '?' marks a set the processor lacks
     return out
 
 
