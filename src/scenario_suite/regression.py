@@ -3,10 +3,16 @@
 Only episodes present in both runs are compared (same ids: same town, command, traffic, look
 and seed), so a half-finished run is judged on what it did. Episodes are deterministic: an
 unchanged build compares clean against itself.
+
+A changed build moves more than the episodes its change aims at: a new trajectory meets the
+traffic differently, so some episodes flip either way (41 of 320 for one threshold on `dev`).
+`paired` counts the episodes won and lost and gives the exact two-sided sign test over them, the
+rule a threshold change is judged by (docs/agent.md: it moves only when p < 0.1 on `dev`).
 """
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -88,6 +94,33 @@ def slice_values(results: list[dict]) -> dict[tuple[str, str], dict]:
     return out
 
 
+CHURN_P = 0.1  # a sign test's p under this: the wins and losses are told apart from the churn
+
+
+def sign_test_p(won: int, lost: int) -> float:
+    """The exact two-sided sign test's p for `won` against `lost` paired outcomes (ties left out):
+    the chance, if either way were as likely, of a split at least this uneven."""
+    if won < 0 or lost < 0:
+        raise ValueError(f"sign test of {won} won and {lost} lost: counts must be >= 0")
+    n, k = won + lost, min(won, lost)
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2 ** n
+    return min(1.0, 2 * tail)
+
+
+def paired(run: list[dict], base: list[dict]) -> dict:
+    """The episodes both runs drove, paired by id: those the run won (success where the baseline
+    failed) and lost, and the sign test over them."""
+    b_ids = {r["episode_id"]: r for r in base}
+    common = [r for r in run if r["episode_id"] in b_ids]
+    won = [r["episode_id"] for r in common if r["success"] and not b_ids[r["episode_id"]]["success"]]
+    lost = [r["episode_id"] for r in common if b_ids[r["episode_id"]]["success"] and not r["success"]]
+    p = sign_test_p(len(won), len(lost))
+    return {"episodes": len(common), "won": won, "lost": lost, "sign_test_p": round(p, 4),
+            "beyond_churn": p < CHURN_P}
+
+
 def compare(run: list[dict], base: list[dict], tolerances: dict | None = None) -> dict:
     tol = {m: spec[3] for m, spec in METRICS.items()}
     tol.update({k: v for k, v in (tolerances or {}).items() if k in METRICS})
@@ -110,10 +143,11 @@ def compare(run: list[dict], base: list[dict], tolerances: dict | None = None) -
                 regressions.append(row)
             elif worse < -tol[m] - 1e-12:
                 improvements.append(row)
-    flipped = [r["episode_id"] for r in common if b_ids[r["episode_id"]]["success"] and not r["success"]]
+    pair = paired(common, base)
     return {"episodes_compared": len(common), "only_in_run": len(run) - len(common),
             "only_in_baseline": len(base) - len(common), "regressions": regressions,
-            "improvements": improvements, "newly_failed": flipped, "tolerances": tol}
+            "improvements": improvements, "newly_failed": pair["lost"], "newly_succeeded": pair["won"],
+            "sign_test_p": pair["sign_test_p"], "beyond_churn": pair["beyond_churn"], "tolerances": tol}
 
 
 def compare_runs(run: str | Path, baseline: str | Path, baselines_dir: Path | None = None) -> dict:
@@ -150,9 +184,17 @@ def format_table(rep: dict) -> str:
             where = r["slice"] if r["slice"] == "all" else f"{r['slice']}={r['value']}"
             lines.append(f"| {where} | {r['metric']} | {_fmt(r['baseline'])} | {_fmt(r['run'])} | "
                          f"{r['change']:+.3f} | {_fmt(r['tolerance'])} | {r['episodes']} |")
-    if rep["newly_failed"]:
-        lines += ["", f"newly failed episodes ({len(rep['newly_failed'])}):"]
-        lines += [f"  {e}" for e in rep["newly_failed"][:20]]
+    won, lost = rep.get("newly_succeeded", []), rep["newly_failed"]
+    if won or lost:
+        verdict = "beyond the churn" if rep["beyond_churn"] else "within the churn"
+        lines += ["", f"paired: {len(won)} won, {len(lost)} lost against the baseline; sign test p = "
+                      f"{rep['sign_test_p']:.3f} (two-sided): {verdict} (told apart at p < {CHURN_P})"]
+    if lost:
+        lines += ["", f"newly failed episodes ({len(lost)}):"]
+        lines += [f"  {e}" for e in lost[:20]]
+    if won:
+        lines += ["", f"newly succeeded episodes ({len(won)}):"]
+        lines += [f"  {e}" for e in won[:20]]
     return "\n".join(lines)
 
 

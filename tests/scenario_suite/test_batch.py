@@ -277,3 +277,26 @@ def test_compare_sees_a_person_hit_though_the_collision_count_is_unchanged():
     rep = compare(run, base)
     assert [r["metric"] for r in rep["regressions"]] == ["collisions_pedestrian"]
     assert compare(base, base)["regressions"] == []
+
+
+def test_paired_counts_episodes_won_and_lost_and_the_sign_test_tells_churn_from_a_change():
+    from scenario_suite.regression import compare, format_table, sign_test_p
+
+    # exact binomial figures: 3 of 4 (the hold-speed trial on dev), 22 of 41 (freeze_within_m 12)
+    assert sign_test_p(3, 1) == 0.625 and sign_test_p(1, 3) == 0.625
+    assert abs(sign_test_p(22, 19) - 0.7552) < 1e-4
+    assert sign_test_p(0, 0) == 1.0 and sign_test_p(10, 0) == 2 / 2 ** 10
+    with pytest.raises(ValueError):
+        sign_test_p(-1, 2)
+
+    def ep(i, ok):
+        return {"episode_id": f"e{i}", "success": ok, "success_2m": ok, "collisions": 0, "town": "grid"}
+
+    base = [ep(i, i >= 10) for i in range(40)]  # e0..e9 failed
+    run = [ep(i, True) for i in range(40)] + [ep(99, False)]  # all ten won, none lost; e99 not paired
+    rep = compare(run, base)
+    assert sorted(rep["newly_succeeded"]) == sorted(f"e{i}" for i in range(10)) and rep["newly_failed"] == []
+    assert rep["beyond_churn"] and rep["sign_test_p"] < 0.01
+    assert "10 won, 0 lost" in format_table(rep) and "beyond the churn" in format_table(rep)
+    even = compare([ep(0, True), ep(10, False)], base)  # one won, one lost
+    assert not even["beyond_churn"] and even["sign_test_p"] == 1.0 and "within the churn" in format_table(even)
