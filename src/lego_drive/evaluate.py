@@ -13,6 +13,12 @@ all (and `wording` seen / val_only), each with at least:
 - goal improvement: `goal_obstacle_m` (goal to the nearest obstacle's centre, higher is
   better), `goal_centroid_m` (to the true region's centroid), `goal_lane_centre_m` (to the
   nearest lane centre line); `n`.
+
+And `places`, per model: of the commands whose goal is a place (a stop or slow-down at a point of
+interest, a bus stop, a parking area), the share the model finds in the frame (`present_seen`),
+and of the absent commands (`lego_drive.data.absent`: a place the frame does not show) the share
+it finds anyway (`absent_seen`, false finds). Found is what the learned agent drives on: its
+confidence (the presence head's probability, or else the mask's peak) at `SEEN_PEAK` or more.
 """
 from __future__ import annotations
 
@@ -27,10 +33,12 @@ import torch.nn.functional as F
 
 from lego_drive.data.dataset import LANE_S_M
 from lego_drive.data.projection import camera_from_dict, goal_mask, scaled_camera
-from lego_drive.model import LeGoDrive, to_cartesian
+from lego_drive.model import LeGoDrive, goal_confidence, to_cartesian
 from lego_protocol import geometry as geo
 
 TYPES = ("I", "II", "III")
+SEEN_PEAK = 0.4  # the confidence from which the learned agent takes a frame as showing the goal (its min_confidence)
+PLACE_KINDS = ("stop_at", "slow_at", "stop_bus_stop", "park_area")
 KEYS = ("min_fde_m", "min_fde_gt_m", "smoothness", "mean_sq_jerk", "sr_3m", "sr_2m", "mask_iou", "goal_px_err",
         "goal_obstacle_m", "goal_centroid_m", "goal_lane_centre_m")
 
@@ -112,6 +120,7 @@ def evaluate_model(model: LeGoDrive, split, batch: int = 32, keep: int = 0) -> t
         end = to_cartesian(poly, out.end_sd[:, :1], out.end_sd[:, 1:], S)[:, 0].numpy()
         prob = F.interpolate(out.mask_logits, size=(cfg.height_px, cfg.width_px), mode="bilinear",
                              align_corners=False).sigmoid()[:, 0].numpy() > cfg.mask_threshold
+        peak = goal_confidence(out.mask_logits, out.presence_logit).numpy()
         for j, k in enumerate(idx):
             fi, ci = split.items[k]
             rec = split.records[fi]
@@ -121,12 +130,32 @@ def evaluate_model(model: LeGoDrive, split, batch: int = 32, keep: int = 0) -> t
             r = sample_metrics(rec, cmd, out.goal_ego[j].numpy(), end[j], traj[j], dt, prob[j], gt,
                                out.goal_px[j].numpy(), b["goal_px"][j].numpy(), rec["camera"]["width_px"] / cfg.width_px,
                                b["lanes"][j].numpy(), b["lanes_valid"][j].numpy())
-            r.update(type=cmd["type"], val_only=bool(cmd["val_only_wording"]), id=split.ids[k])
+            r.update(type=cmd["type"], val_only=bool(cmd["val_only_wording"]), id=split.ids[k],
+                     kind=cmd["steps"][0]["kind"], peak=round(float(peak[j]), 4))
             rows.append(r)
             if len(kept) < keep:
                 kept.append({"k": k, "mask": prob[j], "goal_px": out.goal_px[j].numpy(), "goal_ego": out.goal_ego[j].numpy(),
                              "traj": traj[j], "end": end[j]})
     return rows, kept
+
+
+@torch.no_grad()
+def place_detection(model: LeGoDrive, split, rows: list[dict], batch: int = 32) -> dict:
+    """How often the model finds a place in view (`rows`, evaluate_model's) and one not in view (the
+    split's absent commands): its confidence at `SEEN_PEAK` or more."""
+    model.eval()
+    present = [r["peak"] for r in rows if r["kind"] in PLACE_KINDS]
+    absent = []
+    for i in range(0, len(split.absent_ids), batch):
+        img, emb = split.absent_batch(list(range(i, min(i + batch, len(split.absent_ids)))))
+        out = model.goal_net(img, emb)
+        absent += goal_confidence(out["mask_logits"], out.get("presence_logit")).tolist()
+
+    def share(v):
+        return round(float(np.mean(np.asarray(v) >= SEEN_PEAK)), 4) if v else None
+
+    return {"present_n": len(present), "present_seen": share(present),
+            "absent_n": len(absent), "absent_seen": share(absent)}
 
 
 def _f(x, nd: int = 3) -> str:
@@ -172,6 +201,14 @@ def report_markdown(metrics: dict, data_hash: str, split: str) -> str:
             r = metrics[m]["wording"][w]
             lines.append(f"| {m} | {w} | {r['n']} | {_pct(r['sr_3m'])} | {_f(r['mask_iou'])} | {_f(r['goal_px_err'], 1)} | "
                          f"{_f(r['min_fde_gt_m'])} |")
+    if all("places" in metrics[m] for m in models):
+        lines += ["", f"## Places in view and not (found: the learned agent's confidence ≥ {SEEN_PEAK})", "",
+                  "| model | place in view: found (%) ↑ | n | place not in view: found anyway (%) ↓ | n |",
+                  "| --- | --- | --- | --- | --- |"]
+        for m in models:
+            r = metrics[m]["places"]
+            lines.append(f"| {m} | {_pct(r['present_seen'])} | {r['present_n']} | {_pct(r['absent_seen'])} | "
+                         f"{r['absent_n']} |")
     lines += ["", "![qualitative](qualitative.png)", ""]
     return "\n".join(lines)
 
@@ -272,9 +309,10 @@ def evaluate(data: str | Path, models: dict[str, str | Path], out: str | Path, s
             from lego_drive.train import TrainConfig
 
             splits[key] = SplitTensors(Path(data), split, TrainConfig(width_px=key[0], height_px=key[1]), text_encoder,
-                                       limit)
+                                       limit, absent=True)
         rows, kept[name] = evaluate_model(model, splits[key], keep=n_pictures)
         metrics[name] = aggregate(rows)
+        metrics[name]["places"] = place_detection(model, splits[key], rows)
         metrics[name]["train_seconds"] = ck.get("train_seconds")
         metrics[name]["checkpoint"] = str(path)
         (out / f"samples_{name}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))

@@ -33,6 +33,10 @@ class GoalNetConfig:
     heads: int = 4
     head_channels: int = 48
     mask_threshold: float = 0.4
+    # a scalar "the frame shows what the words name" (trained on absent commands, lego_drive.data.absent):
+    # without it the mask's peak is the only confidence, and a network trained on goals always in view
+    # gives it ~1.0 on frames that show no such place
+    presence_head: bool = False
 
 
 def _conv(cin: int, cout: int, stride: int = 1, k: int = 3, dilation: int = 1) -> nn.Sequential:
@@ -118,11 +122,15 @@ class GoalNet(nn.Module):
         self.transformer = nn.TransformerEncoder(layer, c.layers, enable_nested_tensor=False)
         self.mask_head = _Decoder(3 * d, self.encoder.skip_channels, c.head_channels)
         self.goal_head = _Decoder(3 * d, self.encoder.skip_channels, c.head_channels)
+        # built last, so the other weights start as they do without it
+        self.presence = nn.Sequential(nn.Linear(6 * d, d), nn.ReLU(inplace=True), nn.Linear(d, 1)) \
+            if c.presence_head else None
 
     def forward(self, image: torch.Tensor, text_emb: torch.Tensor) -> dict:
         """image (B, 3, H, W) in [0, 1] at the working resolution; text_emb (B, text_dim).
 
-        Returns mask logits and goal heatmap logits (B, 1, H/4, W/4) and the goal pixel (B, 2)."""
+        Returns mask logits and goal heatmap logits (B, 1, H/4, W/4), the goal pixel (B, 2) and, with
+        `presence_head`, the logit (B,) that the frame shows what the words name."""
         s1, taps = self.encoder(image * 2.0 - 1.0)
         B, d = image.shape[0], self.cfg.d_model
         up = F.interpolate(self.blocks[2](taps[2]), size=(self.gh, self.gw), mode="bilinear", align_corners=False)
@@ -137,4 +145,7 @@ class GoalNet(nn.Module):
         z = torch.cat(zs, dim=1)
         mask = self.mask_head(z, s1)
         heat = self.goal_head(z, s1)
-        return {"mask_logits": mask, "heat_logits": heat, "goal_px": soft_argmax(heat, image.shape[3] // heat.shape[3])}
+        out = {"mask_logits": mask, "heat_logits": heat, "goal_px": soft_argmax(heat, image.shape[3] // heat.shape[3])}
+        if self.presence is not None:  # the text-conditioned features' strongest and mean response
+            out["presence_logit"] = self.presence(torch.cat([z.amax((2, 3)), z.mean((2, 3))], dim=1))[:, 0]
+        return out

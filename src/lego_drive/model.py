@@ -127,6 +127,7 @@ class ModelOutput:
     end_sd: torch.Tensor | None = None  # (B, 2) body centre at the end
     violation: torch.Tensor | None = None  # (B,) ||max(0, g)||_2
     solution: object = None
+    presence_logit: torch.Tensor | None = None  # (B,) the frame shows what the words name (GoalNetConfig.presence_head)
 
 
 class LeGoDrive(nn.Module):
@@ -157,7 +158,7 @@ class LeGoDrive(nn.Module):
         if self.training and self.planner_px_grad_max and px.requires_grad:
             px_plan = clip_row_grad(px, self.planner_px_grad_max / len(px))
         goal = pixel_to_ground(px_plan, batch["K"].float(), batch["T_cam_from_ego"].float())
-        res = ModelOutput(px, goal, out["mask_logits"], out["heat_logits"])
+        res = ModelOutput(px, goal, out["mask_logits"], out["heat_logits"], presence_logit=out.get("presence_logit"))
         if not plan:
             return res
         prob, goal_sd = build_problem(batch, goal, torch.as_tensor(batch["stops"]))
@@ -190,6 +191,14 @@ class _RowGradClip(torch.autograd.Function):
 
 def clip_row_grad(x: torch.Tensor, max_norm: float) -> torch.Tensor:
     return _RowGradClip.apply(x, max_norm)
+
+
+def goal_confidence(mask_logits: torch.Tensor, presence_logit: torch.Tensor | None) -> torch.Tensor:
+    """(B,) how sure the goal network is that the frame shows what the words name: its presence
+    head's probability, or, for a network without one, the mask's peak probability."""
+    if presence_logit is not None:
+        return presence_logit.sigmoid()
+    return mask_logits.flatten(1).max(1).values.sigmoid()
 
 
 def mask_centroid(mask_logits: torch.Tensor, threshold: float, stride: int) -> torch.Tensor:

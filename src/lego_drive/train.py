@@ -11,6 +11,11 @@
   same supervised epochs; E2E adds the planner's gradient).
 - cascade (the ST-P3 + GLC row): a mask-only goal network (the goal is its mask's centroid)
   trained for all the epochs, and the plain optimizer.
+- with `absent_batch` > 0, every step of the goal network's phases (all models alike) also sees
+  that many absent commands (`lego_drive.data.absent`: a place the frame does not show), and the
+  goal network's presence head learns, by BCE, 1 for the batch's commands and 0 for those: the
+  stored commands alone teach that a goal is always in view. The masks are not taught on absent
+  commands (taught to stay empty there, the mask's IoU fell to 0.13 by epoch 5 against 0.45).
 
 Adam, weight decay 5e-4, batch 16, polynomial learning-rate decay; per-epoch metrics to CSV;
 a `last.pt` after every epoch to resume from; `checkpoint.pt` records config, dataset hash,
@@ -28,6 +33,7 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 
+from lego_drive.data.absent import draw_absent
 from lego_drive.data.dataset import LegoDriveDataset
 from lego_drive.data.records import read_manifest
 from lego_drive.goal_net import GoalNet, GoalNetConfig
@@ -64,6 +70,11 @@ class TrainConfig:
     e2e_px_grad_clip: float = 1.0
     heat_weight: float = 0.5
     dice_weight: float = 1.0
+    # absent commands (lego_drive.data.absent: a place the frame does not show) beside each batch of
+    # the goal network's phases, for its presence head (goal_net.presence_head, which preset() sets
+    # with it); 0 trains on the stored commands alone
+    absent_batch: int = 0
+    presence_weight: float = 0.5
     grad_clip: float = 2.0
     seed: int = 0
     threads: int = 2
@@ -83,16 +94,21 @@ PRESETS = {
 
 
 def preset(name: str, **overrides) -> TrainConfig:
+    """A preset with fields overridden; absent commands bring the presence head they train."""
     if name not in PRESETS:
         raise TrainError(f"unknown preset {name!r}; presets: {', '.join(PRESETS)}")
-    return replace(PRESETS[name], **overrides)
+    cfg = replace(PRESETS[name], **overrides)
+    if cfg.absent_batch > 0 and "goal_net" not in overrides:
+        cfg = replace(cfg, goal_net=replace(cfg.goal_net, presence_head=True))
+    return cfg
 
 
 # -- data in memory -----------------------------------------------------------------------
 class SplitTensors:
     """A split at the working resolution, decoded once: frames (uint8) and per-command targets."""
 
-    def __init__(self, root: Path, split: str, cfg: TrainConfig, text_encoder, limit: int | None = None):
+    def __init__(self, root: Path, split: str, cfg: TrainConfig, text_encoder, limit: int | None = None,
+                 absent: bool = False):
         ds = LegoDriveDataset(root, split, cfg.width_px, cfg.height_px)
         items = ds.items[:limit] if limit else ds.items
         self.ids, self.texts, frames, fidx = [], [], {}, []
@@ -121,6 +137,14 @@ class SplitTensors:
         self.emb = text_encoder.encode(self.texts)
         self.records = ds.records
         self.items = items
+        # absent commands (one per frame, seeded by the training seed), on the frames held here
+        drawn = draw_absent(ds.records, cfg.seed, split) if absent else []
+        drawn = [d for d in drawn if d[0] in frames]
+        self.absent_ids = [f"{ds.records[i]['id']}/absent" for i, _, _ in drawn]
+        self.absent_steps = [step for _, step, _ in drawn]
+        self.absent_texts = [text for _, _, text in drawn]
+        self.absent_frame = torch.tensor([frames[i] for i, _, _ in drawn], dtype=torch.long)
+        self.absent_emb = text_encoder.encode(self.absent_texts) if drawn else None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -130,6 +154,11 @@ class SplitTensors:
         b = {k: v[idx] for k, v in self.t.items()}
         b["image"] = self.images[self.frame_of[idx]].float() / 255.0
         return b, self.emb[idx]
+
+    def absent_batch(self, idx) -> tuple[torch.Tensor, torch.Tensor]:
+        """Images and text embeddings of the absent commands `idx`."""
+        idx = torch.as_tensor(idx)
+        return self.images[self.absent_frame[idx]].float() / 255.0, self.absent_emb[idx]
 
 
 # -- losses -------------------------------------------------------------------------------
@@ -156,6 +185,13 @@ def goal_module_loss(out, batch: dict, cfg: TrainConfig, with_goal: bool) -> tup
         loss = loss + l1 + cfg.heat_weight * ce
         parts.update(goal_l1=float(l1.detach()), heat_ce=float(ce.detach()))
     return loss, parts
+
+
+def presence_loss(present_logit: torch.Tensor, absent_logit: torch.Tensor) -> torch.Tensor:
+    """BCE of the presence head: 1 for commands whose goal is in view, 0 for absent ones, each set
+    weighed alike whatever its size."""
+    return 0.5 * (F.binary_cross_entropy_with_logits(present_logit, torch.ones_like(present_logit)) +
+                  F.binary_cross_entropy_with_logits(absent_logit, torch.zeros_like(absent_logit)))
 
 
 def planner_losses(out) -> tuple[torch.Tensor, torch.Tensor]:
@@ -280,12 +316,25 @@ class _Optimizers:
             self.plan_sched.load_state_dict(ck["plan_sched"])
 
 
-def _train_step(model, phase: str, b: dict, e, cfg: TrainConfig, opts: _Optimizers) -> tuple[torch.Tensor, dict]:
+def _with_absent(model, loss: torch.Tensor, parts: dict, out, absent, cfg: TrainConfig) -> torch.Tensor:
+    """`loss` plus the presence head's on the batch (`out`) and the absent commands' (images,
+    embeddings), if any, weighed by `presence_weight`."""
+    if absent is None:
+        return loss
+    lp = presence_loss(out.presence_logit, model.goal_net(*absent)["presence_logit"])
+    parts["presence"] = float(lp.detach())
+    return loss + cfg.presence_weight * lp
+
+
+def _train_step(model, phase: str, b: dict, e, cfg: TrainConfig, opts: _Optimizers,
+                absent=None) -> tuple[torch.Tensor, dict]:
     """One batch of `phase` ("mask"/"goal": the goal network; "planner": the planner on frozen goals;
-    "joint": both, end to end); the loss and its parts."""
+    "joint": both, end to end), with `absent` commands (images, embeddings) beside it in the goal
+    network's phases; the loss and its parts."""
     if phase in ("mask", "goal"):
         o = model(b, e, plan=False)
         loss, parts = goal_module_loss(o, b, cfg, with_goal=phase == "goal")
+        loss = _with_absent(model, loss, parts, o, absent, cfg)
         opts.goal.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.goal_net.parameters(), cfg.grad_clip)
@@ -307,7 +356,7 @@ def _train_step(model, phase: str, b: dict, e, cfg: TrainConfig, opts: _Optimize
         o = model(b, e)
         sup, parts = goal_module_loss(o, b, cfg, with_goal=True)
         l_goal, l_plan = planner_losses(o)
-        loss = sup + l_goal + l_plan
+        loss = _with_absent(model, sup + l_goal + l_plan, parts, o, absent, cfg)
         parts.update(l_goal=float(l_goal.detach()), l_planner=float(l_plan.detach()))
         opts.goal.zero_grad()
         opts.plan.zero_grad()
@@ -320,12 +369,33 @@ def _train_step(model, phase: str, b: dict, e, cfg: TrainConfig, opts: _Optimize
     return loss, parts
 
 
+def _absent_order(tr: SplitTensors, cfg: TrainConfig, epoch: int, steps: int) -> torch.Tensor | None:
+    """(steps, absent_batch) indices of the absent commands each step of `epoch` trains on: a fresh
+    seeded permutation per epoch (so a resumed run draws what an uninterrupted one would), cycled."""
+    n = len(tr.absent_ids)
+    if cfg.absent_batch <= 0 or n == 0:
+        return None
+    gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch + 1)
+    need = steps * cfg.absent_batch
+    perm = torch.cat([torch.randperm(n, generator=gen) for _ in range(math.ceil(need / n))])
+    return perm[:need].view(steps, cfg.absent_batch)
+
+
+def _same_config(stored, cfg: TrainConfig) -> bool:
+    """Whether a checkpoint's stored config is `cfg`; a field added since it was written takes its
+    default there (a run begun before the field resumes)."""
+    try:
+        return _config_from(stored) == cfg
+    except (KeyError, TypeError, AttributeError):
+        return False
+
+
 def _resume(last: Path, model, mode: str, cfg: TrainConfig, opts: _Optimizers) -> tuple[list, int, float]:
     """(history, first epoch to run, seconds spent) from `last` if it is this run's, else a fresh start."""
     if not last.is_file():
         return [], 0, 0.0
     ck = torch.load(last, map_location="cpu", weights_only=True)
-    if ck.get("config") != json.loads(json.dumps(asdict(cfg))) or ck.get("mode") != mode:
+    if not _same_config(ck.get("config"), cfg) or ck.get("mode") != mode:
         return [], 0, 0.0
     model.goal_net.load_state_dict(ck["goal_net"])
     if model.planner is not None and ck["planner"] is not None:
@@ -356,6 +426,9 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
     With `max_epochs`, stop after that many epochs of this call (a later call resumes from last.pt)."""
     if mode not in MODES:
         raise TrainError(f"unknown mode {mode!r}; modes: {', '.join(MODES)}")
+    if cfg.absent_batch < 0 or (cfg.absent_batch > 0) != cfg.goal_net.presence_head:
+        raise TrainError(f"absent_batch {cfg.absent_batch} with presence_head {cfg.goal_net.presence_head}: the "
+                         f"presence head is trained on absent commands, so both or neither (preset() sets both)")
     torch.set_num_threads(cfg.threads)
     torch.set_flush_denormal(True)  # trained weights make denormal intermediates: 15-20 % slower steps without
     data, out = Path(data), Path(out)
@@ -367,7 +440,7 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
 
         text_encoder = MiniLMEncoder()
     t_load = time.perf_counter()
-    tr = SplitTensors(data, "train", cfg, text_encoder, limit)
+    tr = SplitTensors(data, "train", cfg, text_encoder, limit, absent=cfg.absent_batch > 0)
     va = SplitTensors(data, "val", cfg, text_encoder, val_limit)
     load_s = time.perf_counter() - t_load
     model, init_seconds = _initial_model(mode, cfg, init)
@@ -390,13 +463,15 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
         phase = phases[epoch]
         t0 = time.perf_counter()
         order = torch.randperm(len(tr), generator=gen)
+        absent_order = _absent_order(tr, cfg, epoch, steps_per_epoch) if phase != "planner" else None
         sums: dict[str, float] = {}
         model.train()
         if phase == "planner":
             model.goal_net.eval()
         for k in range(steps_per_epoch):
             b, e = tr.batch(order[k * cfg.batch:(k + 1) * cfg.batch])
-            loss, parts = _train_step(model, phase, b, e, cfg, opts)
+            absent = None if absent_order is None else tr.absent_batch(absent_order[k])
+            loss, parts = _train_step(model, phase, b, e, cfg, opts, absent)
             for key, v in parts.items():
                 sums[key] = sums.get(key, 0.0) + v
             if bar:

@@ -1,5 +1,6 @@
 import numpy as np
 import torch
+import pytest
 
 from lego_protocol.camera import CameraModel
 from lego_drive.data.dataset import LANE_S_M
@@ -123,3 +124,20 @@ def test_mask_only_cascade_model_plans_from_the_mask_centroid():
     with torch.no_grad():
         out = model(b, torch.randn(2, 384))
     assert out.goal_px.shape == (2, 2) and torch.isfinite(out.end_sd).all()
+
+
+def test_the_goal_confidence_is_the_presence_head_where_there_is_one_and_else_the_mask_peak():
+    from dataclasses import replace
+
+    from lego_drive.model import goal_confidence
+
+    mask = torch.full((2, 1, 4, 5), -6.0)
+    mask[0, 0, 2, 3] = 3.0  # one confident cell in the first sample
+    peak = goal_confidence(mask, None)
+    assert peak[0] == pytest.approx(torch.sigmoid(torch.tensor(3.0)).item()) and peak[1] < 0.01
+    assert torch.allclose(goal_confidence(mask, torch.tensor([-4.0, 2.0])), torch.sigmoid(torch.tensor([-4.0, 2.0])))
+    net = GoalNet(replace(TINY, presence_head=True)).eval()
+    with torch.no_grad():
+        out = net(torch.rand(3, 3, TINY.height_px, TINY.width_px), torch.randn(3, TINY.text_dim))
+    assert out["presence_logit"].shape == (3,) and "presence_logit" not in GoalNet(TINY).eval()(
+        torch.rand(1, 3, TINY.height_px, TINY.width_px), torch.randn(1, TINY.text_dim))

@@ -1,5 +1,6 @@
 """Training on the small dataset with the tiny preset: losses fall, checkpoints round-trip, resume works."""
 import json
+from dataclasses import replace
 
 import pytest
 import torch
@@ -117,3 +118,44 @@ def test_the_shipped_e2e_checkpoint_loads_and_plans(small_dataset, minilm):
     with torch.no_grad():
         out = model(b, e)
     assert torch.isfinite(out.end_sd).all() and out.trajectory_sd.shape == (8, 100, 2)
+
+
+@pytest.mark.training
+def test_absent_commands_teach_the_presence_head_what_the_frame_does_not_show(small_dataset, minilm, tmp_path):
+    from lego_drive.evaluate import evaluate
+
+    base = preset("tiny", mask_only_epochs=1, goal_epochs=3, planner_epochs=0, threads=1)
+    taught_cfg = preset("tiny", mask_only_epochs=1, goal_epochs=3, planner_epochs=0, threads=1, absent_batch=4)
+    assert taught_cfg.goal_net.presence_head and not base.goal_net.presence_head
+    kw = dict(progress=False, text_encoder=minilm, val_limit=8)
+    plain = train("goal", small_dataset, tmp_path / "plain", base, **kw)
+    train("goal", small_dataset, tmp_path / "absent", taught_cfg, **kw)
+    rows = torch.load(tmp_path / "absent" / "checkpoint.pt", weights_only=True)["metrics"]
+    assert len(rows) == 3 and rows[-1]["presence"] < rows[0]["presence"]
+    assert "presence" not in plain["final"]
+    val = SplitTensors(small_dataset, "val", base, minilm, absent=True)
+    assert len(val.absent_ids) > 0 and len({i.split("/")[0] for i in val.absent_ids}) == len(val.absent_ids)
+    img, emb = val.absent_batch(range(len(val.absent_ids)))
+    model, _ = load_checkpoint(tmp_path / "absent" / "checkpoint.pt")
+    b, e = val.batch(range(len(val)))
+    with torch.no_grad():
+        p_absent = model.goal_net(img, emb)["presence_logit"].sigmoid().mean()
+        p_present = model(b, e, plan=False).presence_logit.sigmoid().mean()
+    assert p_absent < p_present
+    m = evaluate(small_dataset, {"plain": tmp_path / "plain" / "checkpoint.pt",
+                                 "absent": tmp_path / "absent" / "checkpoint.pt"}, tmp_path / "eval", text_encoder=minilm)
+    assert m["plain"]["places"]["absent_n"] == m["absent"]["places"]["absent_n"] == len(val.absent_ids)
+    assert "Places in view and not" in (tmp_path / "eval" / "report.md").read_text()
+    with pytest.raises(TrainError, match="presence"):
+        train("goal", small_dataset, tmp_path / "bad", replace(base, absent_batch=2), **kw)
+    assert not (tmp_path / "bad").exists()
+
+
+def test_the_presence_head_leaves_every_other_initial_weight_as_it_was():
+    from lego_drive.train import build_model
+
+    plain = build_model("goal", preset("tiny")).goal_net.state_dict()
+    with_head = build_model("goal", preset("tiny", absent_batch=4)).goal_net.state_dict()
+    extra = sorted(set(with_head) - set(plain))
+    assert extra and all(k.startswith("presence.") for k in extra) and set(plain) <= set(with_head)
+    assert all(torch.equal(plain[k], with_head[k]) for k in plain)

@@ -48,7 +48,7 @@ from lego_drive.data.dataset import scene_arrays
 from lego_drive.data.grammar import POI_WORDS, TEMPLATES, VEHICLE_WORDS, intent_key
 from lego_drive.data.projection import scaled_camera
 from lego_drive.frenet import FrenetFrame
-from lego_drive.model import pixel_to_ground
+from lego_drive.model import goal_confidence, pixel_to_ground
 from lego_protocol import geometry as geo
 
 # what tests and users import from here, besides the agent
@@ -269,7 +269,7 @@ class LeGoDriveAgent:
         px = self.model.goal_pixel(out)
         goal = pixel_to_ground(px, batch["K"], batch["T_cam_from_ego"])[0].double().numpy()
         prob = torch.sigmoid(out["mask_logits"][0, 0])
-        conf = float(prob.max())
+        conf = float(goal_confidence(out["mask_logits"], out.get("presence_logit"))[0])
         seen = conf >= self.cfg.min_confidence
         if step.kind == "park_behind" and self.cfg.vehicle_gate_m > 0:
             # a parking row with no such vehicle in it is not the goal yet: drive on and look

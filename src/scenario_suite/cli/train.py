@@ -5,7 +5,7 @@ import json
 from pathlib import Path
 
 # the preset's fields a flag of the same name (dashes for underscores) overrides
-OVERRIDES = ("seed", "threads", "goal_epochs", "planner_epochs", "planner_lr", "e2e_px_grad_clip")
+OVERRIDES = ("seed", "threads", "goal_epochs", "planner_epochs", "planner_lr", "e2e_px_grad_clip", "absent_batch")
 
 
 def register(sub) -> None:
@@ -23,6 +23,9 @@ def register(sub) -> None:
     tr.add_argument("--e2e-px-grad-clip", type=float,
                     help="E2E: clip the planner's gradient on each goal pixel to this multiple of the goal "
                          "loss's largest pull (default 1; 0 = unclipped, the paper's plain sum)")
+    tr.add_argument("--absent-batch", type=int,
+                    help="this many absent commands (a place the frame does not show, taught to give no mask: "
+                         "lego_drive.data.absent) beside each batch of the goal network (default 0)")
     tr.add_argument("--restart", action="store_true", help="ignore last.pt and start over")
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(fn=run)
