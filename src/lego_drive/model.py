@@ -128,6 +128,7 @@ class ModelOutput:
     violation: torch.Tensor | None = None  # (B,) ||max(0, g)||_2
     solution: object = None
     presence_logit: torch.Tensor | None = None  # (B,) the frame shows what the words name (GoalNetConfig.presence_head)
+    absent_presence_logit: torch.Tensor | None = None  # (A,) the same for the absent commands given beside the batch
 
 
 class LeGoDrive(nn.Module):
@@ -151,14 +152,25 @@ class LeGoDrive(nn.Module):
         return mask_centroid(out["mask_logits"], self.goal_net.cfg.mask_threshold,
                              self.goal_net.cfg.width_px // out["mask_logits"].shape[3])
 
-    def forward(self, batch: dict, text_emb: torch.Tensor, plan: bool = True) -> ModelOutput:
-        out = self.goal_net(batch["image"], text_emb)
+    def forward(self, batch: dict, text_emb: torch.Tensor, plan: bool = True, absent=None) -> ModelOutput:
+        """The goal network on the batch, and the planner to its goals if `plan`. `absent` (images,
+        embeddings of absent commands, training only) runs through the goal network in the same batch,
+        so that BatchNorm's statistics cannot tell them apart; only their presence logits come out."""
+        absent_presence = None
+        if absent is None:
+            out = self.goal_net(batch["image"], text_emb)
+        else:
+            n = len(text_emb)
+            both = self.goal_net(torch.cat([batch["image"], absent[0]]), torch.cat([text_emb, absent[1]]))
+            absent_presence = both["presence_logit"][n:]
+            out = {k: v[:n] for k, v in both.items()}
         px = self.goal_pixel(out)
         px_plan = px
         if self.training and self.planner_px_grad_max and px.requires_grad:
             px_plan = clip_row_grad(px, self.planner_px_grad_max / len(px))
         goal = pixel_to_ground(px_plan, batch["K"].float(), batch["T_cam_from_ego"].float())
-        res = ModelOutput(px, goal, out["mask_logits"], out["heat_logits"], presence_logit=out.get("presence_logit"))
+        res = ModelOutput(px, goal, out["mask_logits"], out["heat_logits"], presence_logit=out.get("presence_logit"),
+                          absent_presence_logit=absent_presence)
         if not plan:
             return res
         prob, goal_sd = build_problem(batch, goal, torch.as_tensor(batch["stops"]))

@@ -13,8 +13,10 @@
   trained for all the epochs, and the plain optimizer.
 - with `absent_batch` > 0, every step of the goal network's phases (all models alike) also sees
   that many absent commands (`lego_drive.data.absent`: a place the frame does not show), and the
-  goal network's presence head learns, by BCE, 1 for the batch's commands and 0 for those: the
-  stored commands alone teach that a goal is always in view. The masks are not taught on absent
+  goal network's presence head learns, by BCE, 1 for the batch's commands and 0 for those, in
+  one forward batch (as a batch of their own, BatchNorm's statistics gave them away: a training
+  loss of 0.03 and chance on the training frames in eval mode): the stored commands alone teach
+  that a goal is always in view. The masks are not taught on absent
   commands (taught to stay empty there, the mask's IoU fell to 0.13 by epoch 5 against 0.45).
 
 Adam, weight decay 5e-4, batch 16, polynomial learning-rate decay; per-epoch metrics to CSV;
@@ -316,12 +318,12 @@ class _Optimizers:
             self.plan_sched.load_state_dict(ck["plan_sched"])
 
 
-def _with_absent(model, loss: torch.Tensor, parts: dict, out, absent, cfg: TrainConfig) -> torch.Tensor:
-    """`loss` plus the presence head's on the batch (`out`) and the absent commands' (images,
-    embeddings), if any, weighed by `presence_weight`."""
-    if absent is None:
+def _with_absent(loss: torch.Tensor, parts: dict, out, cfg: TrainConfig) -> torch.Tensor:
+    """`loss` plus the presence head's on the batch and on the absent commands run beside it (`out`
+    of `model(..., absent=...)`), if any, weighed by `presence_weight`."""
+    if out.absent_presence_logit is None:
         return loss
-    lp = presence_loss(out.presence_logit, model.goal_net(*absent)["presence_logit"])
+    lp = presence_loss(out.presence_logit, out.absent_presence_logit)
     parts["presence"] = float(lp.detach())
     return loss + cfg.presence_weight * lp
 
@@ -332,9 +334,9 @@ def _train_step(model, phase: str, b: dict, e, cfg: TrainConfig, opts: _Optimize
     "joint": both, end to end), with `absent` commands (images, embeddings) beside it in the goal
     network's phases; the loss and its parts."""
     if phase in ("mask", "goal"):
-        o = model(b, e, plan=False)
+        o = model(b, e, plan=False, absent=absent)
         loss, parts = goal_module_loss(o, b, cfg, with_goal=phase == "goal")
-        loss = _with_absent(model, loss, parts, o, absent, cfg)
+        loss = _with_absent(loss, parts, o, cfg)
         opts.goal.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.goal_net.parameters(), cfg.grad_clip)
@@ -353,10 +355,10 @@ def _train_step(model, phase: str, b: dict, e, cfg: TrainConfig, opts: _Optimize
         opts.plan.step()
         opts.plan_sched.step()
     else:  # joint
-        o = model(b, e)
+        o = model(b, e, absent=absent)
         sup, parts = goal_module_loss(o, b, cfg, with_goal=True)
         l_goal, l_plan = planner_losses(o)
-        loss = _with_absent(model, sup + l_goal + l_plan, parts, o, absent, cfg)
+        loss = _with_absent(sup + l_goal + l_plan, parts, o, cfg)
         parts.update(l_goal=float(l_goal.detach()), l_planner=float(l_plan.detach()))
         opts.goal.zero_grad()
         opts.plan.zero_grad()

@@ -141,3 +141,19 @@ def test_the_goal_confidence_is_the_presence_head_where_there_is_one_and_else_th
         out = net(torch.rand(3, 3, TINY.height_px, TINY.width_px), torch.randn(3, TINY.text_dim))
     assert out["presence_logit"].shape == (3,) and "presence_logit" not in GoalNet(TINY).eval()(
         torch.rand(1, 3, TINY.height_px, TINY.width_px), torch.randn(1, TINY.text_dim))
+
+
+def test_absent_commands_run_in_the_batch_s_own_forward_and_only_their_presence_comes_out():
+    from dataclasses import replace
+
+    b, _ = _batch(2)
+    b["stops"] = b["stops"][:2]
+    model = LeGoDrive(GoalNet(replace(TINY, presence_head=True)), None, goal_from="mask_centroid").eval()
+    emb = torch.randn(2, 384)
+    absent = (torch.rand(3, 3, TINY.height_px, TINY.width_px), torch.randn(3, 384))
+    with torch.no_grad():
+        alone, beside = model(b, emb, plan=False), model(b, emb, plan=False, absent=absent)
+        direct = model.goal_net(*absent)["presence_logit"]
+    assert beside.goal_px.shape == (2, 2) and beside.presence_logit.shape == (2,)
+    assert torch.allclose(beside.absent_presence_logit, direct, atol=1e-5)  # eval mode: batch-independent
+    assert torch.allclose(beside.mask_logits, alone.mask_logits, atol=1e-5) and alone.absent_presence_logit is None

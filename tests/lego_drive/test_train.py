@@ -142,6 +142,13 @@ def test_absent_commands_teach_the_presence_head_what_the_frame_does_not_show(sm
         p_absent = model.goal_net(img, emb)["presence_logit"].sigmoid().mean()
         p_present = model(b, e, plan=False).presence_logit.sigmoid().mean()
     assert p_absent < p_present
+    # and in eval mode on the training frames themselves (run as a batch of their own, the absent
+    # commands were told apart by BatchNorm's batch statistics alone: chance here, loss 0.03 in training)
+    tr = SplitTensors(small_dataset, "train", base, minilm, absent=True)
+    img, emb = tr.absent_batch(range(len(tr.absent_ids)))
+    b, e = tr.batch(range(len(tr)))
+    with torch.no_grad():
+        assert model.goal_net(img, emb)["presence_logit"].mean() < model(b, e, plan=False).presence_logit.mean()
     m = evaluate(small_dataset, {"plain": tmp_path / "plain" / "checkpoint.pt",
                                  "absent": tmp_path / "absent" / "checkpoint.pt"}, tmp_path / "eval", text_encoder=minilm)
     assert m["plain"]["places"]["absent_n"] == m["absent"]["places"]["absent_n"] == len(val.absent_ids)
