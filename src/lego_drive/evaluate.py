@@ -33,11 +33,11 @@ import torch.nn.functional as F
 
 from lego_drive.data.dataset import LANE_S_M
 from lego_drive.data.projection import camera_from_dict, goal_mask, scaled_camera
-from lego_drive.model import LeGoDrive, goal_confidence, to_cartesian
+from lego_drive.model import SEEN_CONFIDENCE, LeGoDrive, goal_confidence, to_cartesian
 from lego_protocol import geometry as geo
 
 TYPES = ("I", "II", "III")
-SEEN_PEAK = 0.4  # the confidence from which the learned agent takes a frame as showing the goal (its min_confidence)
+SEEN_PEAK = SEEN_CONFIDENCE
 PLACE_KINDS = ("stop_at", "slow_at", "stop_bus_stop", "park_area")
 KEYS = ("min_fde_m", "min_fde_gt_m", "smoothness", "mean_sq_jerk", "sr_3m", "sr_2m", "mask_iou", "goal_px_err",
         "goal_obstacle_m", "goal_centroid_m", "goal_lane_centre_m")

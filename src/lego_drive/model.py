@@ -205,6 +205,9 @@ def clip_row_grad(x: torch.Tensor, max_norm: float) -> torch.Tensor:
     return _RowGradClip.apply(x, max_norm)
 
 
+SEEN_CONFIDENCE = 0.4  # from here the learned agent takes a frame as showing the goal (its min_confidence)
+
+
 def goal_confidence(mask_logits: torch.Tensor, presence_logit: torch.Tensor | None) -> torch.Tensor:
     """(B,) how sure the goal network is that the frame shows what the words name: its presence
     head's probability, or, for a network without one, the mask's peak probability."""

@@ -39,7 +39,7 @@ from lego_drive.data.absent import draw_absent
 from lego_drive.data.dataset import LegoDriveDataset
 from lego_drive.data.records import read_manifest
 from lego_drive.goal_net import GoalNet, GoalNetConfig
-from lego_drive.model import LeGoDrive, build_problem
+from lego_drive.model import SEEN_CONFIDENCE, LeGoDrive, build_problem
 from lego_drive.planner import OptimizerConfig
 from lego_drive.planner import neural
 
@@ -271,10 +271,12 @@ def load_checkpoint(path: str | Path) -> tuple[LeGoDrive, dict]:
 
 @torch.no_grad()
 def quick_val(model: LeGoDrive, val: SplitTensors, batch: int = 64) -> dict:
-    """Mask IoU (threshold from the config) and goal-pixel error at the working resolution."""
+    """Mask IoU (threshold from the config) and goal-pixel error at the working resolution; with a
+    presence head and absent commands in `val`, the share of val commands it finds
+    (`val_present_found`) and of absent ones (`val_absent_found`: should fall, the other stay)."""
     model.eval()
     inter = union = 0.0
-    errs = []
+    errs, found = [], []
     for i in range(0, len(val), batch):
         b, e = val.batch(range(i, min(i + batch, len(val))))
         out = model(b, e, plan=False)
@@ -283,7 +285,17 @@ def quick_val(model: LeGoDrive, val: SplitTensors, batch: int = 64) -> dict:
         inter += float((pred & gt).sum())
         union += float((pred | gt).sum())
         errs.append((out.goal_px - b["goal_px"]).norm(dim=1))
-    return {"val_mask_iou": round(inter / max(union, 1.0), 4), "val_goal_px_err": round(float(torch.cat(errs).mean()), 3)}
+        if out.presence_logit is not None:
+            found.append(out.presence_logit.sigmoid() >= SEEN_CONFIDENCE)
+    res = {"val_mask_iou": round(inter / max(union, 1.0), 4), "val_goal_px_err": round(float(torch.cat(errs).mean()), 3)}
+    if found and val.absent_ids:
+        absent = []
+        for i in range(0, len(val.absent_ids), batch):
+            logit = model.goal_net(*val.absent_batch(range(i, min(i + batch, len(val.absent_ids)))))["presence_logit"]
+            absent.append(logit.sigmoid() >= SEEN_CONFIDENCE)
+        res["val_present_found"] = round(float(torch.cat(found).float().mean()), 4)
+        res["val_absent_found"] = round(float(torch.cat(absent).float().mean()), 4)
+    return res
 
 
 @dataclass
@@ -443,7 +455,7 @@ def train(mode: str, data: str | Path, out: str | Path, cfg: TrainConfig = Train
         text_encoder = MiniLMEncoder()
     t_load = time.perf_counter()
     tr = SplitTensors(data, "train", cfg, text_encoder, limit, absent=cfg.absent_batch > 0)
-    va = SplitTensors(data, "val", cfg, text_encoder, val_limit)
+    va = SplitTensors(data, "val", cfg, text_encoder, val_limit, absent=cfg.absent_batch > 0)
     load_s = time.perf_counter() - t_load
     model, init_seconds = _initial_model(mode, cfg, init)
     phases = _epochs_plan(mode, cfg, init is not None)

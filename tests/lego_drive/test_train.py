@@ -132,7 +132,8 @@ def test_absent_commands_teach_the_presence_head_what_the_frame_does_not_show(sm
     train("goal", small_dataset, tmp_path / "absent", taught_cfg, **kw)
     rows = torch.load(tmp_path / "absent" / "checkpoint.pt", weights_only=True)["metrics"]
     assert len(rows) == 3 and rows[-1]["presence"] < rows[0]["presence"]
-    assert "presence" not in plain["final"]
+    assert "presence" not in plain["final"] and "val_absent_found" not in plain["final"]
+    assert all(0.0 <= r["val_absent_found"] <= 1.0 and 0.0 <= r["val_present_found"] <= 1.0 for r in rows)
     val = SplitTensors(small_dataset, "val", base, minilm, absent=True)
     assert len(val.absent_ids) > 0 and len({i.split("/")[0] for i in val.absent_ids}) == len(val.absent_ids)
     img, emb = val.absent_batch(range(len(val.absent_ids)))
