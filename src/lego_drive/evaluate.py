@@ -18,7 +18,7 @@ And `places`, per model: of the commands whose goal is a place (a stop or slow-d
 interest, a bus stop, a parking area), the share the model finds in the frame (`present_seen`),
 and of the absent commands (`lego_drive.data.absent`: a place the frame does not show) the share
 it finds anyway (`absent_seen`, false finds). Found is what the learned agent drives on: its
-confidence (the presence head's probability, or else the mask's peak) at `SEEN_PEAK` or more.
+confidence (the presence head's probability, or else the mask's peak) at `SEEN_CONFIDENCE` or more.
 """
 from __future__ import annotations
 
@@ -37,7 +37,6 @@ from lego_drive.model import SEEN_CONFIDENCE, LeGoDrive, goal_confidence, to_car
 from lego_protocol import geometry as geo
 
 TYPES = ("I", "II", "III")
-SEEN_PEAK = SEEN_CONFIDENCE
 PLACE_KINDS = ("stop_at", "slow_at", "stop_bus_stop", "park_area")
 KEYS = ("min_fde_m", "min_fde_gt_m", "smoothness", "mean_sq_jerk", "sr_3m", "sr_2m", "mask_iou", "goal_px_err",
         "goal_obstacle_m", "goal_centroid_m", "goal_lane_centre_m")
@@ -120,7 +119,7 @@ def evaluate_model(model: LeGoDrive, split, batch: int = 32, keep: int = 0) -> t
         end = to_cartesian(poly, out.end_sd[:, :1], out.end_sd[:, 1:], S)[:, 0].numpy()
         prob = F.interpolate(out.mask_logits, size=(cfg.height_px, cfg.width_px), mode="bilinear",
                              align_corners=False).sigmoid()[:, 0].numpy() > cfg.mask_threshold
-        peak = goal_confidence(out.mask_logits, out.presence_logit).numpy()
+        conf = goal_confidence(out.mask_logits, out.presence_logit).numpy()
         for j, k in enumerate(idx):
             fi, ci = split.items[k]
             rec = split.records[fi]
@@ -131,7 +130,7 @@ def evaluate_model(model: LeGoDrive, split, batch: int = 32, keep: int = 0) -> t
                                out.goal_px[j].numpy(), b["goal_px"][j].numpy(), rec["camera"]["width_px"] / cfg.width_px,
                                b["lanes"][j].numpy(), b["lanes_valid"][j].numpy())
             r.update(type=cmd["type"], val_only=bool(cmd["val_only_wording"]), id=split.ids[k],
-                     kind=cmd["steps"][0]["kind"], peak=round(float(peak[j]), 4))
+                     kind=cmd["steps"][0]["kind"], confidence=round(float(conf[j]), 4))
             rows.append(r)
             if len(kept) < keep:
                 kept.append({"k": k, "mask": prob[j], "goal_px": out.goal_px[j].numpy(), "goal_ego": out.goal_ego[j].numpy(),
@@ -139,20 +138,16 @@ def evaluate_model(model: LeGoDrive, split, batch: int = 32, keep: int = 0) -> t
     return rows, kept
 
 
-@torch.no_grad()
 def place_detection(model: LeGoDrive, split, rows: list[dict], batch: int = 32) -> dict:
     """How often the model finds a place in view (`rows`, evaluate_model's) and one not in view (the
-    split's absent commands): its confidence at `SEEN_PEAK` or more."""
-    model.eval()
-    present = [r["peak"] for r in rows if r["kind"] in PLACE_KINDS]
-    absent = []
-    for i in range(0, len(split.absent_ids), batch):
-        img, emb = split.absent_batch(list(range(i, min(i + batch, len(split.absent_ids)))))
-        out = model.goal_net(img, emb)
-        absent += goal_confidence(out["mask_logits"], out.get("presence_logit")).tolist()
+    split's absent commands): its confidence at `SEEN_CONFIDENCE` or more."""
+    from lego_drive.train import absent_confidence
+
+    present = [r["confidence"] for r in rows if r["kind"] in PLACE_KINDS]
+    absent = absent_confidence(model, split, batch).tolist()
 
     def share(v):
-        return round(float(np.mean(np.asarray(v) >= SEEN_PEAK)), 4) if v else None
+        return round(float(np.mean(np.asarray(v) >= SEEN_CONFIDENCE)), 4) if v else None
 
     return {"present_n": len(present), "present_seen": share(present),
             "absent_n": len(absent), "absent_seen": share(absent)}
@@ -202,7 +197,7 @@ def report_markdown(metrics: dict, data_hash: str, split: str) -> str:
             lines.append(f"| {m} | {w} | {r['n']} | {_pct(r['sr_3m'])} | {_f(r['mask_iou'])} | {_f(r['goal_px_err'], 1)} | "
                          f"{_f(r['min_fde_gt_m'])} |")
     if all("places" in metrics[m] for m in models):
-        lines += ["", f"## Places in view and not (found: the learned agent's confidence ≥ {SEEN_PEAK})", "",
+        lines += ["", f"## Places in view and not (found: the learned agent's confidence ≥ {SEEN_CONFIDENCE})", "",
                   "| model | place in view: found (%) ↑ | n | place not in view: found anyway (%) ↓ | n |",
                   "| --- | --- | --- | --- | --- |"]
         for m in models:

@@ -39,7 +39,7 @@ from lego_drive.data.absent import draw_absent
 from lego_drive.data.dataset import LegoDriveDataset
 from lego_drive.data.records import read_manifest
 from lego_drive.goal_net import GoalNet, GoalNetConfig
-from lego_drive.model import SEEN_CONFIDENCE, LeGoDrive, build_problem
+from lego_drive.model import SEEN_CONFIDENCE, LeGoDrive, build_problem, goal_confidence
 from lego_drive.planner import OptimizerConfig
 from lego_drive.planner import neural
 
@@ -161,6 +161,16 @@ class SplitTensors:
         """Images and text embeddings of the absent commands `idx`."""
         idx = torch.as_tensor(idx)
         return self.images[self.absent_frame[idx]].float() / 255.0, self.absent_emb[idx]
+
+
+@torch.no_grad()
+def absent_confidence(model: LeGoDrive, split: SplitTensors, batch: int = 64) -> torch.Tensor:
+    """(A,) the model's `goal_confidence` on each of the split's absent commands (eval mode)."""
+    model.eval()
+    n = len(split.absent_ids)
+    out = [model.goal_net(*split.absent_batch(range(i, min(i + batch, n)))) for i in range(0, n, batch)]
+    return torch.cat([goal_confidence(o["mask_logits"], o.get("presence_logit")) for o in out]) if out \
+        else torch.zeros(0)
 
 
 # -- losses -------------------------------------------------------------------------------
@@ -289,12 +299,9 @@ def quick_val(model: LeGoDrive, val: SplitTensors, batch: int = 64) -> dict:
             found.append(out.presence_logit.sigmoid() >= SEEN_CONFIDENCE)
     res = {"val_mask_iou": round(inter / max(union, 1.0), 4), "val_goal_px_err": round(float(torch.cat(errs).mean()), 3)}
     if found and val.absent_ids:
-        absent = []
-        for i in range(0, len(val.absent_ids), batch):
-            logit = model.goal_net(*val.absent_batch(range(i, min(i + batch, len(val.absent_ids)))))["presence_logit"]
-            absent.append(logit.sigmoid() >= SEEN_CONFIDENCE)
         res["val_present_found"] = round(float(torch.cat(found).float().mean()), 4)
-        res["val_absent_found"] = round(float(torch.cat(absent).float().mean()), 4)
+        absent_found = absent_confidence(model, val, batch) >= SEEN_CONFIDENCE
+        res["val_absent_found"] = round(float(absent_found.float().mean()), 4)
     return res
 
 

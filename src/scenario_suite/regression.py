@@ -184,7 +184,7 @@ def format_table(rep: dict) -> str:
             where = r["slice"] if r["slice"] == "all" else f"{r['slice']}={r['value']}"
             lines.append(f"| {where} | {r['metric']} | {_fmt(r['baseline'])} | {_fmt(r['run'])} | "
                          f"{r['change']:+.3f} | {_fmt(r['tolerance'])} | {r['episodes']} |")
-    won, lost = rep.get("newly_succeeded", []), rep["newly_failed"]
+    won, lost = rep["newly_succeeded"], rep["newly_failed"]
     if won or lost:
         verdict = "beyond the churn" if rep["beyond_churn"] else "within the churn"
         lines += ["", f"paired: {len(won)} won, {len(lost)} lost against the baseline; sign test p = "

@@ -1,11 +1,12 @@
-"""Commands whose place is not in the frame: what the goal network should answer with no mask.
+"""Commands whose place is not in the frame: what the goal network should say is not in view.
 
 Every stored command has its goal in view (within the dataset's 60 m), so a network trained on
 them alone always finds a goal: asked for the food stall with the stall 62 m on, the shipped
 checkpoint put a confident mask 15-20 m ahead on an empty road, three frames agreed, and the
 learned agent stopped there (docs/agent.md). An absent command is a place step (a stop or
 slow-down at a point of interest, a bus stop, a parking area) drawn for a frame that shows no
-place of its kind, or shows one only beyond `beyond_m`; its target is an empty mask.
+place of its kind, or shows one only beyond `beyond_m`; the goal network's presence head is
+taught 0 for it (lego_drive.train).
 
 No libsumo: training and evaluation draw them from the stored frame records.
 """

@@ -24,8 +24,9 @@ def register(sub) -> None:
                     help="E2E: clip the planner's gradient on each goal pixel to this multiple of the goal "
                          "loss's largest pull (default 1; 0 = unclipped, the paper's plain sum)")
     tr.add_argument("--absent-batch", type=int,
-                    help="this many absent commands (a place the frame does not show, taught to give no mask: "
-                         "lego_drive.data.absent) beside each batch of the goal network (default 0)")
+                    help="this many absent commands (a place the frame does not show: lego_drive.data.absent) "
+                         "beside each batch of the goal network, for a presence head that learns to say "
+                         "'not in view' (default 0: none, and no head)")
     tr.add_argument("--restart", action="store_true", help="ignore last.pt and start over")
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(fn=run)
