@@ -35,6 +35,9 @@ class Recipe:
     preset: str = "cpu-small"  # lego_drive.train.PRESETS
     goal_epochs: int | None = None  # None: the preset's
     planner_epochs: int | None = None
+    # absent commands per batch (lego_drive.train.TrainConfig.absent_batch): > 0 trains the presence
+    # head, which says when the named place is not in the frame (docs/model.md)
+    absent_batch: int = 0
     dev_suite: str = "dev"  # the closed loop it is measured on (never a test suite)
     dev_seeds: tuple[int, ...] = ()  # () = the suite's own
     # the held-out figure the card reports (never tuned on: the dev loop is where thresholds are chosen)
@@ -46,6 +49,9 @@ class Recipe:
 
 RECIPES = {
     "shipped": Recipe("shipped"),
+    # the candidate: the shipped recipe with the presence head; it replaces `shipped` only if it
+    # drives `dev` better beyond the churn (`suite compare`'s sign test)
+    "presence": Recipe("presence", absent_batch=4),
     "tiny": Recipe("tiny", train=24, val=8, towns=("grid",), preset="tiny", goal_epochs=1, planner_epochs=1,
                    dev_suite="smoke", dev_seeds=(0,), test_seeds=(10000,), test_towns=("grid",)),
 }
@@ -131,7 +137,8 @@ def recipe_train_config(rc: Recipe):
     from lego_drive.train import preset
 
     return preset(rc.preset, **{k: v for k, v in (("goal_epochs", rc.goal_epochs),
-                                                  ("planner_epochs", rc.planner_epochs)) if v})
+                                                  ("planner_epochs", rc.planner_epochs),
+                                                  ("absent_batch", rc.absent_batch)) if v})
 
 
 def make_recipe_dataset(rc: Recipe, folder: Path, progress: bool = True) -> dict:

@@ -16,6 +16,19 @@ def test_an_unknown_recipe_is_refused_before_anything_runs(tmp_path, capsys):
     assert RECIPES["shipped"].dev_suite == "dev" and RECIPES["shipped"].test_suite == "test"
 
 
+def test_the_presence_recipe_is_the_shipped_one_with_absent_commands_and_their_head():
+    from dataclasses import replace as dc_replace
+
+    from scenario_suite.model_recipe import recipe_train_config
+
+    shipped, presence = recipe_train_config(RECIPES["shipped"]), recipe_train_config(RECIPES["presence"])
+    assert shipped.absent_batch == 0 and not shipped.goal_net.presence_head
+    assert presence.absent_batch == 4 and presence.goal_net.presence_head
+    # nothing else differs: the comparison on dev is of the presence head alone
+    assert dc_replace(presence, absent_batch=0, goal_net=shipped.goal_net) == shipped
+    assert dc_replace(RECIPES["presence"], name="shipped", absent_batch=0) == RECIPES["shipped"]
+
+
 @pytest.mark.training
 def test_the_tiny_recipe_makes_a_model_and_its_card(tmp_path, capsys):
     out = tmp_path / "tiny"
