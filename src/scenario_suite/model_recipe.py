@@ -50,7 +50,8 @@ class Recipe:
 RECIPES = {
     "shipped": Recipe("shipped"),
     # the candidate: the shipped recipe with the presence head; it replaces `shipped` only if it
-    # drives `dev` better beyond the churn (`suite compare`'s sign test)
+    # drives `dev` better beyond the churn (`suite compare`'s sign test). Measured 2026-12-22: 230/320
+    # against 243/320, not adopted (docs/model.md, "The presence recipe, measured")
     "presence": Recipe("presence", absent_batch=4),
     "tiny": Recipe("tiny", train=24, val=8, towns=("grid",), preset="tiny", goal_epochs=1, planner_epochs=1,
                    dev_suite="smoke", dev_seeds=(0,), test_seeds=(10000,), test_towns=("grid",)),
