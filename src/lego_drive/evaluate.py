@@ -17,8 +17,9 @@ all (and `wording` seen / val_only), each with at least:
 And `places`, per model: of the commands whose goal is a place (a stop or slow-down at a point of
 interest, a bus stop, a parking area), the share the model finds in the frame (`present_seen`),
 and of the absent commands (`lego_drive.data.absent`: a place the frame does not show) the share
-it finds anyway (`absent_seen`, false finds). Found is what the learned agent drives on: its
-confidence (the presence head's probability, or else the mask's peak) at `SEEN_CONFIDENCE` or more.
+it finds anyway (`absent_seen`, false finds), over all and per kind (`by_kind`). Found is what the
+learned agent drives on: its confidence (the presence head's probability, or else the mask's peak)
+at `SEEN_CONFIDENCE` or more.
 """
 from __future__ import annotations
 
@@ -138,19 +139,33 @@ def evaluate_model(model: LeGoDrive, split, batch: int = 32, keep: int = 0) -> t
     return rows, kept
 
 
-def place_detection(model: LeGoDrive, split, rows: list[dict], batch: int = 32) -> dict:
-    """How often the model finds a place in view (`rows`, evaluate_model's) and one not in view (the
-    split's absent commands): its confidence at `SEEN_CONFIDENCE` or more."""
-    from lego_drive.train import absent_confidence
-
-    present = [r["confidence"] for r in rows if r["kind"] in PLACE_KINDS]
-    absent = absent_confidence(model, split, batch).tolist()
+def place_shares(present: list[tuple[str, float]], absent: list[tuple[str, float]],
+                 threshold: float = SEEN_CONFIDENCE) -> dict:
+    """Of (kind, confidence) pairs for places in view and not, the share found (confidence at
+    `threshold` or more), over all and per kind: a head that finds absent places rarely can still
+    miss most cafes in view, when most absent commands it learnt from named a cafe."""
 
     def share(v):
-        return round(float(np.mean(np.asarray(v) >= SEEN_CONFIDENCE)), 4) if v else None
+        return round(float(np.mean(np.asarray(v) >= threshold)), 4) if v else None
 
-    return {"present_n": len(present), "present_seen": share(present),
-            "absent_n": len(absent), "absent_seen": share(absent)}
+    def shares(pres, abse):
+        return {"present_n": len(pres), "present_seen": share(pres), "absent_n": len(abse), "absent_seen": share(abse)}
+
+    out = shares([c for _, c in present], [c for _, c in absent])
+    kinds = sorted({k for k, _ in present} | {k for k, _ in absent})
+    out["by_kind"] = {k: shares([c for kk, c in present if kk == k], [c for kk, c in absent if kk == k])
+                      for k in kinds}
+    return out
+
+
+def place_detection(model: LeGoDrive, split, rows: list[dict], batch: int = 32) -> dict:
+    """How often the model finds a place in view (`rows`, evaluate_model's) and one not in view (the
+    split's absent commands): its confidence at `SEEN_CONFIDENCE` or more, over all and per kind."""
+    from lego_drive.train import absent_confidence
+
+    present = [(r["kind"], r["confidence"]) for r in rows if r["kind"] in PLACE_KINDS]
+    absent = list(zip([step[0] for step in split.absent_steps], absent_confidence(model, split, batch).tolist()))
+    return place_shares(present, absent)
 
 
 def _f(x, nd: int = 3) -> str:
@@ -204,6 +219,9 @@ def report_markdown(metrics: dict, data_hash: str, split: str) -> str:
             r = metrics[m]["places"]
             lines.append(f"| {m} | {_pct(r['present_seen'])} | {r['present_n']} | {_pct(r['absent_seen'])} | "
                          f"{r['absent_n']} |")
+            for k, rk in r.get("by_kind", {}).items():
+                lines.append(f"| {m} · {k} | {_pct(rk['present_seen'])} | {rk['present_n']} | "
+                             f"{_pct(rk['absent_seen'])} | {rk['absent_n']} |")
     lines += ["", "![qualitative](qualitative.png)", ""]
     return "\n".join(lines)
 

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lego_drive.evaluate import aggregate, point_polygon_distance, sample_metrics, trajectory_metrics
+from lego_drive.evaluate import aggregate, place_shares, point_polygon_distance, sample_metrics, trajectory_metrics
 
 SQUARE = np.array([[10.0, -1.0], [14.0, -1.0], [14.0, 1.0], [10.0, 1.0]])
 
@@ -71,6 +71,18 @@ def test_aggregate_by_type_and_wording():
     assert a["I"]["n"] == 1 and a["II"]["n"] == 1 and a["III"]["n"] == 0 and a["all"]["n"] == 2
     assert a["all"]["sr_3m"] == 0.5 and a["all"]["goal_obstacle_m"] == 1.0 and a["III"]["sr_3m"] is None
     assert a["wording"]["seen"]["sr_3m"] == 1.0 and a["wording"]["val_only"]["sr_3m"] == 0.0
+
+
+def test_place_shares_per_kind_show_what_the_overall_share_hides():
+    # overall 3 of 4 places in view found, 1 of 4 absent ones: every cafe in view missed all the same
+    present = [("stop_at", 0.1), ("stop_bus_stop", 0.9), ("stop_bus_stop", 0.8), ("park_area", 0.4)]
+    absent = [("stop_at", 0.39), ("stop_at", 0.0), ("stop_at", 0.7), ("park_area", 0.2)]
+    r = place_shares(present, absent, threshold=0.4)
+    assert (r["present_n"], r["present_seen"], r["absent_n"], r["absent_seen"]) == (4, 0.75, 4, 0.25)
+    assert r["by_kind"]["stop_at"] == {"present_n": 1, "present_seen": 0.0, "absent_n": 3, "absent_seen": 0.3333}
+    assert r["by_kind"]["stop_bus_stop"] == {"present_n": 2, "present_seen": 1.0, "absent_n": 0, "absent_seen": None}
+    assert r["by_kind"]["park_area"]["present_seen"] == 1.0  # at the threshold is found
+    assert place_shares([], [])["present_seen"] is None and place_shares([], [])["by_kind"] == {}
 
 
 def test_model_names_and_paths_resolve_to_checkpoints(tmp_path):

@@ -153,6 +153,9 @@ def test_absent_commands_teach_the_presence_head_what_the_frame_does_not_show(sm
     m = evaluate(small_dataset, {"plain": tmp_path / "plain" / "checkpoint.pt",
                                  "absent": tmp_path / "absent" / "checkpoint.pt"}, tmp_path / "eval", text_encoder=minilm)
     assert m["plain"]["places"]["absent_n"] == m["absent"]["places"]["absent_n"] == len(val.absent_ids)
+    by_kind = m["absent"]["places"]["by_kind"]
+    assert sum(r["absent_n"] for r in by_kind.values()) == len(val.absent_ids)
+    assert sum(r["present_n"] for r in by_kind.values()) == m["absent"]["places"]["present_n"]
     assert "Places in view and not" in (tmp_path / "eval" / "report.md").read_text()
     with pytest.raises(TrainError, match="presence"):
         train("goal", small_dataset, tmp_path / "bad", replace(base, absent_batch=2), **kw)
