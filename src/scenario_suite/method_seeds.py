@@ -15,6 +15,7 @@ last seed leaves the spread of the seeds it finished (`seeds_requested` says wha
 from __future__ import annotations
 
 import json
+import math
 import statistics
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -115,6 +116,13 @@ def _same_data(out: Path, seeds, dataset_hash: str) -> None:
                              f"{dataset_hash[:12]}…: run the comparison into another --out")
 
 
+def chance_apart(n: int) -> float:
+    """How often two methods' ranges over `n` seeds each fail to overlap when the method makes no
+    difference (all 2n figures exchangeable): one of the two orders in which every figure of one
+    method lies above every figure of the other, 2 (n!)^2 / (2n)!: 1/3 at 2 seeds, 1/10 at 3."""
+    return 2 * math.factorial(n) ** 2 / math.factorial(2 * n)
+
+
 def compare(runs: dict[int, dict[str, dict]]) -> dict:
     """{"stats": {method: {type: {metric: {mean, sd, min, max, values}}}}, "differences": [...]} from
     {seed: {method: {type: {metric: value}}}}; a difference is each pair of methods on each type and
@@ -145,7 +153,7 @@ def compare(runs: dict[int, dict[str, dict]]) -> dict:
                         better = a if (sa["mean"] > sb["mean"]) == higher else b
                     diffs.append({"a": a, "b": b, "type": t, "metric": k, "delta": round(sa["mean"] - sb["mean"], 4),
                                   "exceeds_spread": apart, "better": better})
-    return {"stats": stats, "differences": diffs}
+    return {"stats": stats, "differences": diffs, "chance_apart": round(chance_apart(len(seeds)), 4)}
 
 
 def seeds_markdown(result: dict) -> str:
@@ -168,6 +176,11 @@ def seeds_markdown(result: dict) -> str:
         lines.append("")
     apart = [d for d in result["differences"] if d["exceeds_spread"]]
     lines += ["## Differences that exceed the spread (the seeds' ranges do not overlap)", ""]
+    if "chance_apart" in result:
+        p = result["chance_apart"]
+        lines += [f"With {n} seeds a method, two methods that do not differ at all part by chance in {p:.0%} of "
+                  f"comparisons: about {p * len(result['differences']):.0f} of these {len(result['differences'])} "
+                  f"would, so a single one is weak evidence; {len(apart)} did.", ""]
     lines += [f"- type {d['type']}, {d['metric']}: {d['better']} better ({d['a']} − {d['b']} = {d['delta']:+.4f})"
               for d in apart] or ["- none: every difference between the methods is within what the seed moves"]
     return "\n".join(lines) + "\n"

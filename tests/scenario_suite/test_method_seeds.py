@@ -42,6 +42,20 @@ def test_a_difference_exceeds_the_spread_only_when_the_seeds_ranges_part():
     assert fde["exceeds_spread"] and fde["better"] == "a"  # lower is better for a distance
     sr_tie = next(d for d in lower["differences"] if d["metric"] == "sr_3m")
     assert not sr_tie["exceeds_spread"]
+    assert out["chance_apart"] == 0.1 and lower["chance_apart"] == 0.3333  # 2 (n!)^2 / (2n)!
+
+
+def test_the_chance_that_ranges_part_with_no_difference_is_what_shuffling_gives():
+    """Counted over every way to split 2n distinct figures into two methods of n seeds each."""
+    from itertools import combinations
+
+    from scenario_suite.method_seeds import chance_apart
+
+    for n in (2, 3, 4):
+        splits = list(combinations(range(2 * n), n))
+        parted = sum(max(a) < min(set(range(2 * n)) - set(a)) or min(a) > max(set(range(2 * n)) - set(a))
+                     for a in splits)
+        assert chance_apart(n) == pytest.approx(parted / len(splits))
 
 
 @pytest.mark.training
