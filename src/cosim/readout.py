@@ -21,7 +21,7 @@ def snapshot(w: World, ahead_m: float = 50.0, behind_m: float = 50.0, max_obstac
     # the lane position tracks the body centre; the window is measured from the rear axle
     behind_m, ahead_m = behind_m + p.centre_m, ahead_m - p.centre_m
     centre, s_ego, fwd = centre_line(w.nm, lane, w.ego_lane_pos_m, w.route, behind_m, ahead_m)
-    ego_line = _lane_line(w, lane, centre, pose)
+    ego_line = _lane_line(w, lane, centre, pose, _ends(fwd, ahead_m))
     left, right = [], []
     ln = w.nm.lanes[lane]
     if not lane.startswith(":"):
@@ -29,8 +29,8 @@ def snapshot(w: World, ahead_m: float = 50.0, behind_m: float = 50.0, max_obstac
         for sib in siblings:
             if sib == lane:
                 continue
-            poly, _, _ = centre_line(w.nm, sib, w.ego_lane_pos_m, w.route, behind_m, ahead_m)
-            line = _lane_line(w, sib, poly, pose)
+            poly, _, sib_fwd = centre_line(w.nm, sib, w.ego_lane_pos_m, w.route, behind_m, ahead_m)
+            line = _lane_line(w, sib, poly, pose, _ends(sib_fwd, ahead_m))
             step = (w.nm.lanes[sib].index - ln.index) * w.nm.left_index_step
             (left if step > 0 else right).append(line)
     # nearest first
@@ -46,11 +46,16 @@ def snapshot(w: World, ahead_m: float = 50.0, behind_m: float = 50.0, max_obstac
                     _landmarks(w, pose, landmark_range_m), _lights(w, fwd),
                     crossings=_crossings(w, centre, ego_line))
 
-def _lane_line(w, lane: str, poly: np.ndarray, pose) -> LaneLine:
+def _lane_line(w, lane: str, poly: np.ndarray, pose, ends: bool) -> LaneLine:
     local = geo.world_to_local(poly, pose)
     s_all = geo.cumulative_length(local)
     s0, _ = geo.project(local, [(0.0, 0.0)])
-    return LaneLine(lane, local, s_all - s0[0], w.nm.lanes[lane].width_m)
+    return LaneLine(lane, local, s_all - s0[0], w.nm.lanes[lane].width_m, ends)
+
+
+def _ends(fwd: list[Piece], ahead_m: float) -> bool:
+    """Whether the path ahead stopped short of its window: its last lane leads nowhere."""
+    return sum(p.to_m - p.from_m for p in fwd) < ahead_m - 1e-6
 
 def _obstacles(w, pose, k: int, rng: float) -> list[Obstacle]:
     """The `k` nearest road users within `rng`: vehicles and the people in the road; then up to `k`

@@ -43,6 +43,9 @@ class LaneLine:
     centre: np.ndarray = field(metadata=PTS)  # points (x, y), about 50 m behind to 50 m ahead
     s_m: np.ndarray = field(metadata=VEC)  # arc length at each point, 0 at the ego's projection
     width_m: float = 3.2
+    # the lane stops at the line's last point with no lane to go on to (a dead end, the net's edge),
+    # rather than the line stopping where its window does: an agent with no route must stop there
+    ends: bool = False
 
 
 @dataclass

@@ -34,6 +34,7 @@ def test_snapshot_is_in_the_ego_frame(grid_world):
     s, d = geo.project(line.centre, [(0.0, 0.0)])
     assert abs(d[0]) < 0.05 and abs(np.interp(0.0, line.s_m, line.centre[:, 1])) < 0.05
     assert line.s_m[0] == pytest.approx(-50.0, abs=1.0) and line.s_m[-1] == pytest.approx(50.0, abs=1.0)
+    assert not line.ends  # the grid's lanes all go on: the line stops where its window does
     assert len(snap.left_lanes) == 1 and not snap.right_lanes
     assert snap.road_left_m == pytest.approx(4.8) and snap.road_right_m == pytest.approx(-1.6)
     # parked cars: world positions map to ego-frame positions by the ego pose
@@ -73,3 +74,30 @@ def test_offroad_is_detected_and_bays_are_not_offroad(grid_world, town_assets):
     grid_world.set_ego(EgoPose(lot[0] - p.centre_m * math.cos(h), lot[1] - p.centre_m * math.sin(h), h, 0.0))
     grid_world.step()
     assert not grid_world.ego_on_lane() and not grid_world.ego_offroad()
+
+
+def test_a_lane_that_ends_within_the_window_says_so(town_assets):
+    """The village's road out of town stops at the net's edge: 30 m before it the line ends there, and
+    says it does (an agent with no route must stop); 100 m before it the line runs its full window."""
+    a = town_assets("village")
+    lane = "T1_V0_1"
+    assert not a.netmap.successors(lane)
+    w = World(a.town, a.scene)
+    try:
+        w.start(routes_xml(a.netmap, [], []), seed=0)
+        length = a.netmap.lanes[lane].length_m
+        w.spawn_ego(lane, length - 100.0, 5.0, ["T1_V0"])
+        w.step()
+        far = w.snapshot().ego_lane
+        w.set_ego(EgoPose(*_pose_on(a.netmap, lane, length - 30.0 - w.ego_params.centre_m), 5.0))
+        w.step()
+        near = w.snapshot().ego_lane
+    finally:
+        w.close()
+    assert not far.ends and far.s_m[-1] == pytest.approx(50.0, abs=1.0)
+    assert near.ends and near.s_m[-1] == pytest.approx(30.0 + w.ego_params.centre_m, abs=1.0)
+
+
+def _pose_on(nm, lane, pos_m):
+    (x, y), h = nm.point_on_lane(lane, pos_m)
+    return x, y, h

@@ -334,3 +334,30 @@ def test_a_goal_seen_but_not_confirmed_is_approached_at_its_mode_s_speed(minilm)
         ep = a._sync(replace(obs, command=command, run_id=command))
         a._confirming(obs, ep)
     assert asked == [("slow_at", "slow", 3.5), ("stop_at", "slow", 6.0)]
+
+
+def test_with_no_goal_to_drive_to_the_car_stops_short_of_a_lane_that_ends(minilm):
+    """Looking for its goal, approaching one, or driving on after the last step, the agent follows its
+    lane; where the lane ends within the line (a dead end), it plans a stop with its front
+    `lane_end_margin_m` short of the end instead of following the line's extrapolation off the road."""
+    from dataclasses import replace
+
+    from lego_drive.agents.learned import lane_end_goal
+    from lego_protocol.examples import example_observation
+
+    a = LeGoDriveAgent(text_encoder=minilm, lane_end_margin_m=2.0)
+    asked = []
+    a._plan = lambda obs, goal, mode, slow_mps=None, kind="": asked.append((mode, tuple(np.round(goal, 3))))
+    obs = example_observation("none", 64, 48)
+    snap = obs.snapshot
+    short = replace(snap.ego_lane, centre=snap.ego_lane.centre[:8], s_m=snap.ego_lane.s_m[:8])  # to 20 m ahead
+    ends = replace(obs, snapshot=replace(snap, ego_lane=replace(short, ends=True)))
+    goes_on = replace(obs, snapshot=replace(snap, ego_lane=short))
+    for o in (goes_on, ends):
+        ep = a._sync(replace(o, command="Stop at the cafe", run_id="r"))
+        a._seeking(o, ep)
+        a._confirming(o, ep)
+    stop_x = 20.0 - 2.0 - snap.ego.length_m / 2  # the body centre, for the front to stand 2 m short
+    assert asked == [("pass", (25.0, 0.0)), ("slow", (14.0, 0.0)), ("stop", (stop_x, 0.0)), ("stop", (stop_x, 0.0))]
+    assert lane_end_goal(short, snap.ego, 2.0) is None
+    assert lane_end_goal(replace(short, ends=True), snap.ego, 2.0) == pytest.approx([stop_x, 0.0])

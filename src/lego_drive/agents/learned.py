@@ -44,6 +44,7 @@ from lego_drive.agents.planner import PlannerAgent
 from lego_protocol.commands import MODE_OF_KIND, AtomicCommand
 from lego_protocol.frames import decode_frame
 from lego_protocol.messages import GoalHint, Observation, Plan
+from lego_protocol.snapshot import EgoState, LaneLine
 from lego_drive.data.dataset import scene_arrays
 from lego_drive.data.grammar import POI_WORDS, TEMPLATES, VEHICLE_WORDS, intent_key
 from lego_drive.data.projection import scaled_camera
@@ -53,7 +54,7 @@ from lego_protocol import geometry as geo
 
 # what tests and users import from here, besides the agent
 __all__ = ["AgentError", "DEFAULT_CONFIG", "GoalTrack", "LearnedAgentConfig", "LeGoDriveAgent", "STATES",
-           "behind_named_vehicle", "load_agent_checkpoint", "model_inputs", "plausible", "snap_to_lane",
+           "behind_named_vehicle", "lane_end_goal", "load_agent_checkpoint", "model_inputs", "plausible", "snap_to_lane",
            "space_behind", "step_text"]
 
 class AgentError(ValueError):
@@ -73,6 +74,16 @@ def step_text(step: AtomicCommand) -> str:
         text = text.replace("{veh}", VEHICLE_WORDS[step.target][0])
     side = f" on the {step.side}" if step.side else ""
     return text.replace("{side}", side)
+
+
+def lane_end_goal(line: LaneLine, ego: EgoState, margin_m: float) -> np.ndarray | None:
+    """Where the body centre stops (ego frame) to leave the front `margin_m` short of the end of a lane
+    that ends within its line (`LaneLine.ends`), or None where the lane goes on."""
+    if not line.ends or len(line.s_m) < 2:
+        return None
+    fr = FrenetFrame(line.centre, float(line.s_m[0]))
+    xy, _ = fr.to_cartesian(np.array([float(line.s_m[-1]) - margin_m - ego.length_m / 2.0]), np.array([0.0]))
+    return xy[0]
 
 
 # what the agent is doing in the step under way (LeGoDriveAgent.state)
@@ -234,16 +245,17 @@ class LeGoDriveAgent:
 
     # -- what each state plans ---------------------------------------------------------------------
     def _seeking(self, obs: Observation, ep: _Episode) -> Plan:
-        return self._plan(obs, self._lane_ahead(obs, self.cfg.search_ahead_m), "pass", kind=ep.step.kind)
+        return self._along_lane(obs, self.cfg.search_ahead_m, "pass", kind=ep.step.kind)
 
     def _confirming(self, obs: Observation, ep: _Episode) -> Plan:
         speed = self.cfg.slow_approach_mps if MODE_OF_KIND[ep.step.kind] == "slow" else self.cfg.approach_mps
-        return self._plan(obs, self._lane_ahead(obs, self.cfg.approach_ahead_m), "slow", speed, ep.step.kind)
+        return self._along_lane(obs, self.cfg.approach_ahead_m, "slow", speed, ep.step.kind)
 
     def _tracking(self, obs: Observation, ep: _Episode) -> Plan:
         mode, goal_ego = MODE_OF_KIND[ep.step.kind], self._track_goal(obs, ep)
         if mode == "pass" and goal_ego[0] < obs.snapshot.ego.centre_offset_m + self.cfg.passed_margin_m:
-            goal_ego = self._lane_ahead(obs, self.cfg.search_ahead_m)  # passed, the turn still ahead: follow the lane
+            # passed, the turn still ahead: follow the lane
+            return self._along_lane(obs, self.cfg.search_ahead_m, "pass", kind=ep.step.kind)
         return self._plan(obs, goal_ego, mode, kind=ep.step.kind)
 
     def _settling(self, obs: Observation, ep: _Episode) -> Plan:
@@ -252,7 +264,7 @@ class LeGoDriveAgent:
     def _done(self, obs: Observation, ep: _Episode) -> Plan:
         if ep.refusal or ep.steps[-1].mode == "stop":
             return self._hold(obs)  # a refused command is not driven; a final stop is held, not driven away from
-        return self._plan(obs, self._lane_ahead(obs, self.cfg.cruise_ahead_m), "pass")
+        return self._along_lane(obs, self.cfg.cruise_ahead_m, "pass")
 
     # -- perception and progress -----------------------------------------------------------------
     @torch.no_grad()
@@ -320,6 +332,16 @@ class LeGoDriveAgent:
         target = GoalHint(float(goal_ego[0]), float(goal_ego[1]), heading, mode, slow if mode == "slow" else 0.0,
                           np.zeros((0, 2)))
         return replace(self.planner.plan(obs.snapshot, target, kind), run_id=obs.run_id, step=obs.step)
+
+    def _along_lane(self, obs: Observation, ahead_m: float, mode: str, slow_mps: float | None = None,
+                    kind: str = "") -> Plan:
+        """Follow the lane `ahead_m` on in `mode`, with no goal of the step's own to drive to; where the
+        lane ends within its line, stop short of its end instead: the agent is given no route past it,
+        and beyond it is no road."""
+        end = lane_end_goal(obs.snapshot.ego_lane, obs.snapshot.ego, self.cfg.lane_end_margin_m)
+        if end is not None:
+            return self._plan(obs, end, "stop", kind=kind)
+        return self._plan(obs, self._lane_ahead(obs, ahead_m), mode, slow_mps, kind)
 
     @staticmethod
     def _lane_ahead(obs: Observation, ahead_m: float) -> np.ndarray:

@@ -61,6 +61,10 @@ class LearnedAgentConfig:
     cruise_ahead_m: float = 30.0
     search_ahead_m: float = 25.0
     approach_ahead_m: float = 14.0
+    # where the lane ends within the observation's line (a dead end, the net's edge: LaneLine.ends) and
+    # the car has no goal to drive to, it stops with its front this far short of the end: with no route
+    # it would follow the line's extrapolation off the road (the shipped checkpoint once on dev, 259 m)
+    lane_end_margin_m: float = 2.0
     # a pass goal nearer than this ahead of the body centre is behind the car for planning: follow the lane
     passed_margin_m: float = 2.0
     # the range at which a prediction weighs its confidence (its weight is conf * (this / range)^power)
