@@ -15,7 +15,7 @@ from lego_protocol.snapshot import PTS, VEC, Snapshot
 
 # 2: Plan.turn; 3: Observation.track, Snapshot.next_turn; 4: the envelope says protocol_version,
 # Status carries what the agent declares (agent, track, reads_goal_hint); 5: Plan.method;
-# 6: Snapshot.crossings
+# 6: Snapshot.crossings; 7: LaneLine.ends
 PROTOCOL_VERSION = 7
 # the horizon the built-in agents plan over, the shipped models were trained for and the Gymnasium
 # env's trajectory actions span (the paper's 6 s); the simulator tracks a plan of any length

@@ -176,11 +176,10 @@ def seeds_markdown(result: dict) -> str:
         lines.append("")
     apart = [d for d in result["differences"] if d["exceeds_spread"]]
     lines += ["## Differences that exceed the spread (the seeds' ranges do not overlap)", ""]
-    if "chance_apart" in result:
-        p = result["chance_apart"]
-        lines += [f"With {n} seeds a method, two methods that do not differ at all part by chance in {p:.0%} of "
-                  f"comparisons: about {p * len(result['differences']):.0f} of these {len(result['differences'])} "
-                  f"would, so a single one is weak evidence; {len(apart)} did.", ""]
+    p = chance_apart(n)
+    lines += [f"With {n} seeds a method, two methods that do not differ at all part by chance in {p:.0%} of "
+              f"comparisons: about {p * len(result['differences']):.0f} of these {len(result['differences'])} "
+              f"would, so a single one is weak evidence; {len(apart)} did.", ""]
     lines += [f"- type {d['type']}, {d['metric']}: {d['better']} better ({d['a']} − {d['b']} = {d['delta']:+.4f})"
               for d in apart] or ["- none: every difference between the methods is within what the seed moves"]
     return "\n".join(lines) + "\n"
