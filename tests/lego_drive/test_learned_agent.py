@@ -1,5 +1,6 @@
 """The learned agent in the loop: no goal hint reaches it, refusals end before SUMO, bad checkpoints are clear."""
 import json
+import math
 
 import numpy as np
 import pytest
@@ -93,6 +94,27 @@ def test_a_stop_goal_is_confirmed_only_where_successive_predictions_agree_while_
     assert not moving.confirmed and not creeping.confirmed and not parked_car.confirmed
 
 
+def test_a_prior_range_that_noise_holds_still_over_three_predictions_is_not_confirmed():
+    """The points 30 m ahead every frame, the car 3 m on per replan: over the last three the noise
+    makes them travel 2.8 m of its 6 (under half), over six they follow it (suburb's parking area)."""
+    from lego_drive.agents.learned_goal import travel_share
+
+    cfg = LearnedAgentConfig()
+    ranges = [30.0, 32.9, 29.9, 32.0, 30.1, 28.8]  # what the network predicted, 60 m short of the bay
+    prior, target = GoalTrack(), GoalTrack()
+    egos = np.array([[3.0 * k, 0.0] for k in range(len(ranges))])
+    for ego, r in zip(egos, ranges):
+        prior.observe(ego + [r, -3.0], 1.0, ego, cfg)
+        target.observe(np.array([62.0 + (r - 30.0) / 4, -3.0]), 1.0, ego, cfg)  # the bay, seen: it stays put
+    pts = egos + np.c_[ranges, np.full(6, -3.0)]
+    assert np.hypot(*(pts[-1] - pts[-3])) <= cfg.confirm_still_share * np.hypot(*(egos[-1] - egos[-3]))
+    assert not prior.confirmed and target.confirmed
+    assert 0.7 < travel_share(pts, egos) < 1.0
+    assert travel_share(egos + [30.0, 0.0], egos) == pytest.approx(1.0)
+    assert travel_share(np.tile([62.0, -3.0], (6, 1)), egos) == pytest.approx(0.0)
+    assert travel_share(pts, np.zeros((6, 2))) == math.inf  # the car stood: says nothing
+
+
 def test_predictions_that_contradict_the_words_are_dropped():
     assert plausible("turn_right", np.array([20.0, -8.0])) and not plausible("turn_right", np.array([20.0, 0.0]))
     assert plausible("turn_left", np.array([20.0, 8.0])) and not plausible("turn_left", np.array([20.0, -8.0]))
@@ -153,20 +175,12 @@ def test_park_behind_moves_the_predicted_point_behind_the_named_vehicle():
 @pytest.mark.sim
 @pytest.mark.parametrize("town, command", [("grid", "Could you drop me off at the bus stop?"),
                                            ("village", "Park behind the bike in front"),
-                                           # make model's checkpoint parks in 14 of 30 test episodes
-                                           # (the one before in 6); here, downtown at seeds 0-2, it still
-                                           # stops short. Issue 23; this says so until it does not.
-                                           pytest.param("downtown", "Find a spot in the parking area",
-                                                        marks=pytest.mark.xfail(reason="the shipped checkpoint's "
-                                                                                "parking (issue 23)", strict=False)),
-                                           # the cafe 60 m on, a point 15 m ahead that moves with the car.
-                                           # make model's checkpoint (aa7e4d9) confirms a point 26-45 m
-                                           # short of it at seeds 0-2 and stands there (dev: stops at a
-                                           # place 12/30); the one before stopped at it. Issue 23.
-                                           pytest.param("suburb", "Stop at the cafe",
-                                                        marks=pytest.mark.xfail(reason="make model's checkpoint "
-                                                                                "stops short of the cafe (issue 23)",
-                                                                                strict=False))])
+                                           # both failed (xfail) until confirmation took the slope over six
+                                           # predictions: the agent confirmed the network's prior range,
+                                           # a point that moves with the car, and stood 26-45 m short
+                                           ("downtown", "Find a spot in the parking area"),
+                                           # the cafe 60 m on, a point 15 m ahead that moves with the car
+                                           ("suburb", "Stop at the cafe")])
 def test_the_learned_agent_stops_where_it_was_told(agent, town, command):
     """The chain end to end: words and frames in, a stop at the right place out (light traffic).
     A learned agent is judged on rates: two of three seeds succeed, and none collides."""
@@ -290,6 +304,19 @@ def test_step_progress_finishes_a_stop_only_after_standing_by_its_goal():
     assert prog.finished
 
 
+def test_a_slow_down_is_kept_past_its_goal():
+    """The goal falls short of the place (found near freeze_within_m, where a pixel is metres of
+    depth): the step is done only slow_past_m past it, and until then the car plans at the slow speed."""
+    from types import SimpleNamespace as NS
+
+    from lego_drive.agents.learned_progress import StepProgress
+
+    cfg = LearnedAgentConfig()
+    prog = StepProgress(1)
+    for behind_m, want in ((-1.0, False), (1.0, False), (cfg.slow_past_m - 0.5, False), (cfg.slow_past_m + 0.5, True)):
+        obs = NS(snapshot=NS(ego=NS(lane_id="e1_0", centre_offset_m=1.4, speed_mps=3.0)), sim_time_s=0.0)
+        assert prog.done(obs, np.array([1.4 - behind_m, 0.0]), "slow", "slow_at", cfg) is want, behind_m
+
 def test_thresholds_are_changed_by_name_and_a_misspelt_or_mistyped_one_is_refused(minilm, tmp_path):
     from lego_drive.agents import AgentLoadError, check_options
     from scenario_suite.suite import SuiteError, load_suite, with_overrides
@@ -334,6 +361,26 @@ def test_a_goal_seen_but_not_confirmed_is_approached_at_its_mode_s_speed(minilm)
         ep = a._sync(replace(obs, command=command, run_id=command))
         a._confirming(obs, ep)
     assert asked == [("slow_at", "slow", 3.5), ("stop_at", "slow", 6.0)]
+
+
+def test_past_a_slow_down_s_goal_the_car_plans_on_at_the_slow_speed(minilm):
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+
+    a = LeGoDriveAgent(text_encoder=minilm)
+    asked = []
+    a._plan = lambda obs, goal, mode, slow_mps=None, kind="": asked.append((round(float(goal[0]), 1), mode, slow_mps))
+    obs = example_observation("none", 64, 48)
+    c_off = obs.snapshot.ego.centre_offset_m
+    for command in ("Slow down at the cafe", "Stop at the cafe"):
+        ep = a._sync(replace(obs, command=command, run_id=command))
+        ep.goal.track.point, ep.goal.track.confirmed = np.array([obs.snapshot.ego.x_m, obs.snapshot.ego.y_m]), True
+        a._track_goal = lambda obs, ep: np.array([c_off - 1.0, 0.0])  # a metre behind the body centre
+        a._tracking(obs, ep)
+    (ahead, mode, slow), stop = asked
+    assert mode == "slow" and slow == a.cfg.slow_mps and ahead > c_off  # a slow zone along the lane ahead
+    assert stop == (round(c_off - 1.0, 1), "stop", None)  # a stop still plans to its goal
 
 
 def test_with_no_goal_to_drive_to_the_car_stops_short_of_a_lane_that_ends(minilm):

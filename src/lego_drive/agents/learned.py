@@ -253,9 +253,11 @@ class LeGoDriveAgent:
 
     def _tracking(self, obs: Observation, ep: _Episode) -> Plan:
         mode, goal_ego = MODE_OF_KIND[ep.step.kind], self._track_goal(obs, ep)
-        if mode == "pass" and goal_ego[0] < obs.snapshot.ego.centre_offset_m + self.cfg.passed_margin_m:
-            # passed, the turn still ahead: follow the lane
+        passed = goal_ego[0] < obs.snapshot.ego.centre_offset_m + self.cfg.passed_margin_m
+        if passed and mode == "pass":  # the turn still ahead: follow the lane
             return self._along_lane(obs, self.cfg.search_ahead_m, "pass", kind=ep.step.kind)
+        if passed and mode == "slow":  # on past the goal at the slow speed (slow_past_m), a slow zone just ahead
+            return self._along_lane(obs, self.cfg.approach_ahead_m, "slow", self.cfg.slow_mps, ep.step.kind)
         return self._plan(obs, goal_ego, mode, kind=ep.step.kind)
 
     def _settling(self, obs: Observation, ep: _Episode) -> Plan:

@@ -24,8 +24,11 @@ class LearnedAgentConfig:
     confirm_radius_m: float = 3.0
     confirm_travel_m: float = 2.0
     # ... and only if they moved less than this share of the car's travel: a point that travels with
-    # the car (the prior range, 15 m ahead with confidence 1.0 while the cafe is 60 m on) is no goal
+    # the car (the prior range, 15 m ahead with confidence 1.0 while the cafe is 60 m on) is no goal.
+    # The share is the slope over the last confirm_drift_predictions (3 s of replans): over three
+    # alone, noise let a prior range 30 m ahead through, and the car parked 32 m short of the bay
     confirm_still_share: float = 0.5
+    confirm_drift_predictions: int = 6
     # "park behind the bike": the network finds the parking row, the observation's obstacle list
     # the vehicle. The predicted point moves to the space behind the parked vehicle of the named
     # class nearest to it, if one is within this many metres (0: the network's point as it is)
@@ -34,9 +37,11 @@ class LearnedAgentConfig:
     # goal leaves (its 1.2 m), so the car stands where the judge looks for it
     park_gap_m: float = 1.2
     approach_mps: float = 6.0  # speed while a stop goal is seen but not yet confirmed (stops in 6 m)
-    # ... and while a slow-down's goal is (the judge counts the most speed within 3 m of its goal). 3.0
-    # drove dev 239/320 against 243/320 at 6.0 with make model's checkpoint (docs/model.md)
-    slow_approach_mps: float = 6.0
+    # ... and while a slow-down's goal is (the judge counts the most speed within 3 m of its goal).
+    # Under the judge's 4 m/s it lost while a prior range could be confirmed (3.5: 13/30 slow-downs on
+    # dev against 19/30 at 6.0, the car done at a point short of the place and back at speed there);
+    # with the slope over six predictions (confirm_drift_predictions) 3.5 drove 27/30 against 17/30
+    slow_approach_mps: float = 3.5
     # this close to a confirmed stop goal (its body centre; and as close to its side) and this slow,
     # brake to rest instead of planning on: the planner crept at walking pace towards a goal a metre
     # off and traffic behind ran into it. Held 2 m short, a car entering a parking bay at an angle
@@ -55,6 +60,11 @@ class LearnedAgentConfig:
     stop_radius_m: float = 3.0
     stopped_mps: float = 0.2
     slow_mps: float = 3.0  # what "slow down at" asks for (the benchmark goal's figure)
+    # a slow-down is kept this far past its goal before the step is done: the goal is confirmed near
+    # freeze_within_m, where a pixel of height is metres of depth at the network's 256 px, and falls
+    # short of the place (the grid's gas station, 8 m): slow to the goal and on through the place.
+    # dev's slow-downs 27/30 against 23/30 at 0 (4 won, none lost; at slow_approach_mps 6.0, 17 both)
+    slow_past_m: float = 10.0
     # where the car heads along its lane when it has no goal to drive to: after the last step (drive
     # on), while looking for the goal (nothing seen yet, or a turn's goal passed before its junction),
     # and while a stop goal is seen but not confirmed (short, so the approach speed can still stop)

@@ -114,26 +114,45 @@ class GoalTrack:
 
     def observe(self, p: np.ndarray, w: float, ego_xy: np.ndarray, cfg: "LearnedAgentConfig") -> None:
         """Update, and confirm once `confirm_predictions` in a row lie within `confirm_radius_m` of
-        their mean while the ego moved `confirm_travel_m`, the first and last less than
-        `confirm_still_share` of that apart: then the track restarts from those."""
+        their mean while the ego moved `confirm_travel_m`, and the points of the last
+        `confirm_drift_predictions` followed the car by less than `confirm_still_share` of its travel
+        (`travel_share`): then the track restarts from those."""
         if self.frozen or w <= 0:
             return
-        self.recent = (self.recent + [(np.asarray(p, float), w, np.asarray(ego_xy, float))])[-cfg.confirm_predictions:]
+        keep = max(cfg.confirm_predictions, cfg.confirm_drift_predictions)
+        self.recent = (self.recent + [(np.asarray(p, float), w, np.asarray(ego_xy, float))])[-keep:]
         if self.confirmed:
             self.update(p, w, cfg.fade)
             return
-        if len(self.recent) == cfg.confirm_predictions:
-            pts = np.array([q for q, _, _ in self.recent])
-            ws = np.array([x for _, x, _ in self.recent])
+        last = self.recent[-cfg.confirm_predictions:]
+        if len(last) == cfg.confirm_predictions:
+            pts = np.array([q for q, _, _ in last])
+            ws = np.array([x for _, x, _ in last])
             mean = (ws[:, None] * pts).sum(0) / ws.sum()
-            moved = float(np.hypot(*(self.recent[-1][2] - self.recent[0][2])))
-            drift = float(np.hypot(*(pts[-1] - pts[0])))
+            moved = float(np.hypot(*(last[-1][2] - last[0][2])))
+            share = travel_share(np.array([q for q, _, _ in self.recent]), np.array([e for _, _, e in self.recent]))
             if (np.hypot(*(pts - mean).T).max() <= cfg.confirm_radius_m and moved >= cfg.confirm_travel_m
-                    and drift <= cfg.confirm_still_share * moved):
+                    and share <= cfg.confirm_still_share):
                 self.confirmed = True
-                self.point, self.weight, self.updates = mean, float(ws.sum()), len(self.recent)
+                self.point, self.weight, self.updates = mean, float(ws.sum()), len(last)
                 return
         self.update(p, w, cfg.fade)
+
+
+def travel_share(points: np.ndarray, ego_xy: np.ndarray) -> float:
+    """How far successive predicted points (world, m) went along the car's way per metre the car went
+    (`ego_xy`, where it was at each): the least-squares slope, 0 for a target that stays put, 1 for a
+    point at a fixed range ahead (the network's prior while the target is too far to see), below 0 for
+    one first seen too far and then nearer; inf if the car did not move. A slope over several predictions, where the first and last of three alone let a
+    prior range through on noise (suburb's parking area at 60 m, predicted 30 m ahead every frame)."""
+    way = ego_xy[-1] - ego_xy[0]
+    n = float(np.hypot(*way))
+    if n <= 0:
+        return math.inf
+    u = way / n
+    s_ego, s_pt = (ego_xy - ego_xy[0]) @ u, (points - points[0]) @ u
+    var = float(((s_ego - s_ego.mean()) ** 2).sum())
+    return float(((s_ego - s_ego.mean()) * (s_pt - s_pt.mean())).sum()) / var if var > 0 else math.inf
 
 
 class GoalEstimator:
