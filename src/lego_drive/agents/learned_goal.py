@@ -142,9 +142,10 @@ class GoalTrack:
 def travel_share(points: np.ndarray, ego_xy: np.ndarray) -> float:
     """How far successive predicted points (world, m) went along the car's way per metre the car went
     (`ego_xy`, where it was at each): the least-squares slope, 0 for a target that stays put, 1 for a
-    point at a fixed range ahead (the network's prior while the target is too far to see), below 0 for
-    one first seen too far and then nearer; inf if the car did not move. A slope over several predictions, where the first and last of three alone let a
-    prior range through on noise (suburb's parking area at 60 m, predicted 30 m ahead every frame)."""
+    point at a fixed range ahead (the network's prior while the target is too far to see), below 0
+    for one first seen too far and then nearer; inf if the car did not move. A slope over several
+    predictions, where the first and last of three alone let a prior range through on noise
+    (suburb's parking area at 60 m, predicted 30 m ahead every frame)."""
     way = ego_xy[-1] - ego_xy[0]
     n = float(np.hypot(*way))
     if n <= 0:
