@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
+from lego_protocol import geometry as geo
 from lego_protocol.commands import AtomicCommand
 from cosim.episode import EpisodeConfig
 from lego_drive.agents.learned import (AgentError, GoalTrack, LearnedAgentConfig, LeGoDriveAgent, behind_named_vehicle,
-                                      snap_to_lane,
-                                       plausible, step_text)
+                                       settle_decel, snap_to_lane, plausible, step_text)
 from scenario_suite.cli import main
 from scenario_suite.runner import prepare, run_single
 
@@ -251,13 +251,14 @@ class _Watched:
     """The learned agent, its state at every replan written down."""
 
     def __init__(self, agent):
-        self.agent, self.states = agent, []
+        self.agent, self.states, self.last_obs = agent, [], None
         self.wants_frames, self.understand = True, agent.understand
         self.name, self.track, self.reads_goal_hint = agent.name, agent.track, agent.reads_goal_hint
 
     def __call__(self, obs):
         plan = self.agent(obs)
         self.states.append(self.agent.last_state)
+        self.last_obs = obs
         return plan
 
 
@@ -278,6 +279,45 @@ def test_the_learned_agent_goes_through_its_states_in_order(agent, town_assets):
     assert {"tracking", "settling"} <= set(seen), seen
     order = [STATES.index(s) for s in seen]
     assert order == sorted(order), seen  # never back: a confirmed goal stays confirmed
+    # settling brakes the body centre to rest at its goal: the walking-pace profile stood it 0.8 m short
+    ego = watched.last_obs.snapshot.ego
+    goal = geo.world_to_local([watched.agent.episode.goal.track.point], (ego.x_m, ego.y_m, ego.yaw_rad))[0]
+    assert ego.speed_mps < 0.05 and abs(goal[0] - ego.centre_offset_m) < 0.3, (goal, ego.centre_offset_m)
+
+
+def test_settling_plans_the_car_to_rest_at_its_goal_unless_a_person_stands_in_those_metres(agent):
+    from dataclasses import replace
+
+    from lego_drive.agents.learned import _Episode
+    from lego_drive.agents.learned_goal import GoalEstimator
+    from lego_drive.agents.learned_progress import StepProgress
+    from lego_protocol.examples import example_observation
+    from lego_protocol.snapshot import Obstacle
+
+    obs = example_observation("none", 64, 48)
+    ego = replace(obs.snapshot.ego, speed_mps=1.5, accel_mps2=0.0)
+    obs = replace(obs, goal_hint=None, snapshot=replace(obs.snapshot, ego=ego, obstacles=[], traffic_lights=[]))
+    ep = _Episode("run1", obs.command, (AtomicCommand("stop_bus_stop"),), "", StepProgress(1), GoalEstimator(agent.cfg))
+    pose = (ego.x_m, ego.y_m, ego.yaw_rad)
+    ep.goal.track.point = geo.local_to_world([(ego.centre_offset_m + 3.0, 0.0)], pose)[0]  # 3 m on
+    ep.goal.track.confirmed = ep.goal.track.frozen = True
+    assert agent.state(obs, ep) == "settling"
+    plan = agent._settling(obs, ep)
+    assert plan.method == "hold" and plan.stops and plan.speed_mps[-1] == 0.0
+    assert abs(plan.x_m[-1] - 3.0) < 0.1  # the body centre at rest on the goal, not a metre short
+    assert np.all(np.diff(plan.speed_mps) <= 1e-9)  # braking all the way, never speeding up first
+    front = ego.length_m - ego.rear_overhang_m
+    person = Obstacle("p1", "pedestrian", front + 1.5, 0.0, 1.57, 0.0, 0.0, 0.5, 0.6, False)
+    blocked = agent._settling(replace(obs, snapshot=replace(obs.snapshot, obstacles=[person])), ep)
+    assert blocked.method != "hold" and blocked.stops and blocked.x_m.max() + front < person.x_m
+
+
+def test_settling_brakes_to_rest_at_the_goal_and_never_harder_than_a_hold():
+    assert settle_decel(2.0, 1.0, 3.0) == pytest.approx(2.0)  # v^2 / 2d
+    assert settle_decel(0.5, 1.0, 3.0) == pytest.approx(0.125)
+    assert settle_decel(0.0, 1.0, 3.0) == 0.0  # at rest it stays at rest: no creeping on
+    assert settle_decel(4.0, 1.0, 3.0) == 3.0  # capped at the hold's braking
+    assert settle_decel(1.0, -0.2, 3.0) == 3.0  # past the goal: brake as a hold does
 
 
 def test_step_progress_finishes_a_stop_only_after_standing_by_its_goal():

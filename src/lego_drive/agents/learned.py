@@ -54,8 +54,8 @@ from lego_protocol import geometry as geo
 
 # what tests and users import from here, besides the agent
 __all__ = ["AgentError", "DEFAULT_CONFIG", "GoalTrack", "LearnedAgentConfig", "LeGoDriveAgent", "STATES",
-           "behind_named_vehicle", "lane_end_goal", "load_agent_checkpoint", "model_inputs", "plausible", "snap_to_lane",
-           "space_behind", "step_text"]
+           "behind_named_vehicle", "lane_end_goal", "load_agent_checkpoint", "model_inputs", "plausible", "settle_decel",
+           "snap_to_lane", "space_behind", "step_text"]
 
 class AgentError(ValueError):
     """The learned agent cannot start: a missing, corrupt or foreign checkpoint, a bad text encoder
@@ -74,6 +74,18 @@ def step_text(step: AtomicCommand) -> str:
         text = text.replace("{veh}", VEHICLE_WORDS[step.target][0])
     side = f" on the {step.side}" if step.side else ""
     return text.replace("{side}", side)
+
+
+def settle_decel(speed_mps: float, ahead_m: float, max_decel_mps2: float) -> float:
+    """The braking that brings a car at `speed_mps` to rest `ahead_m` on (v^2 / 2d), at most
+    `max_decel_mps2` (the most at or past the goal)."""
+    if ahead_m <= 0.0:
+        return max_decel_mps2
+    return min(max_decel_mps2, speed_mps ** 2 / (2.0 * ahead_m))
+
+
+def _path_length_m(plan: Plan) -> float:
+    return float(np.hypot(np.diff(plan.x_m), np.diff(plan.y_m)).sum())
 
 
 def lane_end_goal(line: LaneLine, ego: EgoState, margin_m: float) -> np.ndarray | None:
@@ -103,6 +115,7 @@ class _Episode:
     refusal: str = ""
     progress: StepProgress = None
     goal: GoalEstimator = None
+    settling_step: int = -1  # the step whose stop is being braked to (settling is not left for driving on)
 
     @property
     def step(self) -> AtomicCommand | None:
@@ -237,9 +250,14 @@ class LeGoDriveAgent:
         if mode != "pass" and not track.confirmed:
             return CONFIRMING
         if mode == "stop":
-            ego, g = obs.snapshot.ego, self._track_goal(obs, ep)
-            if (ego.speed_mps <= self.cfg.settle_mps and abs(g[1]) <= self.cfg.settle_lateral_m
-                    and math.hypot(g[0] - ego.centre_offset_m, g[1]) <= self.cfg.settle_radius_m):
+            if ep.settling_step == ep.progress.index:
+                return SETTLING
+            ego, g, cfg = obs.snapshot.ego, self._track_goal(obs, ep), self.cfg
+            ahead, dist = g[0] - ego.centre_offset_m, math.hypot(g[0] - ego.centre_offset_m, g[1])
+            if ego.speed_mps <= cfg.settle_mps and abs(g[1]) <= cfg.settle_lateral_m and (
+                    dist <= cfg.settle_stand_m or (dist <= cfg.settle_radius_m and settle_decel(
+                        ego.speed_mps, ahead, cfg.hold_decel_mps2) >= cfg.settle_min_decel_mps2)):
+                ep.settling_step = ep.progress.index
                 return SETTLING
         return TRACKING
 
@@ -261,7 +279,15 @@ class LeGoDriveAgent:
         return self._plan(obs, goal_ego, mode, kind=ep.step.kind)
 
     def _settling(self, obs: Observation, ep: _Episode) -> Plan:
-        return self._hold(obs)
+        """Brake the body centre to rest at the goal; the planner's plan instead where it stops
+        sooner: a person, a vehicle or a light in those last metres."""
+        ego, g = obs.snapshot.ego, self._track_goal(obs, ep)
+        ahead = g[0] - ego.centre_offset_m
+        if ahead > self.cfg.settle_stand_m:  # (within it the rules stand where the car is)
+            rules = self._plan(obs, g, "stop", kind=ep.step.kind)
+            if rules.stops and _path_length_m(rules) < ahead - self.cfg.settle_yield_m:
+                return rules
+        return self._hold(obs, settle_decel(ego.speed_mps, ahead, self.cfg.hold_decel_mps2))
 
     def _done(self, obs: Observation, ep: _Episode) -> Plan:
         if ep.refusal or ep.steps[-1].mode == "stop":
@@ -353,11 +379,13 @@ class LeGoDriveAgent:
         xy, _ = fr.to_cartesian(np.array([s0 + ahead_m]), np.array([0.0]))
         return xy[0]
 
-    def _hold(self, obs: Observation) -> Plan:
-        """Stand still (brake to a stop on the lane): for a refused command, or after the last stop."""
+    def _hold(self, obs: Observation, decel_mps2: float | None = None) -> Plan:
+        """Stand still (brake to a stop on the lane, at `hold_decel_mps2` unless `decel_mps2` is given):
+        for a refused command, at a stop goal, or after the last stop."""
         v0 = obs.snapshot.ego.speed_mps
+        decel = self.cfg.hold_decel_mps2 if decel_mps2 is None else decel_mps2
         t = np.linspace(0.0, self.cfg.hold_horizon_s, int(round(self.cfg.hold_horizon_s / self.cfg.hold_step_s)) + 1)
-        v = np.maximum(v0 - self.cfg.hold_decel_mps2 * t, 0.0)
+        v = np.maximum(v0 - decel * t, 0.0)
         s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
         line = obs.snapshot.ego_lane
         fr = FrenetFrame(line.centre, float(line.s_m[0]))

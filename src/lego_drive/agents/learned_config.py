@@ -42,14 +42,21 @@ class LearnedAgentConfig:
     # dev against 19/30 at 6.0, the car done at a point short of the place and back at speed there);
     # with the slope over six predictions (confirm_drift_predictions) 3.5 drove 27/30 against 17/30
     slow_approach_mps: float = 3.5
-    # this close to a confirmed stop goal (its body centre; and as close to its side) and this slow,
-    # brake to rest instead of planning on: the planner crept at walking pace towards a goal a metre
-    # off and traffic behind ran into it. Held 2 m short, a car entering a parking bay at an angle
-    # stood 0.45 m in its lane and was run into from behind; walking-pace stops are the oracle's
-    # braking profile now (PlannerAgent), which takes the car the rest of the way
-    settle_radius_m: float = 1.0
+    # near a confirmed stop goal (its body centre; and as near its side) and this slow, the car brakes its
+    # body centre to rest at the goal (v^2 / 2d: `settle_decel`) instead of planning on: from within
+    # settle_radius_m if that takes at least settle_min_decel_mps2 (gentler, it would creep: traffic
+    # behind ran into a car creeping at walking pace), from within settle_stand_m whatever it takes.
+    # The planner's walking-pace profile (speed up, then brake) stood the car 0.8 +- 0.2 m short of its
+    # own goal over all 76 dev stops that ended near one: a plan takes effect 0.5 s after its frame and
+    # is followed by the clock, so the car was always in its braking half; braking hard from 1 m, as
+    # before, kept that. Braked to the goal from 4 m: 0.13 +- 0.15 m short. (Held 2 m short, a car
+    # entering a parking bay at an angle once stood 0.45 m in its lane and was run into from behind.)
+    settle_radius_m: float = 4.0
     settle_mps: float = 2.0
     settle_lateral_m: float = 0.5
+    settle_stand_m: float = 1.0
+    settle_yield_m: float = 0.5  # the planner's plan stops this much sooner: something is in the way, it is the plan
+    settle_min_decel_mps2: float = 0.25
     lane_goal_updates: int = 4  # a pass-mode goal (lanes, turns) is frozen after this many updates
     # a lane or turn goal is put on the centre line of the lane its words name (the routed ego lane
     # for a turn or "keep", the adjacent one for a lane change) if it lies within this many metres of
