@@ -1,6 +1,10 @@
-import pytest
+from scenario_suite.kernels import pin_kernels
 
-from cosim.episode import TownAssets
+pin_kernels()  # as the `lego-drive` command does, before anything imports numpy or torch
+
+import pytest  # noqa: E402
+
+from cosim.episode import TownAssets  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -8,6 +8,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from scenario_suite.kernels import pin_kernels
+
+pin_kernels()  # before the commands below import numpy and torch: AVX2's kernels on any x86-64
+
 from scenario_suite.cli import (agent, command, dataset, eval, gallery, model, monitor, planner, record, render,
                                 replay, run, suite, towns, train)
 
