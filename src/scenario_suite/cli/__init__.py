@@ -12,8 +12,8 @@ from scenario_suite.kernels import pin_kernels
 
 pin_kernels()  # before the commands below import numpy and torch: AVX2's kernels on any x86-64
 
-from scenario_suite.cli import (agent, command, dataset, eval, gallery, model, monitor, planner, record, render,
-                                replay, run, suite, towns, train)
+from scenario_suite.cli import (agent, command, dataset, eval, gallery, model, monitor, planner, record,  # noqa: E402
+                                render, replay, run, suite, towns, train)
 
 # in the order `lego-drive --help` lists them
 COMMANDS = (towns, render, run, agent, monitor, record, replay, suite, planner, dataset, train, eval, model, command,
