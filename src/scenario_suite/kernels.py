@@ -12,8 +12,11 @@ from __future__ import annotations
 import os
 import platform
 
-# numpy: its dispatch targets above AVX2 (X86_V3); torch: the highest kernel set it may use
-X86_PINS = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "ATEN_CPU_CAPABILITY": "avx2"}
+# numpy: its dispatch targets above AVX2 (X86_V3); torch: the highest kernel set its own kernels may
+# use, and the highest its oneDNN convolutions may (chosen apart: with ATEN's pinned alone, the goal
+# network's logits still moved with ONEDNN_MAX_CPU_ISA)
+X86_PINS = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "ATEN_CPU_CAPABILITY": "avx2",
+            "ONEDNN_MAX_CPU_ISA": "AVX2"}
 
 
 def pin_kernels(environ=None, machine: str | None = None) -> dict:
