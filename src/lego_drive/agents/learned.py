@@ -84,10 +84,6 @@ def settle_decel(speed_mps: float, ahead_m: float, max_decel_mps2: float) -> flo
     return min(max_decel_mps2, speed_mps ** 2 / (2.0 * ahead_m))
 
 
-def _path_length_m(plan: Plan) -> float:
-    return float(np.hypot(np.diff(plan.x_m), np.diff(plan.y_m)).sum())
-
-
 def lane_end_goal(line: LaneLine, ego: EgoState, margin_m: float) -> np.ndarray | None:
     """Where the body centre stops (ego frame) to leave the front `margin_m` short of the end of a lane
     that ends within its line (`LaneLine.ends`), or None where the lane goes on."""
@@ -285,7 +281,8 @@ class LeGoDriveAgent:
         ahead = g[0] - ego.centre_offset_m
         if ahead > self.cfg.settle_stand_m:  # (within it the rules stand where the car is)
             rules = self._plan(obs, g, "stop", kind=ep.step.kind)
-            if rules.stops and _path_length_m(rules) < ahead - self.cfg.settle_yield_m:
+            length_m = float(geo.cumulative_length(np.column_stack([rules.x_m, rules.y_m]))[-1])
+            if rules.stops and length_m < ahead - self.cfg.settle_yield_m:
                 return rules
         return self._hold(obs, settle_decel(ego.speed_mps, ahead, self.cfg.hold_decel_mps2))
 
