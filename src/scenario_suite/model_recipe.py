@@ -111,7 +111,7 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
             "checkpoint": str(checkpoint.relative_to(out)),  # beside the card
             "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
             "timings": timings, "offline": offline["e2e"]["all"], "dev": dev, "test": test}
-    card["against_shipped"] = against_shipped(card, spread)
+    card["against_shipped"] = against_shipped(card, spread, checkpoint)
     write_card(out, card)
     return card
 
@@ -192,7 +192,7 @@ def judge_card(out: str | Path, spread: dict | None) -> dict:
     """A made model's card judged again against the shipped card and `spread` (a seeds result that
     finished after the model did), rewritten in place; RecipeError, writing nothing, if `out` has no card."""
     card = read_card(Path(out))
-    card["against_shipped"] = against_shipped(card, spread)
+    card["against_shipped"] = against_shipped(card, spread, Path(out) / card["checkpoint"])
     write_card(Path(out), card)
     return card
 
@@ -205,10 +205,35 @@ def shipped_card() -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def against_shipped(card: dict, spread: dict | None = None) -> dict | None:
+def shipped_checkpoint() -> Path:
+    from lego_drive.train import SHIPPED_DIR
+
+    return SHIPPED_DIR / SHIPPED_CHECKPOINT
+
+
+def weights_difference(mine: str | Path, theirs: str | Path) -> dict:
+    """How many of two checkpoints' tensors (goal network and planner) differ, and by at most how
+    much: none differing is the same model, whatever else the files hold (their training times)."""
+    import torch
+
+    def tensors(path):
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+        return {f"{part}.{k}": v for part in ("goal_net", "planner") for k, v in (ck.get(part) or {}).items()}
+
+    a, b = tensors(mine), tensors(theirs)
+    shared = sorted(set(a) & set(b))
+    same_shape = [k for k in shared if a[k].shape == b[k].shape]
+    differ = [k for k in shared if k not in same_shape or not torch.equal(a[k], b[k])]
+    gaps = [float((a[k].double() - b[k].double()).abs().max()) for k in same_shape if k in differ and a[k].numel()]
+    return {"tensors": len(set(a) | set(b)), "differ": len(differ) + len(set(a) ^ set(b)),
+            "max_abs": max(gaps, default=0.0)}
+
+
+def against_shipped(card: dict, spread: dict | None = None, checkpoint: str | Path | None = None) -> dict | None:
     """How this run's figures compare with the shipped card's, when both come from the same recipe:
-    whether the data is the same (its hash), the differences of the offline and dev figures, and with
-    `spread` (a `model seeds` result of the recipe) whether each offline difference is within it."""
+    whether the data is the same (its hash), the differences of the offline and dev figures, with
+    `spread` (a `model seeds` result of the recipe) whether each offline difference is within it, and
+    with the run's `checkpoint` how many of its tensors differ from the shipped checkpoint's."""
     ref = shipped_card()
     if ref is None or ref.get("recipe", {}).get("name") != card["recipe"]["name"]:
         return None
@@ -221,6 +246,8 @@ def against_shipped(card: dict, spread: dict | None = None) -> dict | None:
                                         ref.get("test", {}).get("success_rate"))}
     if spread is not None:
         out["seed_spread"] = seed_spread(card["offline"], ref.get("offline", {}), spread)
+    if checkpoint is not None and Path(checkpoint).is_file() and shipped_checkpoint().is_file():
+        out["weights"] = weights_difference(checkpoint, shipped_checkpoint())
     return out
 
 
@@ -374,7 +401,16 @@ def _against_markdown(a: dict | None) -> str:
     return f"""
 ## Against the shipped checkpoint (its card, commit `{a['shipped_commit']}`)
 Same dataset: {'yes' if a['same_dataset'] else 'no'}. Offline: {deltas}. Dev success: {dev}. Test success: {test}.
-{_spread_markdown(a.get("seed_spread"))}"""
+{_weights_markdown(a.get("weights"))}{_spread_markdown(a.get("seed_spread"))}"""
+
+
+def _weights_markdown(w: dict | None) -> str:
+    if not w:
+        return ""
+    if w["differ"] == 0:
+        return f"Weights: none of the {w['tensors']} tensors differs from the shipped checkpoint's: the same model.\n"
+    return (f"Weights: {w['differ']} of the {w['tensors']} tensors differ from the shipped checkpoint's (by at "
+            f"most {w['max_abs']:.3g}).\n")
 
 
 def _spread_markdown(s: dict | None) -> str:

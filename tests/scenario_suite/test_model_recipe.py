@@ -92,6 +92,35 @@ def test_a_card_says_how_close_it_came_to_the_shipped_one(monkeypatch):
     assert mr.against_shipped(mine) is None
 
 
+def test_a_card_counts_the_tensors_that_differ_from_the_shipped_checkpoint(monkeypatch, tmp_path):
+    import torch
+
+    import scenario_suite.model_recipe as mr
+
+    def save(name, w, bias, seconds):
+        path = tmp_path / name
+        torch.save({"kind": "lego-drive", "goal_net": {"w": w, "b": bias}, "planner": None,
+                    "train_seconds": seconds}, path)
+        return path
+
+    w = torch.arange(6, dtype=torch.float32).reshape(2, 3)
+    shipped = save("shipped.pt", w, torch.zeros(2), 10.0)
+    same = save("same.pt", w.clone(), torch.zeros(2), 99.0)  # trained as long again: other bytes, same weights
+    other = save("other.pt", w, torch.tensor([0.0, 0.25]), 10.0)
+    assert mr.weights_difference(same, shipped) == {"tensors": 2, "differ": 0, "max_abs": 0.0}
+    assert mr.weights_difference(other, shipped) == {"tensors": 2, "differ": 1, "max_abs": 0.25}
+
+    monkeypatch.setattr(mr, "shipped_card", lambda: {"recipe": {"name": "shipped"}, "code_commit": "c0",
+                                                     "dataset_hash": "abc", "offline": {}, "dev": {}})
+    monkeypatch.setattr(mr, "shipped_checkpoint", lambda: shipped)
+    mine = {"recipe": {"name": "shipped"}, "dataset_hash": "abc", "offline": {}, "dev": {}}
+    a = mr.against_shipped(mine, checkpoint=same)
+    assert a["weights"]["differ"] == 0
+    assert "none of the 2 tensors differs from the shipped checkpoint's: the same model" in mr._against_markdown(a)
+    assert "1 of the 2 tensors differ" in mr._against_markdown(mr.against_shipped(mine, checkpoint=other))
+    assert "weights" not in mr.against_shipped(mine, checkpoint=tmp_path / "gone.pt")  # nothing to compare
+
+
 def _seeds_result(sr_3m_values, iou_values, recipe="shipped"):
     from scenario_suite.method_seeds import compare
 
