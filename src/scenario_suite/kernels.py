@@ -31,8 +31,11 @@ def pin_kernels(environ=None, machine: str | None = None) -> dict:
 
 
 def kernels_in_use() -> dict:
-    """What this process runs: numpy's dispatch targets that are on, torch's CPU capability."""
+    """What this process runs: numpy's dispatch targets that are on, torch's CPU capability, and the
+    highest kernel set torch's oneDNN may use where it is capped (by `ONEDNN_MAX_CPU_ISA`)."""
     out = {}
+    if os.environ.get("ONEDNN_MAX_CPU_ISA"):
+        out["onednn_max_isa"] = os.environ["ONEDNN_MAX_CPU_ISA"]
     try:
         from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
 

@@ -83,6 +83,7 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     distance from the shipped card is within what a change of seed moves."""
     from lego_drive.evaluate import evaluate
     from lego_drive.train import train
+    from scenario_suite.kernels import kernels_in_use
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -107,7 +108,7 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
     import torch
 
     card = {"recipe": asdict(rc), "code_commit": _commit(), "dataset_hash": manifest["content_hash"],
-            "libraries": {**manifest.get("libraries", {}), "torch": torch.__version__},
+            "libraries": {**manifest.get("libraries", {}), "torch": torch.__version__}, "kernels": kernels_in_use(),
             "checkpoint": str(checkpoint.relative_to(out)),  # beside the card
             "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
             "timings": timings, "offline": offline["e2e"]["all"], "dev": dev, "test": test}
@@ -331,12 +332,16 @@ def learned_closed_loop(suite, checkpoint: Path, out: Path, workers: int, progre
 
 
 def _libraries_line(card: dict) -> str:
-    """The packages that drew the frames and trained the model (a card from before they were
-    recorded has none)."""
-    libs = card.get("libraries")
-    if not libs:
-        return ""
-    return "\n- drawn and trained with " + ", ".join(f"{k} {v}" for k, v in sorted(libs.items()))
+    """The packages that drew the frames and trained the model, and the kernels they ran (a card
+    from before they were recorded has none)."""
+    libs, kernels = card.get("libraries"), card.get("kernels")
+    line = "\n- drawn and trained with " + ", ".join(f"{k} {v}" for k, v in sorted(libs.items())) if libs else ""
+    if kernels:
+        numpy = kernels.get("numpy")
+        line += ("\n- kernels: " + ", ".join(x for x in (
+            f"numpy {' '.join(numpy)}" if numpy else "", f"torch {kernels['torch']}" if kernels.get("torch") else "",
+            f"oneDNN at most {kernels['onednn_max_isa']}" if kernels.get("onednn_max_isa") else "") if x))
+    return line
 
 
 def card_markdown(card: dict) -> str:

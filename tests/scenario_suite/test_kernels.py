@@ -20,14 +20,14 @@ def test_the_pins_are_set_where_unset_on_x86_only_and_a_users_own_value_wins():
 
 def test_the_command_runs_no_avx512_kernel_even_when_started_without_the_pins():
     env = {k: v for k, v in os.environ.items() if k not in X86_PINS}
-    code = ("import scenario_suite.cli, json, os; from scenario_suite.kernels import kernels_in_use; "
-            "print(json.dumps({**kernels_in_use(), 'onednn': os.environ.get('ONEDNN_MAX_CPU_ISA')}))")
+    code = ("import scenario_suite.cli, json; from scenario_suite.kernels import kernels_in_use; "
+            "print(json.dumps(kernels_in_use()))")
     used = json.loads(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                                      check=True).stdout)
     assert not used["torch"].startswith("AVX512"), used
     assert not {"X86_V4", "AVX512_ICL", "AVX512_SPR"} & set(used["numpy"]), used
     if platform.machine().lower() in ("x86_64", "amd64"):
-        assert used["onednn"] == "AVX2", used  # torch's convolutions choose their kernels apart
+        assert used["onednn_max_isa"] == "AVX2", used  # torch's convolutions choose their kernels apart
 
 
 def test_the_test_process_itself_runs_the_pinned_kernels():

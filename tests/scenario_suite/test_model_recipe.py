@@ -51,6 +51,9 @@ def test_the_tiny_recipe_makes_a_model_and_its_card(tmp_path, capsys):
     assert card["libraries"] == {**manifest["libraries"], "torch": torch.__version__}
     md = (out / "MODEL_CARD.md").read_text()
     assert f"torch {torch.__version__}" in md and f"numpy {manifest['libraries']['numpy']}" in md
+    from scenario_suite.kernels import kernels_in_use
+
+    assert card["kernels"] == kernels_in_use() and f"torch {card['kernels']['torch']}" in md  # which kernels ran
     assert card["dataset_hash"] in md and "Closed loop (smoke, dev split)" in md and "Closed loop (test, test split" in md
     assert "| slow_at | - |" in md  # a kind the dev loop did not drive
     assert card["against_shipped"] is None  # the shipped card is another recipe's
