@@ -344,6 +344,28 @@ def _libraries_line(card: dict) -> str:
     return line
 
 
+def towns_text(towns) -> str:
+    """A recipe's towns for people: runs of consecutive generated seeds as one range (gen:0-199)."""
+    out, run = [], []
+
+    def flush():
+        if run:
+            out.append(f"gen:{run[0]}" if len(run) == 1 else f"gen:{run[0]}-{run[-1]}")
+            run.clear()
+    for t in towns:
+        seed = t[4:] if t.startswith("gen:") else ""
+        if seed.isdigit() and (not run or int(seed) == run[-1] + 1):
+            run.append(int(seed))
+            continue
+        flush()
+        if seed.isdigit():
+            run.append(int(seed))
+        else:
+            out.append(t)
+    flush()
+    return ", ".join(out)
+
+
 def card_markdown(card: dict) -> str:
     off, dev, rc = card["offline"], card["dev"], card["recipe"]
     test = card.get("test", _NOT_RUN)
@@ -351,7 +373,7 @@ def card_markdown(card: dict) -> str:
     return f"""# Model card: {rc['name']}
 
 - code commit: `{card['code_commit']}`
-- dataset: {rc['train']} train / {rc['val']} val frames of {', '.join(rc['towns'])}, seed {rc['data_seed']},
+- dataset: {rc['train']} train / {rc['val']} val frames of {towns_text(rc['towns'])}, seed {rc['data_seed']},
   content hash `{card['dataset_hash']}`{_libraries_line(card)}
 - training ({rc['preset']}): goal module {card['train_seconds']['goal']} s, E2E {card['train_seconds']['e2e']} s (the
   checkpoints' own count, over every resumed part)

@@ -124,6 +124,14 @@ def test_a_card_counts_the_tensors_that_differ_from_the_shipped_checkpoint(monke
     assert "weights" not in mr.against_shipped(mine, checkpoint=tmp_path / "gone.pt")  # nothing to compare
 
 
+def test_a_card_names_runs_of_generated_towns_as_ranges():
+    from scenario_suite.model_recipe import towns_text
+
+    towns = ("grid", "suburb") + tuple(f"gen:{i}" for i in range(200)) + ("gen:500", "gen:7", "osm:x")
+    assert towns_text(towns) == "grid, suburb, gen:0-199, gen:500, gen:7, osm:x"
+    assert towns_text(("gen:3", "grid", "gen:4")) == "gen:3, grid, gen:4"  # only neighbours in order join
+
+
 def _seeds_result(sr_3m_values, iou_values, recipe="shipped"):
     from scenario_suite.method_seeds import compare
 
