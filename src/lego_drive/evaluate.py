@@ -286,7 +286,7 @@ def resolve_models(spec: str, runs_dir: str | Path) -> dict[str, Path]:
     """Model name -> checkpoint for a comma-separated list of names and paths: a path ending in .pt
     is named by its folder (runs/train/x/e2e/checkpoint.pt -> e2e); a name is its folder under
     `runs_dir`, or else the model of that name shipped with the package."""
-    from lego_drive.train import SHIPPED_DIR
+    from lego_drive.train import shipped_checkpoint
 
     models = {}
     for item in (x.strip() for x in spec.split(",") if x.strip()):
@@ -295,7 +295,7 @@ def resolve_models(spec: str, runs_dir: str | Path) -> dict[str, Path]:
             models[path.parent.name if path.stem == "checkpoint" else path.stem] = path
             continue
         path = Path(runs_dir) / item / "checkpoint.pt"
-        shipped = SHIPPED_DIR / f"lego_drive_{item}.pt"
+        shipped = shipped_checkpoint(item)
         models[item] = shipped if not path.is_file() and shipped.is_file() else path
     return models
 

@@ -256,6 +256,11 @@ def _config_from(d: dict) -> TrainConfig:
     return TrainConfig(**{**d, "goal_net": GoalNetConfig(**g)})
 
 
+def shipped_checkpoint(mode: str = "e2e") -> Path:
+    """Where the package's checkpoint of `mode` ships (it may not be there: only E2E ships)."""
+    return SHIPPED_DIR / f"lego_drive_{mode}.pt"
+
+
 def load_checkpoint(path: str | Path) -> tuple[LeGoDrive, dict]:
     path = Path(path)
     if not path.is_file():

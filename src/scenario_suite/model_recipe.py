@@ -155,7 +155,7 @@ _NOT_RUN = {"suite": "none", "episodes": 0, "success_rate": None, "collisions": 
             "driving_score": None, "by_kind": {}}
 
 
-SHIPPED_CHECKPOINT = "lego_drive_e2e.pt"
+SHIPPED_CHECKPOINT = "lego_drive_e2e.pt"  # lego_drive.train.shipped_checkpoint("e2e")'s name
 
 
 def ship_model(out: str | Path, dest: str | Path | None = None) -> dict:
@@ -206,12 +206,6 @@ def shipped_card() -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def shipped_checkpoint() -> Path:
-    from lego_drive.train import SHIPPED_DIR
-
-    return SHIPPED_DIR / SHIPPED_CHECKPOINT
-
-
 def weights_difference(mine: str | Path, theirs: str | Path) -> dict:
     """How many of two checkpoints' tensors (goal network and planner) differ, and by at most how
     much: none differing is the same model, whatever else the files hold (their training times)."""
@@ -222,12 +216,14 @@ def weights_difference(mine: str | Path, theirs: str | Path) -> dict:
         return {f"{part}.{k}": v for part in ("goal_net", "planner") for k, v in (ck.get(part) or {}).items()}
 
     a, b = tensors(mine), tensors(theirs)
-    shared = sorted(set(a) & set(b))
-    same_shape = [k for k in shared if a[k].shape == b[k].shape]
-    differ = [k for k in shared if k not in same_shape or not torch.equal(a[k], b[k])]
-    gaps = [float((a[k].double() - b[k].double()).abs().max()) for k in same_shape if k in differ and a[k].numel()]
-    return {"tensors": len(set(a) | set(b)), "differ": len(differ) + len(set(a) ^ set(b)),
-            "max_abs": max(gaps, default=0.0)}
+    differ, gaps = len(set(a) ^ set(b)), []  # a tensor in one alone differs
+    for k in set(a) & set(b):
+        if a[k].shape != b[k].shape:
+            differ += 1
+        elif not torch.equal(a[k], b[k]):
+            differ += 1
+            gaps.append(float((a[k].double() - b[k].double()).abs().max()))
+    return {"tensors": len(set(a) | set(b)), "differ": differ, "max_abs": max(gaps, default=0.0)}
 
 
 def against_shipped(card: dict, spread: dict | None = None, checkpoint: str | Path | None = None) -> dict | None:
@@ -235,6 +231,8 @@ def against_shipped(card: dict, spread: dict | None = None, checkpoint: str | Pa
     whether the data is the same (its hash), the differences of the offline and dev figures, with
     `spread` (a `model seeds` result of the recipe) whether each offline difference is within it, and
     with the run's `checkpoint` how many of its tensors differ from the shipped checkpoint's."""
+    from lego_drive.train import shipped_checkpoint
+
     ref = shipped_card()
     if ref is None or ref.get("recipe", {}).get("name") != card["recipe"]["name"]:
         return None
@@ -337,10 +335,9 @@ def _libraries_line(card: dict) -> str:
     libs, kernels = card.get("libraries"), card.get("kernels")
     line = "\n- drawn and trained with " + ", ".join(f"{k} {v}" for k, v in sorted(libs.items())) if libs else ""
     if kernels:
-        numpy = kernels.get("numpy")
-        line += ("\n- kernels: " + ", ".join(x for x in (
-            f"numpy {' '.join(numpy)}" if numpy else "", f"torch {kernels['torch']}" if kernels.get("torch") else "",
-            f"oneDNN at most {kernels['onednn_max_isa']}" if kernels.get("onednn_max_isa") else "") if x))
+        named = {"numpy": " ".join(kernels.get("numpy", [])), "torch": kernels.get("torch"),
+                 "oneDNN at most": kernels.get("onednn_max_isa")}
+        line += "\n- kernels: " + ", ".join(f"{k} {v}" for k, v in named.items() if v)
     return line
 
 

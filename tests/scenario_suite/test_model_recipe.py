@@ -107,7 +107,7 @@ def test_a_card_counts_the_tensors_that_differ_from_the_shipped_checkpoint(monke
         return path
 
     w = torch.arange(6, dtype=torch.float32).reshape(2, 3)
-    shipped = save("shipped.pt", w, torch.zeros(2), 10.0)
+    shipped = save("lego_drive_e2e.pt", w, torch.zeros(2), 10.0)
     same = save("same.pt", w.clone(), torch.zeros(2), 99.0)  # trained as long again: other bytes, same weights
     other = save("other.pt", w, torch.tensor([0.0, 0.25]), 10.0)
     assert mr.weights_difference(same, shipped) == {"tensors": 2, "differ": 0, "max_abs": 0.0}
@@ -115,7 +115,7 @@ def test_a_card_counts_the_tensors_that_differ_from_the_shipped_checkpoint(monke
 
     monkeypatch.setattr(mr, "shipped_card", lambda: {"recipe": {"name": "shipped"}, "code_commit": "c0",
                                                      "dataset_hash": "abc", "offline": {}, "dev": {}})
-    monkeypatch.setattr(mr, "shipped_checkpoint", lambda: shipped)
+    monkeypatch.setattr("lego_drive.train.SHIPPED_DIR", tmp_path)  # where the package's checkpoint is looked for
     mine = {"recipe": {"name": "shipped"}, "dataset_hash": "abc", "offline": {}, "dev": {}}
     a = mr.against_shipped(mine, checkpoint=same)
     assert a["weights"]["differ"] == 0

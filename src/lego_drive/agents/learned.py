@@ -141,9 +141,9 @@ def model_inputs(obs: Observation, img_bgr: np.ndarray, width_px: int, height_px
 def load_agent_checkpoint(checkpoint: str | None = None):
     """(model, checkpoint dict, path) of a Decoupled or E2E checkpoint (default: the shipped E2E one);
     `AgentError` with the reason for a missing, corrupt, foreign or cascade one."""
-    from lego_drive.train import SHIPPED_DIR, TrainError, load_checkpoint
+    from lego_drive.train import TrainError, load_checkpoint, shipped_checkpoint
 
-    path = Path(checkpoint) if checkpoint else SHIPPED_DIR / "lego_drive_e2e.pt"
+    path = Path(checkpoint) if checkpoint else shipped_checkpoint("e2e")
     try:
         model, ck = load_checkpoint(path)
     except (TrainError, FileNotFoundError) as e:
