@@ -75,7 +75,8 @@ class Plan:
     turn: str = ""
     # how the agent made this plan, for the record (lego_drive's: "rules" the oracle's, "optimizer",
     # "neural" the NeuralPlanner's, "two_piece" a lane change optimized to end at its goal, "braking"
-    # the oracle's braking profile near a stop, "hold" standing still); "" when it does not say
+    # the oracle's braking profile near a stop, "yield" the oracle's plan where the trajectory came too
+    # near a person, "hold" standing still); "" when it does not say
     method: str = ""
 
 

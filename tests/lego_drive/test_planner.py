@@ -218,3 +218,74 @@ def test_plan_from_a_snapshot_and_a_target_is_the_observation_plan():
     assert via_obs.method == "two_piece"  # due about 3 s into the plan at 5 m/s
     keep = agent.plan(obs.snapshot, obs.goal_hint, "keep_lane")  # the same point, not a lane change: one piece
     assert keep.method == "optimizer"
+
+
+def _drives_on(speed_mps: float):
+    """A planner that drives straight on at `speed_mps` whatever is in the way: a NeuralPlanner whose
+    few iterations did not keep clear of someone, as one did on `test`."""
+    from types import SimpleNamespace
+
+    def plan(prob):
+        t = torch.linspace(0.0, 6.0, 61, dtype=torch.float64)
+        s = prob.init[:, :1] + speed_mps * t[None]
+        return SimpleNamespace(t=t, x=s, y=prob.init[:, 1:2].expand_as(s), speed=torch.full_like(s, speed_mps),
+                               max_violation=torch.zeros(len(s), dtype=torch.float64))
+    return plan
+
+
+def test_a_trajectory_that_comes_too_near_a_person_is_not_driven_the_rules_plan_is():
+    """Someone walking ahead in the lane at 1 m/s, 3 m before the bumper: a trajectory that drives on
+    at 5 m/s would hit them; the planner agent drives the oracle rules' plan instead, and says so.
+    Walking on the sidewalk beside the lane they are no reason to, and `check_people` off drives it."""
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import GoalHint
+    from lego_protocol.snapshot import Obstacle
+    from lego_drive.agents.planner import PlannerAgent, PlannerAgentConfig
+
+    obs = example_observation("none", 64, 48)
+    ego = replace(obs.snapshot.ego, speed_mps=5.0, accel_mps2=0.0)
+    front = ego.length_m - ego.rear_overhang_m
+    walker = Obstacle("p0", "pedestrian", front + 3.0, 0.0, 0.0, 1.0, 0.0, 0.5, 0.5, False)
+    snap = replace(obs.snapshot, ego=ego, obstacles=[walker], traffic_lights=[])
+    target = GoalHint(40.0, 0.0, 0.0, "pass", 0.0, np.zeros((0, 2)))
+    agent = PlannerAgent(planner=_drives_on(5.0))
+    plan = agent.plan(snap, target, "keep_lane")
+    ref = agent.oracle.plan(snap, target)
+    assert plan.method == "yield" and np.array_equal(plan.speed_mps, ref.speed_mps)
+    assert agent.oracle.person_conflict(snap, plan) is None and plan.speed_mps[-1] < 1.5  # behind them, at their pace
+    blind = PlannerAgent(planner=_drives_on(5.0), config=PlannerAgentConfig(check_people=False)).plan(snap, target)
+    assert blind.method == "neural" and agent.oracle.person_conflict(snap, blind) is not None
+    aside = replace(snap, obstacles=[replace(walker, y_m=6.0)])  # on the sidewalk, 6 m to the side
+    assert agent.plan(aside, target, "keep_lane").method == "neural"
+
+
+
+def test_where_the_rules_plan_comes_too_near_a_person_too_the_one_that_drives_less_far_is_kept():
+    """Someone walking towards the car in its lane: a rules' plan at 2 m/s (passing slowly, as the
+    rules do beside a crowd) comes too near them, and so do a trajectory at 5 m/s and one at 1 m/s.
+    Of the rules' plan and the trajectory the one that drives less far over the next second is driven."""
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import Plan
+    from lego_protocol.snapshot import Obstacle
+    from lego_drive.agents.planner import PlannerAgent, _driven_m
+
+    obs = example_observation("none", 64, 48)
+    ego = replace(obs.snapshot.ego, speed_mps=2.0, accel_mps2=0.0)
+    towards = Obstacle("p0", "pedestrian", ego.length_m + 4.0, 0.0, 0.0, -1.2, 0.0, 0.5, 0.5, False)
+    snap = replace(obs.snapshot, ego=ego, obstacles=[towards], traffic_lights=[])
+
+    def straight(speed_mps: float, method: str) -> Plan:
+        t = np.linspace(0.0, 6.0, 61)
+        return Plan("", 0, t, speed_mps * t, np.zeros_like(t), np.full_like(t, speed_mps), method=method)
+
+    agent = PlannerAgent()
+    ref = straight(2.0, "rules")
+    assert agent.oracle.person_conflict(snap, ref) is not None
+    fast, slow = straight(5.0, "neural"), straight(1.0, "neural")
+    assert agent._clear_of_people(snap, fast, ref).method == "yield"  # the rules' 2 m/s: less ground
+    kept = agent._clear_of_people(snap, slow, ref)
+    assert kept is slow and _driven_m(slow, 1.0) < _driven_m(ref, 1.0)

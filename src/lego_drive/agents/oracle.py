@@ -130,6 +130,17 @@ class OracleAgent:
         return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), v, float(g.x_m), float(g.y_m),
                     bool(stops and v[-1] < cfg.stopped_mps), agent=self.name, method="rules")
 
+    def person_conflict(self, snap: Snapshot, plan: Plan) -> float | None:
+        """How far along `plan` (m of its path) it first comes nearer a person than these rules allow,
+        or None: the check the rules' own plans pass, run on another planner's trajectory (resampled
+        to the rules' time grid, whose lag the check counts in steps)."""
+        t = np.arange(int(round(HORIZON_S / DT_S)) + 1) * DT_S
+        t = t[t <= float(plan.t_s[-1]) + 1e-9]
+        xy = np.column_stack([np.interp(t, plan.t_s, plan.x_m), np.interp(t, plan.t_s, plan.y_m)])
+        hit = self._first_conflict(snap, t, geo.cumulative_length(xy), np.interp(t, plan.t_s, plan.speed_mps), xy,
+                                   snap.ego.length_m - snap.ego.rear_overhang_m, vehicles=False)
+        return None if hit is None else hit[0]
+
     def _caps(self, snap: Snapshot, g: GoalHint, path: "_Path", sg: float, front: float):
         """The speed cap along the path (lane speed, curvature, the goal, the leader, the lights) and
         whether it makes the plan a stop."""

@@ -10,7 +10,8 @@ constraints with the 5 nearest obstacles, in the Frenet frame of the ego lane.
 "braking" (a stop within braking distance at walking pace: the oracle's own profile),
 "two_piece" (a lane change due 2-4.5 s ahead: the plain optimizer over that shorter horizon,
 then the goal's lane), and otherwise "neural" (the NeuralPlanner given, as the learned agent
-gives its own) or "optimizer" (the plain optimizer).
+gives its own) or "optimizer" (the plain optimizer); "yield" where that trajectory would come
+nearer a person than the rules allow, and the rules' own plan is driven instead.
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
+from lego_protocol import geometry as geo
 from lego_protocol.messages import GoalHint, Observation, Plan
 from lego_protocol.snapshot import Snapshot
 from lego_drive.agents.oracle import OracleAgent, OracleConfig
@@ -54,6 +56,12 @@ class PlannerAgentConfig:
     lane_change_lateral_m: tuple[float, float] = (1.5, 4.5)
     lane_change_due_s: tuple[float, float] = (2.0, 4.5)
     horizon_step_s: float = 0.5
+    # a trajectory that comes nearer a person than the oracle's rules allow is not driven: the rules'
+    # plan is (Plan.method "yield"); False drives the optimizer's as it is
+    check_people: bool = True
+    # ... and where both come too near, the one that drives less far over this long is (a replan and
+    # its latency: what the car does before another plan can take over)
+    people_compare_s: float = 1.0
 
 
 class PlannerAgent:
@@ -160,8 +168,30 @@ class PlannerAgent:
         lane = [min(snap.road_right_m, d0 - half_w, df - half_w), max(snap.road_left_m, d0 + half_w, df + half_w)]
         early = self._lane_change_due(target, kind, fr, ref, s0, d0, sf)
         if early is not None:
-            return self._two_piece(target, fr, init, obst, mask, lane, v0, early)
+            return self._clear_of_people(snap, self._two_piece(target, fr, init, obst, mask, lane, v0, early), ref)
         t, s, d, speed = self._solve(self.planner or self.opt, init, term, obst, mask, lane, v0)
         xy, _ = fr.to_cartesian(s, d)
-        return Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(target.x_m), float(target.y_m),
+        plan = Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(target.x_m), float(target.y_m),
                     bool(ref.stops), agent=self.name, method="neural" if self.planner is not None else "optimizer")
+        return self._clear_of_people(snap, plan, ref)
+
+    def _clear_of_people(self, snap: Snapshot, plan: Plan, ref: Plan) -> Plan:
+        """`plan`, or the rules' own where `plan` comes nearer a person than they allow (`yield`): the
+        optimizer's terms keep the five nearest obstacles out of the car's box, not the rules' margin
+        that widens with speed, and the NeuralPlanner's five iterations do not always keep even that
+        (swerving towards a bay across a person walking along the kerb, on test). Where the rules'
+        plan comes too near someone as well (a crowd on the kerb, where they pass people at a walking
+        pace), the one that drives less far before the next plan can take over is kept."""
+        if not self.cfg.check_people or self.oracle.person_conflict(snap, plan) is None:
+            return plan
+        if self.oracle.person_conflict(snap, ref) is not None and \
+                _driven_m(plan, self.cfg.people_compare_s) <= _driven_m(ref, self.cfg.people_compare_s):
+            return plan
+        return replace(ref, agent=self.name, method="yield")
+
+
+def _driven_m(plan: Plan, within_s: float) -> float:
+    """How far `plan` drives (m of path) over its first `within_s` seconds."""
+    t = np.linspace(0.0, min(within_s, float(plan.t_s[-1])), 11)
+    return float(geo.cumulative_length(np.column_stack([np.interp(t, plan.t_s, plan.x_m),
+                                                        np.interp(t, plan.t_s, plan.y_m)]))[-1])
