@@ -53,6 +53,10 @@ RECIPES = {
     # drives `dev` better beyond the churn (`suite compare`'s sign test). Measured 2026-12-22: 230/320
     # against 243/320, not adopted (docs/model.md, "The presence recipe, measured")
     "presence": Recipe("presence", absent_batch=4),
+    # twice the shipped recipe's training frames at the same epochs: is the place error the frame
+    # budget's? Measured 2026-12-24: offline SR 3 m 95.8 % against 94.5 %, yet `dev` 267/320 against
+    # 271/320 (21 won, 25 lost), not adopted (docs/model.md, "Twice the frames, measured")
+    "frames2x": Recipe("frames2x", train=9000),
     "tiny": Recipe("tiny", train=24, val=8, towns=("grid",), preset="tiny", goal_epochs=1, planner_epochs=1,
                    dev_suite="smoke", dev_seeds=(0,), test_seeds=(10000,), test_towns=("grid",)),
 }

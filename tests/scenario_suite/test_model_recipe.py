@@ -29,6 +29,16 @@ def test_the_presence_recipe_is_the_shipped_one_with_absent_commands_and_their_h
     assert dc_replace(RECIPES["presence"], name="shipped", absent_batch=0) == RECIPES["shipped"]
 
 
+
+def test_the_frames2x_recipe_is_the_shipped_one_with_twice_the_training_frames():
+    """The frame-budget candidate differs from the shipped recipe in its training frames alone: its
+    comparison on dev is of the frames, at the same epochs and validation frames."""
+    from dataclasses import replace as dc_replace
+
+    assert RECIPES["frames2x"].train == 2 * RECIPES["shipped"].train
+    assert dc_replace(RECIPES["frames2x"], name="shipped", train=RECIPES["shipped"].train) == RECIPES["shipped"]
+
+
 @pytest.mark.training
 def test_the_tiny_recipe_makes_a_model_and_its_card(tmp_path, capsys):
     out = tmp_path / "tiny"

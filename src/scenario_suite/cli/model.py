@@ -13,7 +13,8 @@ def register(sub) -> None:
                         "shipped one (and --spread); curve: its held-out success against how many "
                         "generated towns it trains on; seeds: cascade, Decoupled and E2E each from several "
                         "seeds, offline, mean ± spread")
-    m.add_argument("--recipe", default="shipped", help="shipped (about an hour on 2 cores), presence (shipped with the presence head) or tiny (a toy run)")
+    m.add_argument("--recipe", default="shipped", help="shipped (about an hour on 2 cores), presence (shipped with the presence head), "
+                   "frames2x (shipped with twice the training frames) or tiny (a toy run)")
     m.add_argument("--out", help="output folder (default runs/model/<recipe>, runs/curve/<recipe> or "
                                  "runs/seeds/<recipe>)")
     m.add_argument("--points", default="0,20,50,200", help="curve: generated towns beside the six, per point")
