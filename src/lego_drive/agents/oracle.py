@@ -132,7 +132,7 @@ class OracleAgent:
 
     def person_conflict(self, snap: Snapshot, plan: Plan) -> float | None:
         """How far along `plan` (m of its path) it first comes nearer a person than these rules allow,
-        or None: the check the rules' own plans pass, run on another planner's trajectory (resampled
+        or None: the check the rules make of their own plans, run on another planner's trajectory (resampled
         to the rules' time grid, whose lag the check counts in steps)."""
         t = np.arange(int(round(HORIZON_S / DT_S)) + 1) * DT_S
         t = t[t <= float(plan.t_s[-1]) + 1e-9]
