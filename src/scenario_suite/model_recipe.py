@@ -159,9 +159,6 @@ _NOT_RUN = {"suite": "none", "episodes": 0, "success_rate": None, "collisions": 
             "driving_score": None, "by_kind": {}}
 
 
-SHIPPED_CHECKPOINT = "lego_drive_e2e.pt"  # lego_drive.train.shipped_checkpoint("e2e")'s name
-
-
 def ship_model(out: str | Path, dest: str | Path | None = None) -> dict:
     """Copy a finished recipe run's checkpoint and card into the package (`dest`, default
     `lego_drive/models/`): the card then names the shipped file and its SHA-256. Checked first,
@@ -170,9 +167,10 @@ def ship_model(out: str | Path, dest: str | Path | None = None) -> dict:
     import hashlib
     import shutil
 
-    from lego_drive.train import SHIPPED_DIR, TrainError, load_checkpoint
+    from lego_drive.train import SHIPPED_DIR, TrainError, load_checkpoint, shipped_checkpoint
 
     out, dest = Path(out), Path(dest) if dest else SHIPPED_DIR
+    name = shipped_checkpoint("e2e").name  # the file the learned agent loads by default
     card = read_card(out)
     src = out / card["checkpoint"]
     try:
@@ -185,9 +183,8 @@ def ship_model(out: str | Path, dest: str | Path | None = None) -> dict:
     if missing:
         raise RecipeError(f"the card has no {' or '.join(missing)} closed loop: a shipped model is measured on both")
     dest.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(src, dest / SHIPPED_CHECKPOINT)
-    shipped = {**card, "checkpoint": SHIPPED_CHECKPOINT,
-               "checkpoint_sha256": hashlib.sha256((dest / SHIPPED_CHECKPOINT).read_bytes()).hexdigest(),
+    shutil.copyfile(src, dest / name)
+    shipped = {**card, "checkpoint": name, "checkpoint_sha256": hashlib.sha256((dest / name).read_bytes()).hexdigest(),
                "against_shipped": None}  # it is the shipped one now
     write_card(dest, shipped)
     return shipped

@@ -261,7 +261,6 @@ def test_a_trajectory_that_comes_too_near_a_person_is_not_driven_the_rules_plan_
     assert agent.plan(aside, target, "keep_lane").method == "neural"
 
 
-
 def test_where_the_rules_plan_comes_too_near_a_person_too_the_one_that_drives_less_far_is_kept():
     """Someone walking towards the car in its lane: a rules' plan at 2 m/s (passing slowly, as the
     rules do beside a crowd) comes too near them, and so do a trajectory at 5 m/s and one at 1 m/s.

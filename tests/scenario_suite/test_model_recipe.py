@@ -29,7 +29,6 @@ def test_the_presence_recipe_is_the_shipped_one_with_absent_commands_and_their_h
     assert dc_replace(RECIPES["presence"], name="shipped", absent_batch=0) == RECIPES["shipped"]
 
 
-
 def test_the_frames2x_recipe_is_the_shipped_one_with_twice_the_training_frames():
     """The frame-budget candidate differs from the shipped recipe in its training frames alone: its
     comparison on dev is of the frames, at the same epochs and validation frames."""
