@@ -288,3 +288,30 @@ def test_where_the_rules_plan_comes_too_near_a_person_too_the_one_that_drives_le
     assert agent._clear_of_people(snap, fast, ref).method == "yield"  # the rules' 2 m/s: less ground
     kept = agent._clear_of_people(snap, slow, ref)
     assert kept is slow and _driven_m(slow, 1.0) < _driven_m(ref, 1.0)
+
+
+def test_a_trajectory_that_crosses_its_pass_goal_a_lane_over_is_planned_to_the_goal():
+    """A turn's goal 3.2 m to the left, 15 m ahead: a trajectory that keeps its lateral place (as the
+    6 s minimum-jerk move does, leaving a turn with its heading still off the road) would cross the
+    goal a lane over, where the judge counts a miss. The planner agent plans to the goal first (two
+    pieces) and passes it in its lane; a goal the trajectory crosses within `pass_miss_m` is left."""
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import GoalHint
+    from lego_drive.agents.planner import PlannerAgent, PlannerAgentConfig
+
+    obs = example_observation("none", 64, 48)
+    ego = replace(obs.snapshot.ego, speed_mps=5.0, accel_mps2=0.0)
+    snap = replace(obs.snapshot, ego=ego, obstacles=[], traffic_lights=[])
+    goal = GoalHint(15.0, 3.2, 0.0, "pass", 0.0, np.zeros((0, 2)))
+    agent = PlannerAgent(planner=_drives_on(5.0))
+    plan = agent.plan(snap, goal, "turn_left")
+    assert plan.method == "two_piece"
+    y_at_goal = float(np.interp(goal.x_m, plan.x_m, plan.y_m))
+    assert abs(y_at_goal - goal.y_m) < 0.5, y_at_goal
+    assert agent.plan(snap, replace(goal, y_m=0.6), "turn_left").method == "neural"  # crossed 0.6 m off it
+    off = PlannerAgent(planner=_drives_on(5.0), config=PlannerAgentConfig(pass_miss_m=0.0))
+    assert off.plan(snap, goal, "turn_left").method == "neural"
+    stop = replace(goal, mode="stop")  # a stop's goal is the plan's end, not a line crossed on the way
+    assert agent.plan(snap, stop, "turn_left").method != "two_piece"

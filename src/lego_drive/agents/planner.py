@@ -8,8 +8,9 @@ constraints with the 5 nearest obstacles, in the Frenet frame of the ego lane.
 
 `plan(snapshot, target, kind)` picks one of four ways, and the Plan says which (`Plan.method`):
 "braking" (a stop within braking distance at walking pace: the oracle's own profile),
-"two_piece" (a lane change due 2-4.5 s ahead: the plain optimizer over that shorter horizon,
-then the goal's lane), and otherwise "neural" (the NeuralPlanner given, as the learned agent
+"two_piece" (a lane change due 2-4.5 s ahead, or a pass goal there that the trajectory would
+cross more than `pass_miss_m` to its side: the plain optimizer over that shorter horizon, then
+the goal's lane), and otherwise "neural" (the NeuralPlanner given, as the learned agent
 gives its own) or "optimizer" (the plain optimizer); "yield" where that trajectory would come
 nearer a person than the rules allow, and the rules' own plan is driven instead.
 """
@@ -56,6 +57,11 @@ class PlannerAgentConfig:
     lane_change_lateral_m: tuple[float, float] = (1.5, 4.5)
     lane_change_due_s: tuple[float, float] = (2.0, 4.5)
     horizon_step_s: float = 0.5
+    # a pass goal (a turn's, straight on, a lane's) that the trajectory would cross farther than this
+    # to its side, 2-4.5 s ahead, is planned to in two pieces as well: leaving a turn with its heading
+    # still 50 degrees off the road, the car swung out and back over 6 s and crossed its goal a lane
+    # over (six turns on dev, downtown's three-lane roads most); 0 keeps one piece
+    pass_miss_m: float = 1.0
     # a trajectory that comes nearer a person than the oracle's rules allow is not driven: the rules'
     # plan is (Plan.method "yield"); False drives the optimizer's as it is
     check_people: bool = True
@@ -101,6 +107,25 @@ class PlannerAgent:
         v_g = float(np.interp(t_g, ref.t_s, ref.speed_mps))
         return t_g, float(sg), float(dg), v_g
 
+    def _pass_missed(self, g: GoalHint, fr: FrenetFrame, t, s, d, speed) -> tuple[float, float, float, float] | None:
+        """(seconds, s, d, speed) at a pass goal that this trajectory crosses more than
+        `pass_miss_m` to its side, within `lane_change_due_s`; else None. The optimizer's lateral move
+        is minimum-jerk to its 6 s terminal state: a car leaving a turn with its heading still 50
+        degrees off the road it is on swings out and back over 6 s, and crossed its goal a lane over."""
+        if g.mode != "pass" or self.cfg.pass_miss_m <= 0:
+            return None
+        (sg,), (dg,) = fr.to_frenet([(g.x_m, g.y_m)])
+        ahead = np.maximum.accumulate(s)
+        if not (ahead[0] < sg < ahead[-1]):
+            return None
+        if abs(float(np.interp(sg, ahead, d)) - float(dg)) <= self.cfg.pass_miss_m:
+            return None
+        t_g = round(float(np.interp(sg, ahead, t)) / self.cfg.horizon_step_s) * self.cfg.horizon_step_s
+        t_lo, t_hi = self.cfg.lane_change_due_s
+        if t_g < t_lo or t_g > t_hi:
+            return None
+        return t_g, float(sg), float(dg), float(np.interp(t_g, t, speed))
+
     def _solve(self, opt, init, term, obst, mask, lane, v0: float):
         """(t, s, d, speed) of `opt`'s trajectory from `init` to `term` (Frenet), one problem."""
         T = lambda a: torch.as_tensor(np.asarray(a, float)[None], dtype=torch.float64)  # noqa: E731
@@ -113,7 +138,8 @@ class PlannerAgent:
                 np.maximum(sol.speed[0].double().numpy(), 0.0))
 
     def _two_piece(self, g: GoalHint, fr, init, obst, mask, lane, v0, due) -> Plan:
-        """The lane change optimized to end at its goal, then the goal's lane followed to 6 s."""
+        """The move to a pass goal (a lane change, or a goal `_pass_missed`) optimized to end at
+        it, then the goal's lane followed to 6 s."""
         t_g, sg, dg, vg = due
         opt = self._short.get(t_g)
         if opt is None:
@@ -170,6 +196,9 @@ class PlannerAgent:
         if early is not None:
             return self._clear_of_people(snap, self._two_piece(target, fr, init, obst, mask, lane, v0, early), ref)
         t, s, d, speed = self._solve(self.planner or self.opt, init, term, obst, mask, lane, v0)
+        due = self._pass_missed(target, fr, t, s, d, speed)
+        if due is not None:
+            return self._clear_of_people(snap, self._two_piece(target, fr, init, obst, mask, lane, v0, due), ref)
         xy, _ = fr.to_cartesian(s, d)
         plan = Plan("", 0, t, xy[:, 0].copy(), xy[:, 1].copy(), speed, float(target.x_m), float(target.y_m),
                     bool(ref.stops), agent=self.name, method="neural" if self.planner is not None else "optimizer")
