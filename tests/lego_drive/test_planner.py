@@ -233,23 +233,32 @@ def _drives_on(speed_mps: float):
     return plan
 
 
+def _person_ahead(ego_speed_mps: float, gap_m: float, person_speed_mps: float):
+    """(snapshot, pass target 40 m ahead, person): someone in the lane `gap_m` before the bumper,
+    walking away at `person_speed_mps`, the car at `ego_speed_mps`, nothing else about."""
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import GoalHint
+    from lego_protocol.snapshot import Obstacle
+
+    obs = example_observation("none", 64, 48)
+    ego = replace(obs.snapshot.ego, speed_mps=ego_speed_mps, accel_mps2=0.0)
+    front = ego.length_m - ego.rear_overhang_m
+    person = Obstacle("p0", "pedestrian", front + gap_m, 0.0, 0.0, person_speed_mps, 0.0, 0.5, 0.5, False)
+    snap = replace(obs.snapshot, ego=ego, obstacles=[person], traffic_lights=[])
+    return snap, GoalHint(40.0, 0.0, 0.0, "pass", 0.0, np.zeros((0, 2))), person
+
+
 def test_a_trajectory_that_comes_too_near_a_person_is_not_driven_the_rules_plan_is():
     """Someone walking ahead in the lane at 1 m/s, 3 m before the bumper: a trajectory that drives on
     at 5 m/s would hit them; the planner agent drives the oracle rules' plan instead, and says so.
     Walking on the sidewalk beside the lane they are no reason to, and `check_people` off drives it."""
     from dataclasses import replace
 
-    from lego_protocol.examples import example_observation
-    from lego_protocol.messages import GoalHint
-    from lego_protocol.snapshot import Obstacle
     from lego_drive.agents.planner import PlannerAgent, PlannerAgentConfig
 
-    obs = example_observation("none", 64, 48)
-    ego = replace(obs.snapshot.ego, speed_mps=5.0, accel_mps2=0.0)
-    front = ego.length_m - ego.rear_overhang_m
-    walker = Obstacle("p0", "pedestrian", front + 3.0, 0.0, 0.0, 1.0, 0.0, 0.5, 0.5, False)
-    snap = replace(obs.snapshot, ego=ego, obstacles=[walker], traffic_lights=[])
-    target = GoalHint(40.0, 0.0, 0.0, "pass", 0.0, np.zeros((0, 2)))
+    snap, target, walker = _person_ahead(5.0, 3.0, 1.0)
     agent = PlannerAgent(planner=_drives_on(5.0))
     plan = agent.plan(snap, target, "keep_lane")
     ref = agent.oracle.plan(snap, target)
@@ -315,3 +324,22 @@ def test_a_trajectory_that_crosses_its_pass_goal_a_lane_over_is_planned_to_the_g
     assert off.plan(snap, goal, "turn_left").method == "neural"
     stop = replace(goal, mode="stop")  # a stop's goal is the plan's end, not a line crossed on the way
     assert agent.plan(snap, stop, "turn_left").method != "two_piece"
+
+
+def test_a_trajectory_that_closes_on_a_person_standing_in_the_lane_is_not_driven():
+    """Someone standing in the lane 3 m before the bumper (slower than the rules' `moving_mps`, as a
+    walker who stopped on test): the rules follow them as a leader, at a standstill gap, and their
+    check counts them too when it is run on another planner's trajectory. Standing at the kerb 3 m
+    to the side of the path they are not in its way."""
+    from dataclasses import replace
+
+    from lego_drive.agents.planner import PlannerAgent
+
+    snap, target, standing = _person_ahead(2.0, 3.0, 0.2)
+    agent = PlannerAgent(planner=_drives_on(2.0))
+    plan = agent.plan(snap, target, "keep_lane")
+    ref = agent.oracle.plan(snap, target)
+    assert agent.oracle.person_conflict(snap, ref) is None  # the rules stop behind them
+    assert plan.method == "yield" and np.array_equal(plan.speed_mps, ref.speed_mps)
+    kerb = replace(snap, obstacles=[replace(standing, y_m=3.0)])
+    assert agent.plan(kerb, target, "keep_lane").method == "neural"
