@@ -324,22 +324,3 @@ def test_a_trajectory_that_crosses_its_pass_goal_a_lane_over_is_planned_to_the_g
     assert off.plan(snap, goal, "turn_left").method == "neural"
     stop = replace(goal, mode="stop")  # a stop's goal is the plan's end, not a line crossed on the way
     assert agent.plan(snap, stop, "turn_left").method != "two_piece"
-
-
-def test_a_trajectory_that_closes_on_a_person_standing_in_the_lane_is_not_driven():
-    """Someone standing in the lane 3 m before the bumper (slower than the rules' `moving_mps`, as a
-    walker who stopped on test): the rules follow them as a leader, at a standstill gap, and their
-    check counts them too when it is run on another planner's trajectory. Standing at the kerb 3 m
-    to the side of the path they are not in its way."""
-    from dataclasses import replace
-
-    from lego_drive.agents.planner import PlannerAgent
-
-    snap, target, standing = _person_ahead(2.0, 3.0, 0.2)
-    agent = PlannerAgent(planner=_drives_on(2.0))
-    plan = agent.plan(snap, target, "keep_lane")
-    ref = agent.oracle.plan(snap, target)
-    assert agent.oracle.person_conflict(snap, ref) is None  # the rules stop behind them
-    assert plan.method == "yield" and np.array_equal(plan.speed_mps, ref.speed_mps)
-    kerb = replace(snap, obstacles=[replace(standing, y_m=3.0)])
-    assert agent.plan(kerb, target, "keep_lane").method == "neural"

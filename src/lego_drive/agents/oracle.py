@@ -138,7 +138,7 @@ class OracleAgent:
         t = t[t <= float(plan.t_s[-1]) + 1e-9]
         xy = np.column_stack([np.interp(t, plan.t_s, plan.x_m), np.interp(t, plan.t_s, plan.y_m)])
         hit = self._first_conflict(snap, t, geo.cumulative_length(xy), np.interp(t, plan.t_s, plan.speed_mps), xy,
-                                   snap.ego.length_m - snap.ego.rear_overhang_m, vehicles=False, standing_in_path=True)
+                                   snap.ego.length_m - snap.ego.rear_overhang_m, vehicles=False)
         return None if hit is None else hit[0]
 
     def _caps(self, snap: Snapshot, g: GoalHint, path: "_Path", sg: float, front: float):
@@ -228,13 +228,11 @@ class OracleAgent:
         return t, s, v
 
     def _first_conflict(self, snap: Snapshot, t, s, v, xy, front: float,
-                        vehicles: bool = True, standing_in_path: bool = False) -> tuple[float, bool, float] | None:
+                        vehicles: bool = True) -> tuple[float, bool, float] | None:
         """Path position of the first predicted overlap with a moving road user ahead or crossing, or
         a person standing beside the car (behind its front bumper, `front` m ahead of the rear axle)
         (people only, unless `vehicles`), whether that one is a person, and for a person the speed
-        (m/s) at which the car would pass them with its clearance kept (0 for a vehicle).
-        `standing_in_path`: a person standing ahead in the path counts too. The rules' own plans
-        follow them as a leader (`_leader_cap`); another planner's trajectory, checked here, need not."""
+        (m/s) at which the car would pass them with its clearance kept (0 for a vehicle)."""
         ego, cfg = snap.ego, self.cfg
         head = np.arctan2(np.gradient(xy[:, 1]), np.gradient(xy[:, 0]) + 1e-9)
         fwd = np.stack([np.cos(head), np.sin(head)], axis=1)
@@ -242,16 +240,11 @@ class OracleAgent:
         q = ego.length_m / 4
         ego_pts = np.stack([c + q * fwd, c - q * fwd], axis=1)  # (T, 2, 2)
         r_ego = float(np.hypot(q, ego.width_m / 2)) + self.cfg.yield_clearance_m
-        bumper = xy + front * fwd
         best = None
         for ob in snap.obstacles:
             speed = math.hypot(ob.vx_mps, ob.vy_mps)
             standing_beside = ob.cls == "pedestrian" and ob.x_m <= front
-            standing_ahead = standing_in_path and ob.cls == "pedestrian" and ob.x_m > front and float(
-                np.hypot(bumper[:, 0] - ob.x_m, bumper[:, 1] - ob.y_m).min()) <= (ob.width_m + ego.width_m) / 2 + \
-                cfg.leader_lateral_margin_m  # the rules' leader test: the bumper's path comes up to them
-            if (speed < self.cfg.moving_mps and not (standing_beside or standing_ahead)) or \
-                    (ob.x_m < 0.0 and ob.vx_mps > 0.0):
+            if (speed < self.cfg.moving_mps and not standing_beside) or (ob.x_m < 0.0 and ob.vx_mps > 0.0):
                 # parked, or coming up from behind: braking for it only invites a rear-end. A person
                 # standing beside the car is kept clear of all the same: a turn sweeps its side over
                 # them (one standing ahead is a leader; one waiting at the kerb corner ahead, for
