@@ -320,6 +320,8 @@ def test_a_trajectory_that_crosses_its_pass_goal_a_lane_over_is_planned_to_the_g
     y_at_goal = float(np.interp(goal.x_m, plan.x_m, plan.y_m))
     assert abs(y_at_goal - goal.y_m) < 0.5, y_at_goal
     assert agent.plan(snap, replace(goal, y_m=0.6), "turn_left").method == "neural"  # crossed 0.6 m off it
+    aside = replace(goal, y_m=18.0)  # no lane's reach (a goal network's point on test): not driven to
+    assert agent.plan(snap, aside, "turn_left").method == "neural"
     off = PlannerAgent(planner=_drives_on(5.0), config=PlannerAgentConfig(pass_miss_m=0.0))
     assert off.plan(snap, goal, "turn_left").method == "neural"
     stop = replace(goal, mode="stop")  # a stop's goal is the plan's end, not a line crossed on the way

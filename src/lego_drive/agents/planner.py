@@ -107,18 +107,27 @@ class PlannerAgent:
         v_g = float(np.interp(t_g, ref.t_s, ref.speed_mps))
         return t_g, float(sg), float(dg), v_g
 
-    def _pass_missed(self, g: GoalHint, fr: FrenetFrame, t, s, d, speed) -> tuple[float, float, float, float] | None:
+    def _pass_missed(self, g: GoalHint, fr: FrenetFrame, t, s, d, speed,
+                     d0: float) -> tuple[float, float, float, float] | None:
         """(seconds, s, d, speed) at a pass goal that this trajectory crosses more than
-        `pass_miss_m` to its side, within `lane_change_due_s`; else None. The optimizer's lateral move
-        is minimum-jerk to its 6 s terminal state: a car leaving a turn with its heading still 50
-        degrees off the road it is on swings out and back over 6 s, and crossed its goal a lane over."""
+        `pass_miss_m` to its side, but no farther from it or from the car's lateral place than a lane
+        change reaches (`lane_change_lateral_m`), within `lane_change_due_s`; else None. The
+        optimizer's lateral move is minimum-jerk to its 6 s terminal state: a car leaving a turn with
+        its heading still 50 degrees off the road it is on swings out and back over 6 s, and crossed
+        its goal a lane over. A goal farther to the side is no lane's: a goal network's point 18 m to
+        the side on test, driven to, took the car off the road."""
         if g.mode != "pass" or self.cfg.pass_miss_m <= 0:
             return None
         (sg,), (dg,) = fr.to_frenet([(g.x_m, g.y_m)])
         ahead = np.maximum.accumulate(s)
-        if not (ahead[0] < sg < ahead[-1]):
+        if not (g.x_m > 0.0 and ahead[0] < sg < ahead[-1]):
             return None
-        if abs(float(np.interp(sg, ahead, d)) - float(dg)) <= self.cfg.pass_miss_m:
+        d_at = float(np.interp(sg, ahead, d))
+        reach = self.cfg.lane_change_lateral_m[1]
+        if not (self.cfg.pass_miss_m < abs(d_at - dg) <= reach and abs(dg - d0) <= reach):
+            return None
+        crossing, _ = fr.to_cartesian(np.array([sg]), np.array([d_at]))
+        if float(np.hypot(*(crossing[0] - (g.x_m, g.y_m)))) > reach:  # the frame folds back (a turn's lane): no lane's goal
             return None
         t_g = round(float(np.interp(sg, ahead, t)) / self.cfg.horizon_step_s) * self.cfg.horizon_step_s
         t_lo, t_hi = self.cfg.lane_change_due_s
@@ -196,7 +205,7 @@ class PlannerAgent:
         if early is not None:
             return self._clear_of_people(snap, self._two_piece(target, fr, init, obst, mask, lane, v0, early), ref)
         t, s, d, speed = self._solve(self.planner or self.opt, init, term, obst, mask, lane, v0)
-        due = self._pass_missed(target, fr, t, s, d, speed)
+        due = self._pass_missed(target, fr, t, s, d, speed, d0)
         if due is not None:
             return self._clear_of_people(snap, self._two_piece(target, fr, init, obst, mask, lane, v0, due), ref)
         xy, _ = fr.to_cartesian(s, d)
