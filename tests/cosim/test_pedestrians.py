@@ -135,6 +135,24 @@ def test_the_oracle_stops_for_a_person_in_its_lane_and_yields_to_one_crossing():
     assert oracle(replace(free, snapshot=replace(free.snapshot, obstacles=[kerb]))).speed_mps[-1] > 5.0
 
 
+def test_the_oracle_stands_for_a_person_nearer_than_the_standstill_gap_and_follows_a_vehicle_there():
+    """Someone walking away at 0.3 m/s, 0.5 m before the bumper of a car doing 1 m/s: the rules
+    stand the car (a leader that near is otherwise followed at its speed); a bike there is followed."""
+    from lego_drive.agents.oracle import OracleAgent
+    from lego_protocol.snapshot import Obstacle
+
+    free = _free_road()
+    ego = replace(free.snapshot.ego, speed_mps=1.0, accel_mps2=0.0)
+    front = ego.length_m - ego.rear_overhang_m
+    walker = Obstacle("p1", "pedestrian", front + 0.5 + 0.25, 0.0, 0.0, 0.3, 0.0, 0.5, 0.5, False)
+    near = replace(free, snapshot=replace(free.snapshot, ego=ego, obstacles=[walker]))
+    plan = OracleAgent()(near)
+    assert plan.speed_mps[-1] < 0.05 and plan.x_m.max() + front < walker.x_m - 0.25  # at rest, short of them
+    bike = replace(walker, id="b1", cls="bike", length_m=1.8, width_m=0.6, x_m=front + 0.5 + 0.9)
+    followed = OracleAgent()(replace(near, snapshot=replace(near.snapshot, obstacles=[bike])))
+    assert followed.speed_mps[-1] > 0.25  # at its pace
+
+
 def test_the_snapshot_lists_the_crossings_ahead_with_the_people_on_them(town_assets):
     """`Snapshot.crossings`: those the lane line runs over, nearest first, each counting at least
     everyone SUMO walks on it; a car stopped before a crosswalk sees it just ahead of its bumper."""

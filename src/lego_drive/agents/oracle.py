@@ -291,7 +291,12 @@ class OracleAgent:
             v_ob = max(ob.vx_mps, 0.0)
             gap = cfg.standstill_gap_m if v_ob < cfg.moving_mps else cfg.min_gap_m + cfg.headway_s * min(v_ob, ego.speed_mps)
             free = so - ob.length_m / 2 - gap - front
-            cap = np.minimum(cap, np.sqrt(v_ob**2 + 2 * cfg.decel_mps2 * np.maximum(free - s_grid, 0.0)))
+            # a leader is followed at its speed once the gap has closed; a person nearer the bumper than
+            # the standstill gap is stood for (Berlin's walker, slowing to 0.3 m/s 0.6 m ahead, was
+            # followed at their pace into their back)
+            near = ob.cls == "pedestrian" and so - ob.length_m / 2 - front - s0 < cfg.standstill_gap_m
+            floor = 0.0 if near else v_ob
+            cap = np.minimum(cap, np.sqrt(floor**2 + 2 * cfg.decel_mps2 * np.maximum(free - s_grid, 0.0)))
         return cap
 
 
