@@ -75,8 +75,9 @@ class Plan:
     turn: str = ""
     # how the agent made this plan, for the record (lego_drive's: "rules" the oracle's, "optimizer",
     # "neural" the NeuralPlanner's, "two_piece" optimized to end at a pass goal first (a lane change,
-    # or a goal the trajectory would have crossed to its side), "braking" the oracle's braking profile near a stop, "yield" the oracle's plan where the trajectory came too
-    # near a person, "hold" standing still); "" when it does not say
+    # or a goal the trajectory would have crossed to its side), "braking" the oracle's braking profile
+    # near a stop, "yield" the oracle's plan where the trajectory came too near a person, "hold"
+    # standing still); "" when it does not say
     method: str = ""
 
 

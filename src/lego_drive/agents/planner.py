@@ -58,9 +58,10 @@ class PlannerAgentConfig:
     lane_change_due_s: tuple[float, float] = (2.0, 4.5)
     horizon_step_s: float = 0.5
     # a pass goal (a turn's, straight on, a lane's) that the trajectory would cross farther than this
-    # to its side, 2-4.5 s ahead, is planned to in two pieces as well: leaving a turn with its heading
-    # still 50 degrees off the road, the car swung out and back over 6 s and crossed its goal a lane
-    # over (six turns on dev, downtown's three-lane roads most); 0 keeps one piece
+    # to its side, 2-4.5 s ahead and within a lane change's reach (lane_change_lateral_m's upper end),
+    # is planned to in two pieces as well: leaving a turn with its heading still 50 degrees off the
+    # road, the car swung out and back over 6 s and crossed its goal a lane over (six turns on dev,
+    # downtown's three-lane roads most); 0 keeps one piece
     pass_miss_m: float = 1.0
     # a trajectory that comes nearer a person than the oracle's rules allow is not driven: the rules'
     # plan is (Plan.method "yield"); False drives the optimizer's as it is
@@ -127,7 +128,7 @@ class PlannerAgent:
         if not (self.cfg.pass_miss_m < abs(d_at - dg) <= reach and abs(dg - d0) <= reach):
             return None
         crossing, _ = fr.to_cartesian(np.array([sg]), np.array([d_at]))
-        if float(np.hypot(*(crossing[0] - (g.x_m, g.y_m)))) > reach:  # the frame folds back (a turn's lane): no lane's goal
+        if float(np.hypot(*(crossing[0] - (g.x_m, g.y_m)))) > reach:  # the frame folds back (a turn's lane)
             return None
         t_g = round(float(np.interp(sg, ahead, t)) / self.cfg.horizon_step_s) * self.cfg.horizon_step_s
         t_lo, t_hi = self.cfg.lane_change_due_s
