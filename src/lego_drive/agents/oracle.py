@@ -136,7 +136,7 @@ class OracleAgent:
         to the rules' time grid, whose lag the check counts in steps)."""
         t = np.arange(int(round(HORIZON_S / DT_S)) + 1) * DT_S
         t = t[t <= float(plan.t_s[-1]) + 1e-9]
-        xy = np.column_stack([np.interp(t, plan.t_s, plan.x_m), np.interp(t, plan.t_s, plan.y_m)])
+        xy = path_at(plan, t)
         hit = self._first_conflict(snap, t, geo.cumulative_length(xy), np.interp(t, plan.t_s, plan.speed_mps), xy,
                                    snap.ego.length_m - snap.ego.rear_overhang_m, vehicles=False)
         return None if hit is None else hit[0]
@@ -298,6 +298,11 @@ class OracleAgent:
             floor = 0.0 if near else v_ob
             cap = np.minimum(cap, np.sqrt(floor**2 + 2 * cfg.decel_mps2 * np.maximum(free - s_grid, 0.0)))
         return cap
+
+
+def path_at(plan: Plan, t) -> np.ndarray:
+    """(x, y) of `plan`'s path at the times `t` (s after its observation), interpolated."""
+    return np.column_stack([np.interp(t, plan.t_s, plan.x_m), np.interp(t, plan.t_s, plan.y_m)])
 
 
 @dataclass

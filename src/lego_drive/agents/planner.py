@@ -25,7 +25,7 @@ import torch
 from lego_protocol import geometry as geo
 from lego_protocol.messages import GoalHint, Observation, Plan
 from lego_protocol.snapshot import Snapshot
-from lego_drive.agents.oracle import OracleAgent, OracleConfig
+from lego_drive.agents.oracle import OracleAgent, OracleConfig, path_at
 from lego_drive.frenet import FrenetFrame
 from lego_drive.planner import OptimizerConfig, PlanningProblem, TrajectoryOptimizer
 
@@ -97,16 +97,22 @@ class PlannerAgent:
         if g.mode != "pass" or kind.split(":")[0] not in ("lane_left", "lane_right"):
             return None
         (sg,), (dg,) = fr.to_frenet([(g.x_m, g.y_m)])
-        (lat_lo, lat_hi), (t_lo, t_hi) = self.cfg.lane_change_lateral_m, self.cfg.lane_change_due_s
+        lat_lo, lat_hi = self.cfg.lane_change_lateral_m
         if not (lat_lo <= abs(dg - d0) <= lat_hi) or not (s0 < sg < sf):
             return None
         sr, _ = fr.to_frenet(np.column_stack([ref.x_m, ref.y_m]))
-        t_g = float(np.interp(sg, np.maximum.accumulate(sr), ref.t_s))
-        t_g = round(t_g / self.cfg.horizon_step_s) * self.cfg.horizon_step_s
+        return self._due(float(sg), float(dg), sr, ref.t_s, ref.speed_mps)
+
+    def _due(self, sg: float, dg: float, s, t, speed) -> tuple[float, float, float, float] | None:
+        """(seconds, s, d, speed) where the trajectory (`s` along the frame at times `t`) reaches the
+        goal at (`sg`, `dg`), its time rounded to `horizon_step_s` (each horizon's optimizer is built
+        once), if that is within `lane_change_due_s`; else None."""
+        step = self.cfg.horizon_step_s
+        t_g = round(float(np.interp(sg, np.maximum.accumulate(s), t)) / step) * step
+        t_lo, t_hi = self.cfg.lane_change_due_s
         if t_g < t_lo or t_g > t_hi:
             return None
-        v_g = float(np.interp(t_g, ref.t_s, ref.speed_mps))
-        return t_g, float(sg), float(dg), v_g
+        return t_g, sg, dg, float(np.interp(t_g, t, speed))
 
     def _pass_missed(self, g: GoalHint, fr: FrenetFrame, t, s, d, speed,
                      d0: float) -> tuple[float, float, float, float] | None:
@@ -130,11 +136,7 @@ class PlannerAgent:
         crossing, _ = fr.to_cartesian(np.array([sg]), np.array([d_at]))
         if float(np.hypot(*(crossing[0] - (g.x_m, g.y_m)))) > reach:  # the frame folds back (a turn's lane)
             return None
-        t_g = round(float(np.interp(sg, ahead, t)) / self.cfg.horizon_step_s) * self.cfg.horizon_step_s
-        t_lo, t_hi = self.cfg.lane_change_due_s
-        if t_g < t_lo or t_g > t_hi:
-            return None
-        return t_g, float(sg), float(dg), float(np.interp(t_g, t, speed))
+        return self._due(float(sg), float(dg), ahead, t, speed)
 
     def _solve(self, opt, init, term, obst, mask, lane, v0: float):
         """(t, s, d, speed) of `opt`'s trajectory from `init` to `term` (Frenet), one problem."""
@@ -232,5 +234,4 @@ class PlannerAgent:
 def _driven_m(plan: Plan, within_s: float) -> float:
     """How far `plan` drives (m of path) over its first `within_s` seconds."""
     t = np.linspace(0.0, min(within_s, float(plan.t_s[-1])), 11)
-    return float(geo.cumulative_length(np.column_stack([np.interp(t, plan.t_s, plan.x_m),
-                                                        np.interp(t, plan.t_s, plan.y_m)]))[-1])
+    return float(geo.cumulative_length(path_at(plan, t))[-1])
