@@ -299,6 +299,36 @@ def test_where_the_rules_plan_comes_too_near_a_person_too_the_one_that_drives_le
     assert kept is slow and _driven_m(slow, 1.0) < _driven_m(ref, 1.0)
 
 
+def test_following_a_person_nearer_than_the_rules_gap_is_at_the_rules_pace():
+    """Someone walking ahead in the lane at 1 m/s, 2.5 m before the bumper, the car at 1.5 m/s: a
+    trajectory easing to 0.9 m/s over its 6 s never reaches them as they walk, but closes the gap the
+    rules follow at (3 m + 1.2 s x speed) and would meet them if they stopped (Berlin, on `test`).
+    The rules' plan, which takes their pace at once, is driven; farther back, beside the lane, or with
+    `follow_people_by_rules` off, the trajectory is. Someone standing is not followed (a person waiting
+    at a corner beside a right turn's path held the car for 20 s, on `test`): `person_conflict` keeps
+    the car clear of them."""
+    from dataclasses import replace
+
+    from lego_protocol.messages import Plan
+    from lego_drive.agents.planner import PlannerAgent, PlannerAgentConfig, _driven_m
+
+    snap, target, walker = _person_ahead(1.5, 2.5, 1.0)
+    t = np.linspace(0.0, 6.0, 61)
+    v = 1.5 - 0.1 * t
+    easing = Plan("", 0, t, 1.5 * t - 0.05 * t ** 2, np.zeros_like(t), v, method="neural")
+    agent = PlannerAgent()
+    ref = agent.oracle.plan(snap, target)
+    assert agent.oracle.person_conflict(snap, easing) is None and _driven_m(easing, 1.0) > _driven_m(ref, 1.0)
+    assert agent._clear_of_people(snap, easing, ref).method == "yield"
+    off = PlannerAgent(config=PlannerAgentConfig(follow_people_by_rules=False))
+    assert off._clear_of_people(snap, easing, ref) is easing
+    assert agent.oracle.person_followed_near(snap, easing)
+    assert not agent.oracle.person_followed_near(replace(snap, obstacles=[replace(walker, vx_mps=0.0)]), easing)
+    for far in (replace(walker, x_m=walker.x_m + 3.0), replace(walker, y_m=4.0)):
+        moved = replace(snap, obstacles=[far])
+        assert agent._clear_of_people(moved, easing, agent.oracle.plan(moved, target)) is easing
+
+
 def test_a_trajectory_that_crosses_its_pass_goal_a_lane_over_is_planned_to_the_goal():
     """A turn's goal 3.2 m to the left, 15 m ahead: a trajectory that keeps its lateral place (as the
     6 s minimum-jerk move does, leaving a turn with its heading still off the road) would cross the

@@ -141,6 +141,33 @@ class OracleAgent:
                                    snap.ego.length_m - snap.ego.rear_overhang_m, vehicles=False)
         return None if hit is None else hit[0]
 
+    def person_followed_near(self, snap: Snapshot, plan: Plan) -> bool:
+        """Whether a person walking ahead on `plan`'s path is nearer the bumper than these rules follow
+        a leader at (`_leader_cap`'s gap): inside it the rules hold the gap at the leader's pace, which
+        a smoother planner's speed, re-anchored at the car's every replan, does not. Someone standing
+        is not followed but passed or stood for (`person_conflict`, the standstill gap)."""
+        cfg, ego = self.cfg, snap.ego
+        people = [o for o in snap.obstacles if o.cls == "pedestrian"]
+        if not people:
+            return False
+        line = snap.ego_lane
+        fr = FrenetFrame(line.centre, float(line.s_m[0]))
+        (s0,), _ = fr.to_frenet([(0.0, 0.0)])
+        sp, dp = fr.to_frenet(np.column_stack([plan.x_m, plan.y_m]))
+        order = np.argsort(sp)
+        front = ego.length_m - ego.rear_overhang_m
+        for ob in people:
+            (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
+            if so <= s0 + cfg.ahead_min_m:
+                continue
+            if abs(do - float(np.interp(so, sp[order], dp[order]))) > (ob.width_m + ego.width_m) / 2 + \
+                    cfg.leader_lateral_margin_m:
+                continue
+            v_ob = max(ob.vx_mps, 0.0)
+            if v_ob >= cfg.moving_mps and so - ob.length_m / 2 - front - s0 < self._follow_gap(v_ob, ego.speed_mps):
+                return True
+        return False
+
     def _caps(self, snap: Snapshot, g: GoalHint, path: "_Path", sg: float, front: float):
         """The speed cap along the path (lane speed, curvature, the goal, the leader, the lights) and
         whether it makes the plan a stop."""
@@ -278,6 +305,13 @@ class OracleAgent:
         u = np.asarray(u, float)
         return np.where(u < start, d0, eval_quintic(coeff, u - start, length))
 
+    def _follow_gap(self, leader_mps: float, ego_mps: float) -> float:
+        """The bumper gap kept to a leader: the standstill gap to one standing, a time gap to one moving."""
+        cfg = self.cfg
+        if leader_mps < cfg.moving_mps:
+            return cfg.standstill_gap_m
+        return cfg.min_gap_m + cfg.headway_s * min(leader_mps, ego_mps)
+
     def _leader_cap(self, snap: Snapshot, fr: FrenetFrame, s_grid, d_grid, s0, front) -> np.ndarray:
         cfg, ego = self.cfg, snap.ego
         cap = np.full_like(s_grid, np.inf)
@@ -289,8 +323,7 @@ class OracleAgent:
             if abs(do - d_path) > (ob.width_m + ego.width_m) / 2 + cfg.leader_lateral_margin_m:
                 continue
             v_ob = max(ob.vx_mps, 0.0)
-            gap = cfg.standstill_gap_m if v_ob < cfg.moving_mps else cfg.min_gap_m + cfg.headway_s * min(v_ob, ego.speed_mps)
-            free = so - ob.length_m / 2 - gap - front
+            free = so - ob.length_m / 2 - self._follow_gap(v_ob, ego.speed_mps) - front
             # a leader is followed at its speed once the gap has closed; a person nearer the bumper than
             # the standstill gap is stood for (Berlin's walker, slowing to 0.3 m/s 0.6 m ahead, was
             # followed at their pace into their back)

@@ -69,6 +69,9 @@ class PlannerAgentConfig:
     # ... and where both come too near, the one that drives less far over this long is (a replan and
     # its latency: what the car does before another plan can take over)
     people_compare_s: float = 1.0
+    # a person ahead in the path nearer than the rules' following gap (min_gap_m + headway_s x speed):
+    # a trajectory driving farther than the rules' plan over people_compare_s is not driven, theirs is
+    follow_people_by_rules: bool = True
 
 
 class PlannerAgent:
@@ -222,11 +225,19 @@ class PlannerAgent:
         that widens with speed, and the NeuralPlanner's five iterations do not always keep even that
         (swerving towards a bay across a person walking along the kerb, on test). Where the rules'
         plan comes too near someone as well (a crowd on the kerb, where they pass people at a walking
-        pace), the one that drives less far before the next plan can take over is kept."""
-        if not self.cfg.check_people or self.oracle.person_conflict(snap, plan) is None:
+        pace), the one that drives less far before the next plan can take over is kept. Behind a person
+        nearer than the rules' following gap, the rules' plan is driven where it drives less far."""
+        if not self.cfg.check_people:
             return plan
-        if self.oracle.person_conflict(snap, ref) is not None and \
-                _driven_m(plan, self.cfg.people_compare_s) <= _driven_m(ref, self.cfg.people_compare_s):
+        within = self.cfg.people_compare_s
+        if self.oracle.person_conflict(snap, plan) is None:
+            # following someone nearer than the rules' gap, the rules' pace: the optimizer's speed, smooth
+            # from the car's own at every replan, closed on a walker in the lane to 1 m, who then stopped
+            if self.cfg.follow_people_by_rules and _driven_m(plan, within) > _driven_m(ref, within) and \
+                    self.oracle.person_followed_near(snap, plan):
+                return replace(ref, agent=self.name, method="yield")
+            return plan
+        if self.oracle.person_conflict(snap, ref) is not None and _driven_m(plan, within) <= _driven_m(ref, within):
             return plan
         return replace(ref, agent=self.name, method="yield")
 
