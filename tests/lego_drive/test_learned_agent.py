@@ -449,3 +449,24 @@ def test_with_no_goal_to_drive_to_the_car_stops_short_of_a_lane_that_ends(minilm
     assert asked == [("pass", (25.0, 0.0)), ("slow", (14.0, 0.0)), ("stop", (stop_x, 0.0)), ("stop", (stop_x, 0.0))]
     assert lane_end_goal(short, snap.ego, 2.0) is None
     assert lane_end_goal(replace(short, ends=True), snap.ego, 2.0) == pytest.approx([stop_x, 0.0])
+
+
+def test_a_cafe_goal_is_moved_on_by_the_depth_bias_measured_for_it(minilm):
+    """`cafe_ahead_m` moves a stop or slow-down goal at the cafe on along the car's heading, from the
+    very same frame; a bus stop's goal and a turn's are the network's points as they are."""
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+
+    obs = example_observation("raw", 224, 160)
+    points = {}
+    for shift in (0.0, 2.5):
+        a = LeGoDriveAgent(text_encoder=minilm, keep_predictions=True, cafe_ahead_m=shift)
+        for command in ("Stop at the cafe", "Slow down at the cafe", "Stop at the bus stop", "Turn left at the next intersection"):
+            o = replace(obs, command=command, run_id=command)
+            ep = a._sync(o)
+            a._predict(o, ep, ep.step)
+            points[shift, command] = np.array(a.last_prediction["goal_ego"])
+    for command, moved in (("Stop at the cafe", 2.5), ("Slow down at the cafe", 2.5), ("Stop at the bus stop", 0.0),
+                           ("Turn left at the next intersection", 0.0)):
+        assert np.allclose(points[2.5, command] - points[0.0, command], [moved, 0.0], atol=2e-3), command

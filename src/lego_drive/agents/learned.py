@@ -305,6 +305,8 @@ class LeGoDriveAgent:
         out = self.model.goal_net(batch["image"], emb)
         px = self.model.goal_pixel(out)
         goal = pixel_to_ground(px, batch["K"], batch["T_cam_from_ego"])[0].double().numpy()
+        if step.target == "cafe" and mode != "pass":
+            goal = goal + np.array([self.cfg.cafe_ahead_m, 0.0])
         prob = torch.sigmoid(out["mask_logits"][0, 0])
         conf = float(goal_confidence(out["mask_logits"], out.get("presence_logit"))[0])
         seen = conf >= self.cfg.min_confidence

@@ -102,6 +102,11 @@ class LearnedAgentConfig:
     hold_decel_mps2: float = 3.0
     hold_horizon_s: float = PLAN_HORIZON_S
     hold_step_s: float = 0.1
+    # the goal network's depth for the cafe, measured on dev at the end of every stop there: the car
+    # stood 0.9-4.9 m short (median 2.5 m) in all 9; a stop or slow-down goal at the cafe is moved
+    # this far on along the car's heading (dev 274 -> 278/320: 4 cafe stops won, none lost; no other
+    # place's end was biased so: bus stops, parking areas, gas station, food stall; 0: as predicted)
+    cafe_ahead_m: float = 2.5
 
 
 DEFAULT_CONFIG = LearnedAgentConfig()
