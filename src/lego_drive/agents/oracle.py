@@ -160,8 +160,7 @@ class OracleAgent:
             (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
             if so <= s0 + cfg.ahead_min_m:
                 continue
-            if abs(do - float(np.interp(so, sp[order], dp[order]))) > (ob.width_m + ego.width_m) / 2 + \
-                    cfg.leader_lateral_margin_m:
+            if not self._on_path(ob, do, float(np.interp(so, sp[order], dp[order])), ego.width_m):
                 continue
             v_ob = max(ob.vx_mps, 0.0)
             if v_ob >= cfg.moving_mps and so - ob.length_m / 2 - front - s0 < self._follow_gap(v_ob, ego.speed_mps):
@@ -305,6 +304,10 @@ class OracleAgent:
         u = np.asarray(u, float)
         return np.where(u < start, d0, eval_quintic(coeff, u - start, length))
 
+    def _on_path(self, ob, d_ob: float, d_path: float, ego_width_m: float) -> bool:
+        """Whether an obstacle `d_ob` to the side (Frenet) is in the way of a path there at `d_path`: a leader."""
+        return abs(d_ob - d_path) <= (ob.width_m + ego_width_m) / 2 + self.cfg.leader_lateral_margin_m
+
     def _follow_gap(self, leader_mps: float, ego_mps: float) -> float:
         """The bumper gap kept to a leader: the standstill gap to one standing, a time gap to one moving."""
         cfg = self.cfg
@@ -320,7 +323,7 @@ class OracleAgent:
             if so <= s0 + cfg.ahead_min_m:
                 continue
             d_path = float(np.interp(so, s_grid, d_grid))
-            if abs(do - d_path) > (ob.width_m + ego.width_m) / 2 + cfg.leader_lateral_margin_m:
+            if not self._on_path(ob, do, d_path, ego.width_m):
                 continue
             v_ob = max(ob.vx_mps, 0.0)
             free = so - ob.length_m / 2 - self._follow_gap(v_ob, ego.speed_mps) - front

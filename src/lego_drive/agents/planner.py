@@ -69,8 +69,8 @@ class PlannerAgentConfig:
     # ... and where both come too near, the one that drives less far over this long is (a replan and
     # its latency: what the car does before another plan can take over)
     people_compare_s: float = 1.0
-    # a person ahead in the path nearer than the rules' following gap (min_gap_m + headway_s x speed):
-    # a trajectory driving farther than the rules' plan over people_compare_s is not driven, theirs is
+    # a person walking ahead in the path nearer than the rules' following gap (min_gap_m + headway_s x
+    # speed): a trajectory driving farther than the rules' plan over people_compare_s is not driven, theirs is
     follow_people_by_rules: bool = True
 
 
@@ -225,8 +225,8 @@ class PlannerAgent:
         that widens with speed, and the NeuralPlanner's five iterations do not always keep even that
         (swerving towards a bay across a person walking along the kerb, on test). Where the rules'
         plan comes too near someone as well (a crowd on the kerb, where they pass people at a walking
-        pace), the one that drives less far before the next plan can take over is kept. Behind a person
-        nearer than the rules' following gap, the rules' plan is driven where it drives less far."""
+        pace), the one that drives less far before the next plan can take over is kept. Behind someone
+        walking ahead nearer than the rules' following gap, the rules' plan is driven where it drives less far."""
         if not self.cfg.check_people:
             return plan
         within = self.cfg.people_compare_s
