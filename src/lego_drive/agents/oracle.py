@@ -156,16 +156,8 @@ class OracleAgent:
         sp, dp = fr.to_frenet(np.column_stack([plan.x_m, plan.y_m]))
         order = np.argsort(sp)
         front = ego.length_m - ego.rear_overhang_m
-        for ob in people:
-            (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
-            if so <= s0 + cfg.ahead_min_m:
-                continue
-            if not self._on_path(ob, do, float(np.interp(so, sp[order], dp[order])), ego.width_m):
-                continue
-            v_ob = max(ob.vx_mps, 0.0)
-            if v_ob >= cfg.moving_mps and so - ob.length_m / 2 - front - s0 < self._follow_gap(v_ob, ego.speed_mps):
-                return True
-        return False
+        return any(v_ob >= cfg.moving_mps and so - ob.length_m / 2 - front - s0 < self._follow_gap(v_ob, ego.speed_mps)
+                   for ob, so, v_ob in self._leaders(people, ego, fr, s0, sp[order], dp[order]))
 
     def _caps(self, snap: Snapshot, g: GoalHint, path: "_Path", sg: float, front: float):
         """The speed cap along the path (lane speed, curvature, the goal, the leader, the lights) and
@@ -304,9 +296,19 @@ class OracleAgent:
         u = np.asarray(u, float)
         return np.where(u < start, d0, eval_quintic(coeff, u - start, length))
 
-    def _on_path(self, ob, d_ob: float, d_path: float, ego_width_m: float) -> bool:
-        """Whether an obstacle `d_ob` to the side (Frenet) is in the way of a path there at `d_path`: a leader."""
-        return abs(d_ob - d_path) <= (ob.width_m + ego_width_m) / 2 + self.cfg.leader_lateral_margin_m
+    def _leaders(self, obstacles, ego, fr: FrenetFrame, s0: float, s_path, d_path):
+        """(obstacle, its s along `fr`, its forward speed) of each of `obstacles` ahead of the car and in
+        the way of the path at (`s_path`, `d_path`, increasing s): within half the two widths and
+        leader_lateral_margin_m of it."""
+        cfg = self.cfg
+        for ob in obstacles:
+            (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
+            if so <= s0 + cfg.ahead_min_m:
+                continue
+            d_at = float(np.interp(so, s_path, d_path))
+            if abs(do - d_at) > (ob.width_m + ego.width_m) / 2 + cfg.leader_lateral_margin_m:
+                continue
+            yield ob, so, max(ob.vx_mps, 0.0)
 
     def _follow_gap(self, leader_mps: float, ego_mps: float) -> float:
         """The bumper gap kept to a leader: the standstill gap to one standing, a time gap to one moving."""
@@ -318,14 +320,7 @@ class OracleAgent:
     def _leader_cap(self, snap: Snapshot, fr: FrenetFrame, s_grid, d_grid, s0, front) -> np.ndarray:
         cfg, ego = self.cfg, snap.ego
         cap = np.full_like(s_grid, np.inf)
-        for ob in snap.obstacles:
-            (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
-            if so <= s0 + cfg.ahead_min_m:
-                continue
-            d_path = float(np.interp(so, s_grid, d_grid))
-            if not self._on_path(ob, do, d_path, ego.width_m):
-                continue
-            v_ob = max(ob.vx_mps, 0.0)
+        for ob, so, v_ob in self._leaders(snap.obstacles, ego, fr, s0, s_grid, d_grid):
             free = so - ob.length_m / 2 - self._follow_gap(v_ob, ego.speed_mps) - front
             # a leader is followed at its speed once the gap has closed; a person nearer the bumper than
             # the standstill gap is stood for (Berlin's walker, slowing to 0.3 m/s 0.6 m ahead, was
