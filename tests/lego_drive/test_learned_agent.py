@@ -346,16 +346,24 @@ def test_step_progress_finishes_a_stop_only_after_standing_by_its_goal():
 
 def test_a_slow_down_is_kept_past_its_goal():
     """The goal falls short of the place (found near freeze_within_m, where a pixel is metres of
-    depth): the step is done only slow_past_m past it (what it plans until then: the test below)."""
+    depth, or at the network's prior range): the step is done only slow_past_m past it (what it plans
+    until then: the test below); slow_past_next_m where another step follows, whose goal is looked
+    for only once this one is done."""
     from types import SimpleNamespace as NS
 
     from lego_drive.agents.learned_progress import StepProgress
 
     cfg = LearnedAgentConfig()
-    prog = StepProgress(1)
-    for behind_m, want in ((-1.0, False), (1.0, False), (cfg.slow_past_m - 0.5, False), (cfg.slow_past_m + 0.5, True)):
-        obs = NS(snapshot=NS(ego=NS(lane_id="e1_0", centre_offset_m=1.4, speed_mps=3.0)), sim_time_s=0.0)
-        assert prog.done(obs, np.array([1.4 - behind_m, 0.0]), "slow", "slow_at", cfg) is want, behind_m
+    assert cfg.slow_past_next_m < cfg.slow_past_m
+    obs = NS(snapshot=NS(ego=NS(lane_id="e1_0", centre_offset_m=1.4, speed_mps=3.0)), sim_time_s=0.0)
+    for steps, past in ((1, cfg.slow_past_m), (2, cfg.slow_past_next_m)):
+        prog = StepProgress(steps)
+        for behind_m, want in ((-1.0, False), (1.0, False), (past - 0.5, False), (past + 0.5, True)):
+            assert prog.done(obs, np.array([1.4 - behind_m, 0.0]), "slow", "slow_at", cfg) is want, (steps, behind_m)
+    prog = StepProgress(2)  # the second of two steps ends the command
+    prog.next(obs.snapshot.ego)
+    assert not prog.done(obs, np.array([1.4 - cfg.slow_past_next_m - 0.5, 0.0]), "slow", "slow_at", cfg)
+    assert prog.done(obs, np.array([1.4 - cfg.slow_past_m - 0.5, 0.0]), "slow", "slow_at", cfg)
 
 
 def test_thresholds_are_changed_by_name_and_a_misspelt_or_mistyped_one_is_refused(minilm, tmp_path):

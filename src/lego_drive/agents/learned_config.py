@@ -67,11 +67,16 @@ class LearnedAgentConfig:
     stop_radius_m: float = 3.0
     stopped_mps: float = 0.2
     slow_mps: float = 3.0  # what "slow down at" asks for (the benchmark goal's figure)
-    # a slow-down is kept this far past its goal before the step is done: the goal is confirmed near
-    # freeze_within_m, where a pixel of height is metres of depth at the network's 256 px, and falls
-    # short of the place (the grid's gas station, 8 m): slow to the goal and on through the place.
-    # dev's slow-downs 27/30 against 23/30 at 0 (4 won, none lost; at slow_approach_mps 6.0, 17 both)
-    slow_past_m: float = 10.0
+    # a slow-down that ends the command is kept this far past its goal before it is done: the goal can
+    # fall short of the place. Confirmed near freeze_within_m, a pixel of height is metres of depth (the
+    # grid's gas station, 8 m short); a place too far to see is predicted at the network's prior range
+    # (17-22 m ahead) and noise can confirm that while the place is 50-66 m on (dev's 3 failed
+    # slow-downs at 10 m, each passed at 8-10 m/s after the car was done and back at speed). dev
+    # 278 -> 281/320 at 40 (those 3 won, no other episode changed; 10 had won 27/30 against 23/30 at 0)
+    slow_past_m: float = 40.0
+    # ... and this far where another step follows: that step's goal is looked for only once this one
+    # is done (its junction can be near), and it is driven at its own speed
+    slow_past_next_m: float = 10.0
     # where the car heads along its lane when it has no goal to drive to: after the last step (drive
     # on), while looking for the goal (nothing seen yet, or a turn's goal passed before its junction),
     # and while a stop goal is seen but not confirmed (short, so the approach speed can still stop)

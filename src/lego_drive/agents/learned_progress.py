@@ -14,7 +14,8 @@ TURN_OF_KIND = {"turn_left": "left", "turn_right": "right", "straight": "straigh
 class StepProgress:
     """Which of the command's steps is under way, and the agent's own judgement of when it is done:
     a stop once the car has stood beside its goal, a pass goal once the body centre is beyond it
-    (for a turn, also beyond a junction), a slow-down once it is `slow_past_m` beyond it."""
+    (for a turn, also beyond a junction), a slow-down once it is `slow_past_m` beyond it
+    (`slow_past_next_m` where another step follows)."""
 
     def __init__(self, n_steps: int):
         self.n_steps = n_steps
@@ -41,8 +42,9 @@ class StepProgress:
     def done(self, obs: Observation, goal_ego: np.ndarray, mode: str, kind: str, cfg: LearnedAgentConfig) -> bool:
         ego = obs.snapshot.ego
         c_off = ego.centre_offset_m
-        if mode == "slow":  # kept slow until the body centre is slow_past_m beyond the goal
-            return bool(goal_ego[0] < c_off - cfg.slow_past_m)
+        if mode == "slow":  # kept slow until the body centre is this far beyond the goal
+            past = cfg.slow_past_m if self.index == self.n_steps - 1 else cfg.slow_past_next_m
+            return bool(goal_ego[0] < c_off - past)
         if mode != "stop":  # the body centre has passed the goal (for a turn: beyond the junction it turns at)
             return goal_ego[0] < c_off and (self.through_junction or kind not in TURN_OF_KIND)
         if math.hypot(goal_ego[0] - c_off, goal_ego[1]) <= cfg.stop_radius_m and ego.speed_mps < cfg.stopped_mps:
