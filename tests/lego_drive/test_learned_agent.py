@@ -478,3 +478,37 @@ def test_a_cafe_goal_is_moved_on_by_the_depth_bias_measured_for_it(minilm):
     for command, moved in (("Stop at the cafe", 2.5), ("Slow down at the cafe", 2.5), ("Stop at the bus stop", 0.0),
                            ("Turn left at the next intersection", 0.0)):
         assert np.allclose(points[2.5, command] - points[0.0, command], [moved, 0.0], atol=2e-3), command
+
+
+def test_a_lane_change_point_on_the_wrong_side_goes_to_the_lane_its_words_name(minilm, monkeypatch):
+    """The words say which side, the network's point how far along: "switch to the right lane" put on
+    the left lane 30 m ahead is kept, on the right lane 30 m ahead, where the snapshot has one; with no
+    lane on that side, or `lane_change_side_from_words` off, it contradicts the words and is dropped."""
+    from dataclasses import replace
+
+    import torch
+
+    from lego_drive.agents import learned
+    from lego_protocol.examples import example_observation
+    from lego_protocol.snapshot import LaneLine
+
+    def line(y):
+        x = np.arange(-50.0, 61.0, 2.0)
+        return LaneLine(f"e_{y}", np.column_stack([x, np.full_like(x, y)]), x.copy())
+
+    monkeypatch.setattr(learned, "pixel_to_ground", lambda px, K, T: torch.tensor([[30.0, 3.2]]))
+    monkeypatch.setattr(learned, "goal_confidence", lambda logits, presence=None: torch.tensor([0.9]))
+    obs = example_observation("raw", 224, 160)
+    both = replace(obs, command="Switch to the right lane", run_id="r",
+                   snapshot=replace(obs.snapshot, ego_lane=line(0.0), left_lanes=[line(3.2)], right_lanes=[line(-3.2)]))
+    no_right = replace(both, snapshot=replace(both.snapshot, right_lanes=[]))
+    kept = {}
+    for on in (True, False):
+        for name, o in (("both", both), ("no_right", no_right)):
+            a = LeGoDriveAgent(text_encoder=minilm, keep_predictions=True, lane_change_side_from_words=on)
+            ep = a._sync(o)
+            a._predict(o, ep, ep.step)
+            point = ep.goal.track.point
+            kept[on, name] = None if point is None else geo.world_to_local([point], learned._pose(o.snapshot.ego))[0]
+    assert np.allclose(kept[True, "both"], [30.0, -3.2], atol=1e-6)
+    assert kept[True, "no_right"] is None and kept[False, "both"] is None and kept[False, "no_right"] is None

@@ -307,6 +307,9 @@ class LeGoDriveAgent:
         goal = pixel_to_ground(px, batch["K"], batch["T_cam_from_ego"])[0].double().numpy()
         if step.target == "cafe" and mode != "pass":
             goal = goal + np.array([self.cfg.cafe_ahead_m, 0.0])
+        if step.kind in ("lane_left", "lane_right") and self.cfg.lane_change_side_from_words and self.cfg.lane_snap_m > 0:
+            # the words say which side; the point says how far along, whichever lane it is on
+            goal = snap_to_lane(obs, step.kind, goal, self.cfg.lane_snap_m, changed=ep.progress.changed_lane)
         prob = torch.sigmoid(out["mask_logits"][0, 0])
         conf = float(goal_confidence(out["mask_logits"], out.get("presence_logit"))[0])
         seen = conf >= self.cfg.min_confidence

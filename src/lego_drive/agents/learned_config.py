@@ -63,6 +63,11 @@ class LearnedAgentConfig:
     # it: the network's point says how far along; its lateral error (10 m into the verge on a grid
     # right turn at night) had the car cut the corner across the grass (0: the point as predicted)
     lane_snap_m: float = 15.0
+    # ... and a lane change's point is moved onto the lane its words name before it is checked against
+    # them (`plausible`), where the snapshot has that lane: on the highway at dusk the network put
+    # "switch to the right lane" on the left lane, 34 m ahead, in 4 of its first 5 frames; dropped,
+    # the car began its change when the goal was 11 m off and passed it between the lanes
+    lane_change_side_from_words: bool = True
     stop_hold_s: float = 1.5  # standing still this long beside a stop goal finishes the step
     stop_radius_m: float = 3.0
     stopped_mps: float = 0.2
