@@ -512,3 +512,33 @@ def test_a_lane_change_point_on_the_wrong_side_goes_to_the_lane_its_words_name(m
             kept[on, name] = None if point is None else geo.world_to_local([point], learned._pose(o.snapshot.ego))[0]
     assert np.allclose(kept[True, "both"], [30.0, -3.2], atol=1e-6)
     assert kept[True, "no_right"] is None and kept[False, "both"] is None and kept[False, "no_right"] is None
+
+
+def test_a_lane_change_point_put_on_its_lane_on_a_bend_is_kept_whichever_side_of_the_heading(minilm, monkeypatch):
+    """On a bend to the right the lane to the left lies right of the car's heading 35 m on: put on that
+    lane, the point need only be ahead (`plausible`'s side test is for a point as predicted)."""
+    from dataclasses import replace
+
+    import torch
+
+    from lego_drive.agents import learned
+    from lego_protocol.examples import example_observation
+    from lego_protocol.snapshot import LaneLine
+
+    x = np.arange(-50.0, 61.0, 1.0)
+    bend = np.column_stack([x, -0.003 * np.maximum(x, 0.0) ** 2])
+    tangent = np.gradient(bend, axis=0)
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) / np.hypot(*tangent.T)[:, None]
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(bend, axis=0).T))]) - 50.0
+    ego_lane, left = LaneLine("e_0", bend, s), LaneLine("e_1", bend + 3.2 * normal, s)
+    monkeypatch.setattr(learned, "pixel_to_ground", lambda px, K, T: torch.tensor([[35.0, 0.6]]))
+    monkeypatch.setattr(learned, "goal_confidence", lambda logits, presence=None: torch.tensor([0.9]))
+    obs = example_observation("raw", 224, 160)
+    obs = replace(obs, command="Switch to the left lane", run_id="r",
+                  snapshot=replace(obs.snapshot, ego_lane=ego_lane, left_lanes=[left], right_lanes=[]))
+    a = LeGoDriveAgent(text_encoder=minilm, keep_predictions=True)
+    ep = a._sync(obs)
+    a._predict(obs, ep, ep.step)
+    goal = np.array(a.last_prediction["goal_ego"])
+    assert goal[1] < a.cfg.lane_side_m and not plausible("lane_left", goal)  # as a raw point it would be dropped
+    assert ep.goal.track.point is not None

@@ -307,9 +307,11 @@ class LeGoDriveAgent:
         goal = pixel_to_ground(px, batch["K"], batch["T_cam_from_ego"])[0].double().numpy()
         if step.target == "cafe" and mode != "pass":
             goal = goal + np.array([self.cfg.cafe_ahead_m, 0.0])
+        on_lane = False
         if step.kind in ("lane_left", "lane_right") and self.cfg.lane_change_side_from_words and self.cfg.lane_snap_m > 0:
             # the words say which side; the point says how far along, whichever lane it is on
-            goal = snap_to_lane(obs, step.kind, goal, self.cfg.lane_snap_m, changed=ep.progress.changed_lane)
+            snapped = snap_to_lane(obs, step.kind, goal, self.cfg.lane_snap_m, changed=ep.progress.changed_lane)
+            on_lane, goal = not np.array_equal(snapped, goal), snapped
         prob = torch.sigmoid(out["mask_logits"][0, 0])
         conf = float(goal_confidence(out["mask_logits"], out.get("presence_logit"))[0])
         seen = conf >= self.cfg.min_confidence
@@ -319,7 +321,7 @@ class LeGoDriveAgent:
                                           self.cfg.park_gap_m)
             seen = seen and behind is not None
             goal = behind if behind is not None else goal
-        ep.goal.add(goal, conf, seen, step.kind, mode, ego)
+        ep.goal.add(goal, conf, seen, step.kind, mode, ego, on_named_lane=on_lane)
         scale = obs.camera.width_px / w
         self.last_prediction = {"step": obs.step, "step_index": ep.progress.index, "text": text,
                                 "pixel": (px[0].double().numpy() * scale).round(2).tolist(),

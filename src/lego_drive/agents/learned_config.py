@@ -66,7 +66,9 @@ class LearnedAgentConfig:
     # ... and a lane change's point is moved onto the lane its words name before it is checked against
     # them (`plausible`), where the snapshot has that lane: on the highway at dusk the network put
     # "switch to the right lane" on the left lane, 34 m ahead, in 4 of its first 5 frames; dropped,
-    # the car began its change when the goal was 11 m off and passed it between the lanes
+    # the car began its change when the goal was 11 m off and passed it between the lanes. Put on that
+    # lane it need only be ahead: on a bend to the right the lane to the left lay 0.2 m left of the car's
+    # heading 35 m on (Ingolstadt, test), under the 0.5 m lane_side_m asks of a point as predicted
     lane_change_side_from_words: bool = True
     stop_hold_s: float = 1.5  # standing still this long beside a stop goal finishes the step
     stop_radius_m: float = 3.0

@@ -175,15 +175,17 @@ class GoalEstimator:
                 track.frozen = True
         return track.frozen
 
-    def add(self, goal_ego: np.ndarray, conf: float, seen: bool, kind: str, mode: str, ego) -> None:
+    def add(self, goal_ego: np.ndarray, conf: float, seen: bool, kind: str, mode: str, ego,
+            on_named_lane: bool = False) -> None:
         """One prediction (ego frame, m) of confidence `conf`, weighed by its range and kept if its
-        words allow it (`plausible`)."""
+        words allow it (`plausible`; one put `on_named_lane` need only be ahead: on a bend the lane
+        beside can lie on either side of the car's heading)."""
         track, cfg = self.track, self.cfg
         rng = float(np.hypot(*goal_ego))
         weight = conf * (cfg.weight_range_m / max(rng, cfg.range_floor_m)) ** cfg.weight_range_power if seen else 0.0
         if weight > 0 and rng < cfg.freeze_within_m and track.point is not None and (mode == "pass" or track.confirmed):
             track.frozen, weight = True, 0.0  # nearer, the prediction is pulled forward: keep the goal found from further off
-        if weight > 0 and plausible(kind, goal_ego, cfg):
+        if weight > 0 and plausible("" if on_named_lane else kind, goal_ego, cfg):
             world = geo.local_to_world([goal_ego], _pose(ego))[0]
             if mode == "pass":
                 track.update(world, weight, cfg.fade)
