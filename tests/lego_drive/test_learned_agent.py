@@ -542,3 +542,61 @@ def test_a_lane_change_point_put_on_its_lane_on_a_bend_is_kept_whichever_side_of
     goal = np.array(a.last_prediction["goal_ego"])
     assert goal[1] < a.cfg.lane_side_m and not plausible("lane_left", goal)  # as a raw point it would be dropped
     assert ep.goal.track.point is not None
+
+
+def test_a_car_that_left_its_junction_on_the_lane_beside_its_connection_s_is_sent_back_onto_it():
+    """`lane_led_into`: the routed line seen on the junction (world) lies on the lane to the car's left
+    8 m on: that lane; on the car's own lane, behind it, or with no lane there to match: None."""
+    from dataclasses import replace
+
+    from lego_drive.agents.learned_goal import lane_led_into, onto_lane
+    from lego_protocol.examples import example_observation
+    from lego_protocol.snapshot import LaneLine
+
+    def line(y, x0=-50.0, x1=60.0):
+        x = np.arange(x0, x1 + 1.0, 2.0)
+        return LaneLine(f"e_{y}", np.column_stack([x, np.full_like(x, y)]), x.copy())
+
+    obs = example_observation("none", 64, 48)
+    snap = obs.snapshot
+    obs = replace(obs, snapshot=replace(snap, ego_lane=line(0.0), left_lanes=[line(3.2)], right_lanes=[line(-3.2)]))
+    pose = (snap.ego.x_m, snap.ego.y_m, snap.ego.yaw_rad)
+
+    def world(y, x0=0.0, x1=40.0):
+        return geo.local_to_world(line(y, x0, x1).centre, pose)
+
+    side, lane = lane_led_into(obs, world(3.3), 8.0, 1.0)
+    assert side == "left" and lane.lane_id == "e_3.2"
+    assert lane_led_into(obs, world(-3.1), 8.0, 1.0)[0] == "right"
+    assert lane_led_into(obs, world(0.4), 8.0, 1.0) is None  # the car is on it
+    assert lane_led_into(obs, world(3.3, -40.0, 4.0), 8.0, 1.0) is None  # it ended behind
+    assert lane_led_into(obs, world(5.0), 8.0, 1.0) is None  # no lane's centre there
+    no_left = replace(obs, snapshot=replace(obs.snapshot, left_lanes=[]))
+    assert lane_led_into(no_left, world(3.3), 8.0, 1.0) is None
+    assert np.allclose(onto_lane(lane, np.array([20.0, 0.4])), [20.0, 3.2])
+
+
+def test_driving_on_after_a_junction_the_agent_changes_back_onto_the_lane_its_connection_led_into(minilm):
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+    from lego_protocol.snapshot import LaneLine
+
+    def line(y):
+        x = np.arange(-50.0, 61.0, 2.0)
+        return LaneLine(f"e_{y}", np.column_stack([x, np.full_like(x, y)]), x.copy())
+
+    obs = example_observation("none", 64, 48)
+    snap = obs.snapshot
+    obs = replace(obs, command="Turn left at the next intersection", run_id="r",
+                  snapshot=replace(snap, ego_lane=line(0.0), left_lanes=[line(3.2)], right_lanes=[]))
+    led = geo.local_to_world(line(3.2).centre[25:], (snap.ego.x_m, snap.ego.y_m, snap.ego.yaw_rad))
+    asked = {}
+    for on in (True, False):
+        a = LeGoDriveAgent(text_encoder=minilm, follow_connection_lane=on)
+        a._plan = lambda obs, goal, mode, slow_mps=None, kind="", on=on: asked.setdefault(on, (tuple(np.round(goal, 2)), kind))
+        ep = a._sync(obs)
+        ep.led_world = led
+        a._along_lane(obs, 30.0, "pass", kind="turn_left")
+    assert asked[True] == ((30.0, 3.2), "lane_left")
+    assert asked[False] == ((30.0, 0.0), "turn_left")

@@ -37,8 +37,8 @@ import numpy as np
 import torch
 
 from lego_drive.agents.learned_config import DEFAULT_CONFIG, LearnedAgentConfig, with_thresholds
-from lego_drive.agents.learned_goal import (GoalEstimator, GoalTrack, _pose, behind_named_vehicle, plausible,
-                                            snap_to_lane, space_behind)
+from lego_drive.agents.learned_goal import (GoalEstimator, GoalTrack, _pose, behind_named_vehicle, lane_led_into,
+                                            onto_lane, plausible, snap_to_lane, space_behind)
 from lego_drive.agents.learned_progress import TURN_OF_KIND, StepProgress
 from lego_drive.agents.planner import PlannerAgent
 from lego_protocol.commands import MODE_OF_KIND, AtomicCommand
@@ -112,6 +112,9 @@ class _Episode:
     progress: StepProgress = None
     goal: GoalEstimator = None
     settling_step: int = -1  # the step whose stop is being braked to (settling is not left for driving on)
+    # the routed lane's centre line ahead (world, m) at the last replan on a junction: the connection and
+    # the lane it leads into (`lane_led_into`)
+    led_world: np.ndarray | None = None
 
     @property
     def step(self) -> AtomicCommand | None:
@@ -211,6 +214,9 @@ class LeGoDriveAgent:
     def __call__(self, obs: Observation) -> Plan:
         t0 = time.perf_counter()
         ep = self._sync(obs)
+        if obs.snapshot.ego.lane_id.startswith(":"):
+            line = obs.snapshot.ego_lane
+            ep.led_world = geo.local_to_world(line.centre[line.s_m >= 0.0], _pose(obs.snapshot.ego))
         perceived = not ep.refusal and not ep.progress.finished
         if perceived:
             self._perceive(obs, ep)
@@ -272,7 +278,8 @@ class LeGoDriveAgent:
             return self._along_lane(obs, self.cfg.search_ahead_m, "pass", kind=ep.step.kind)
         if passed and mode == "slow":  # on past the goal at the slow speed (slow_past_m), a slow zone just ahead
             return self._along_lane(obs, self.cfg.approach_ahead_m, "slow", self.cfg.slow_mps, ep.step.kind)
-        return self._plan(obs, goal_ego, mode, kind=ep.step.kind)
+        led = self._lane_led_into(obs) if ep.step.kind in TURN_OF_KIND and ep.progress.through_junction else None
+        return self._plan(obs, goal_ego, mode, kind=f"lane_{led[0]}" if led else ep.step.kind)
 
     def _settling(self, obs: Observation, ep: _Episode) -> Plan:
         """Brake the body centre to rest at the goal; the planner's plan instead where it stops
@@ -350,7 +357,20 @@ class LeGoDriveAgent:
         if self.cfg.lane_snap_m > 0 and MODE_OF_KIND[kind] == "pass":
             g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.progress.through_junction,
                              changed=ep.progress.changed_lane, bend_rad=self.cfg.turn_bend_rad)
+            led = self._lane_led_into(obs) if kind in TURN_OF_KIND and ep.progress.through_junction else None
+            if led is not None:  # past its junction, a turn's goal is on the lane the connection led into
+                g = onto_lane(led[1], g)
         return g
+
+    def _lane_led_into(self, obs: Observation) -> tuple[str, LaneLine] | None:
+        """(side, lane): the lane beside the car's that the last junction's connection led into, where
+        the car left the junction on another (`lane_led_into`); None otherwise, on a junction, during a
+        lane change, or with `follow_connection_lane` off."""
+        ep, cfg = self.episode, self.cfg
+        if not cfg.follow_connection_lane or ep is None or ep.led_world is None or \
+                obs.snapshot.ego.lane_id.startswith(":") or (ep.step is not None and ep.step.kind in ("lane_left", "lane_right")):
+            return None
+        return lane_led_into(obs, ep.led_world, cfg.connection_ahead_m, cfg.connection_match_m)
 
     def _plan(self, obs: Observation, goal_ego: np.ndarray, mode: str, slow_mps: float | None = None,
               kind: str = "") -> Plan:
@@ -373,7 +393,11 @@ class LeGoDriveAgent:
         end = lane_end_goal(obs.snapshot.ego_lane, obs.snapshot.ego, self.cfg.lane_end_margin_m)
         if end is not None:
             return self._plan(obs, end, "stop", kind=kind)
-        return self._plan(obs, self._lane_ahead(obs, ahead_m), mode, slow_mps, kind)
+        ahead = self._lane_ahead(obs, ahead_m)
+        led = self._lane_led_into(obs)
+        if led is not None:  # the car left the last junction on the lane beside the one its connection led into
+            return self._plan(obs, onto_lane(led[1], ahead), mode, slow_mps, f"lane_{led[0]}")
+        return self._plan(obs, ahead, mode, slow_mps, kind)
 
     @staticmethod
     def _lane_ahead(obs: Observation, ahead_m: float) -> np.ndarray:

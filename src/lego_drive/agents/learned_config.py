@@ -70,6 +70,13 @@ class LearnedAgentConfig:
     # lane it need only be ahead: on a bend to the right the lane to the left lay 0.2 m left of the car's
     # heading 35 m on (Ingolstadt, test), under the 0.5 m lane_side_m asks of a point as predicted
     lane_change_side_from_words: bool = True
+    # a car that leaves a junction on the lane beside the one its connection led into (wide out of
+    # downtown's left turn, which leads into J20_J21_2: SUMO put it on J20_J21_1 and it passed the goal
+    # 3.4 m to its side) changes back onto that lane: where the routed line seen on the junction lies
+    # connection_ahead_m on, within connection_match_m of the centre of the lane beside
+    follow_connection_lane: bool = True
+    connection_ahead_m: float = 8.0
+    connection_match_m: float = 1.0
     stop_hold_s: float = 1.5  # standing still this long beside a stop goal finishes the step
     stop_radius_m: float = 3.0
     stopped_mps: float = 0.2

@@ -12,7 +12,7 @@ from lego_drive.agents.learned_config import DEFAULT_CONFIG, LearnedAgentConfig
 from lego_drive.frenet import FrenetFrame
 from lego_protocol import geometry as geo
 from lego_protocol.messages import Observation
-from lego_protocol.snapshot import Obstacle
+from lego_protocol.snapshot import LaneLine, Obstacle
 
 
 def _pose(ego) -> tuple[float, float, float]:
@@ -63,6 +63,42 @@ def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float
             xy, _ = fr.to_cartesian(np.array([s]), np.array([0.0]))
             return xy[0]
     return goal_ego
+
+
+def lane_led_into(obs: Observation, led_world: np.ndarray, ahead_m: float, match_m: float) -> tuple[str, LaneLine] | None:
+    """The lane beside the car's own that the last junction's connection led into, as (side, lane):
+    `led_world`, the routed lane's centre line as the car saw it on the junction (world, m), lies
+    `ahead_m` on from the car on the first lane to that side (within `match_m` of its centre) and not
+    on the car's own lane. None where it lies on the car's lane, on no lane beside it, or behind. A car
+    leaving a junction wide is put on the lane it ended up nearer to (downtown's left turn: the
+    connection into J20_J21_2, the car on J20_J21_1, the goal passed 3.4 m to its side)."""
+    snap = obs.snapshot
+    pts = geo.world_to_local(np.asarray(led_world, float), _pose(snap.ego))
+    own = snap.ego_lane
+    fr = FrenetFrame(own.centre, float(own.s_m[0]))
+    (s0,), _ = fr.to_frenet([(0.0, 0.0)])
+    s, d = fr.to_frenet([tuple(q) for q in pts])
+    ahead = np.flatnonzero(np.asarray(s) >= s0 + ahead_m)
+    if not len(ahead):
+        return None
+    k = int(ahead[0])
+    if abs(float(d[k])) < own.width_m / 2:
+        return None
+    side = "left" if d[k] > 0 else "right"
+    lanes = snap.left_lanes if side == "left" else snap.right_lanes
+    if not lanes:
+        return None
+    other = lanes[0]
+    _, (d_other,) = FrenetFrame(other.centre, float(other.s_m[0])).to_frenet([tuple(pts[k])])
+    return (side, other) if abs(float(d_other)) <= match_m else None
+
+
+def onto_lane(line: LaneLine, goal_ego: np.ndarray) -> np.ndarray:
+    """`goal_ego` (ego frame, m) moved onto `line`'s centre at the nearest point."""
+    fr = FrenetFrame(line.centre, float(line.s_m[0]))
+    (s,), _ = fr.to_frenet([tuple(goal_ego)])
+    xy, _ = fr.to_cartesian(np.array([s]), np.array([0.0]))
+    return xy[0]
 
 
 def space_behind(o: Obstacle, ego_length_m: float, gap_m: float) -> np.ndarray:
