@@ -600,3 +600,33 @@ def test_driving_on_after_a_junction_the_agent_changes_back_onto_the_lane_its_co
         a._along_lane(obs, 30.0, "pass", kind="turn_left")
     assert asked[True] == ((30.0, 3.2), "lane_left")
     assert asked[False] == ((30.0, 0.0), "turn_left")
+
+
+def test_before_its_junction_a_turn_goal_off_the_road_it_turns_into_is_not_driven_to(minilm):
+    """A right turn's point 30 m ahead and 11.5 m into the verge while the routed lane is straight in
+    view (the junction beyond): the car follows its lane; once the point is put on the road turned
+    into, it is driven to; with `turn_goal_needs_road` off, the point as predicted is."""
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+    from lego_protocol.snapshot import LaneLine
+
+    obs = example_observation("none", 64, 48)
+    snap = obs.snapshot
+    pose = (snap.ego.x_m, snap.ego.y_m, snap.ego.yaw_rad)
+    x = np.arange(-50.0, 51.0, 2.0)
+    straight = LaneLine("e_0", np.column_stack([x, np.zeros_like(x)]), x.copy())
+    arc = [(20 + 10 * np.sin(a), -10 + 10 * np.cos(a)) for a in np.linspace(0, np.pi / 2, 7)]
+    pts = np.array([(-50.0, 0.0), (0.0, 0.0)] + arc + [(30.0, -70.0)])
+    turning = LaneLine("e_0", pts, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]) - 50.0)
+    for lane, on, want in ((straight, True, (25.0, 0.0)), (straight, False, (30.0, -11.5)),
+                           (turning, True, (30.0, -11.5))):
+        o = replace(obs, command="Turn right at the next intersection", run_id="r",
+                    snapshot=replace(snap, ego_lane=lane, left_lanes=[], right_lanes=[]))
+        a = LeGoDriveAgent(text_encoder=minilm, turn_goal_needs_road=on)
+        asked = []
+        a._plan = lambda obs, goal, mode, slow_mps=None, kind="": asked.append(tuple(np.round(goal, 1)))
+        ep = a._sync(o)
+        ep.goal.track.point = geo.local_to_world([(30.0, -11.5)], pose)[0]
+        a._tracking(o, ep)
+        assert asked == [want], (lane.centre[-1], on)

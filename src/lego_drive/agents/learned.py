@@ -38,7 +38,8 @@ import torch
 
 from lego_drive.agents.learned_config import DEFAULT_CONFIG, LearnedAgentConfig, with_thresholds
 from lego_drive.agents.learned_goal import (GoalEstimator, GoalTrack, _pose, behind_named_vehicle, lane_led_into,
-                                            onto_lane, plausible, snap_to_lane, space_behind)
+                                            lane_point, onto_lane, plausible, snap_to_lane,
+                                            space_behind)
 from lego_drive.agents.learned_progress import TURN_OF_KIND, StepProgress
 from lego_drive.agents.planner import PlannerAgent
 from lego_protocol.commands import MODE_OF_KIND, AtomicCommand
@@ -276,6 +277,11 @@ class LeGoDriveAgent:
         passed = goal_ego[0] < obs.snapshot.ego.centre_offset_m + self.cfg.passed_margin_m
         if passed and mode == "pass":  # the turn still ahead: follow the lane
             return self._along_lane(obs, self.cfg.search_ahead_m, "pass", kind=ep.step.kind)
+        if self.cfg.turn_goal_needs_road and ep.step.kind in ("turn_left", "turn_right") and \
+                not ep.progress.through_junction and lane_point(obs, ep.step.kind, self._raw_goal(obs, ep),
+                                                                self.cfg.lane_snap_m, bend_rad=self.cfg.turn_bend_rad) is None:
+            # not put on the road turned into (not in the lane window yet, or too far from it): follow the lane
+            return self._along_lane(obs, self.cfg.search_ahead_m, "pass", kind=ep.step.kind)
         if passed and mode == "slow":  # on past the goal at the slow speed (slow_past_m), a slow zone just ahead
             return self._along_lane(obs, self.cfg.approach_ahead_m, "slow", self.cfg.slow_mps, ep.step.kind)
         led = self._lane_led_into(obs) if ep.step.kind in TURN_OF_KIND and ep.progress.through_junction else None
@@ -317,8 +323,8 @@ class LeGoDriveAgent:
         on_lane = False
         if step.kind in ("lane_left", "lane_right") and self.cfg.lane_change_side_from_words and self.cfg.lane_snap_m > 0:
             # the words say which side; the point says how far along, whichever lane it is on
-            snapped = snap_to_lane(obs, step.kind, goal, self.cfg.lane_snap_m, changed=ep.progress.changed_lane)
-            on_lane, goal = not np.array_equal(snapped, goal), snapped
+            on = lane_point(obs, step.kind, goal, self.cfg.lane_snap_m, changed=ep.progress.changed_lane)
+            on_lane, goal = on is not None, goal if on is None else on
         prob = torch.sigmoid(out["mask_logits"][0, 0])
         conf = float(goal_confidence(out["mask_logits"], out.get("presence_logit"))[0])
         seen = conf >= self.cfg.min_confidence
@@ -350,9 +356,14 @@ class LeGoDriveAgent:
             if not prog.finished:
                 ep.goal = GoalEstimator(self.cfg)
 
+    @staticmethod
+    def _raw_goal(obs: Observation, ep: _Episode) -> np.ndarray:
+        """The current step's goal in the ego frame, where its predictions put it."""
+        return geo.world_to_local([ep.goal.track.point], _pose(obs.snapshot.ego))[0]
+
     def _track_goal(self, obs: Observation, ep: _Episode) -> np.ndarray:
         """The current step's goal in the ego frame; a lane or turn goal on the lane its words name."""
-        g = geo.world_to_local([ep.goal.track.point], _pose(obs.snapshot.ego))[0]
+        g = self._raw_goal(obs, ep)
         kind = ep.step.kind
         if self.cfg.lane_snap_m > 0 and MODE_OF_KIND[kind] == "pass":
             g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.progress.through_junction,

@@ -63,6 +63,12 @@ class LearnedAgentConfig:
     # it: the network's point says how far along; its lateral error (10 m into the verge on a grid
     # right turn at night) had the car cut the corner across the grass (0: the point as predicted)
     lane_snap_m: float = 15.0
+    # ... and before its junction a turn's goal is driven to only once it is put on the road turned
+    # into (that road in the lane window, the point within lane_snap_m of it): as predicted, grid's
+    # right turn at night put it 30 m ahead and 11.5 m into the verge with the junction at 60 m, and
+    # the car steered off the road into a building; until then the car follows its lane, routed the
+    # way the words say
+    turn_goal_needs_road: bool = True
     # ... and a lane change's point is moved onto the lane its words name before it is checked against
     # them (`plausible`), where the snapshot has that lane: on the highway at dusk the network put
     # "switch to the right lane" on the left lane, 34 m ahead, in 4 of its first 5 frames; dropped,

@@ -37,8 +37,15 @@ LANE_OF_KIND = {"keep_lane": "ego", "turn_left": "ego", "turn_right": "ego", "st
 
 def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float, turned: bool = False,
                  changed: bool = False, bend_rad: float = DEFAULT_CONFIG.turn_bend_rad) -> np.ndarray:
+    """`goal_ego` (ego frame, m) on the lane its words name (`lane_point`), or as it is where it cannot be put there."""
+    p = lane_point(obs, kind, goal_ego, max_m, turned, changed, bend_rad)
+    return goal_ego if p is None else p
+
+
+def lane_point(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float, turned: bool = False,
+               changed: bool = False, bend_rad: float = DEFAULT_CONFIG.turn_bend_rad) -> np.ndarray | None:
     """`goal_ego` (ego frame, m) moved onto the centre line of the lane a `kind` goal lies on, at the
-    nearest point, if that is within `max_m` inside the snapshot's lane window; else as it is. A turn's
+    nearest point, if that is within `max_m` inside the snapshot's lane window; else None. A turn's
     goal lies on the road turned into: only the part of the routed lane heading 45 degrees or more
     away from the car (`bend_rad`) is looked at (nearer, the approach lane would take a point in the verge), or,
     once the car has `turned` (its lane no longer turns), the lane it is on. A lane change's goal lies
@@ -55,14 +62,14 @@ def snap_to_lane(obs: Observation, kind: str, goal_ego: np.ndarray, max_m: float
             if len(bends) and len(centre) - bends[0] >= 2:
                 centre = centre[bends[0]:]
             elif not turned:
-                return goal_ego  # the routed lane does not turn within its window (yet)
+                return None  # the routed lane does not turn within its window (yet)
         fr = FrenetFrame(centre)
         (s,), (d,) = fr.to_frenet([tuple(goal_ego)])
         length = float(geo.cumulative_length(fr.centre)[-1])
         if abs(d) <= max_m and 0.0 < s < length - 1.0:
             xy, _ = fr.to_cartesian(np.array([s]), np.array([0.0]))
             return xy[0]
-    return goal_ego
+    return None
 
 
 def lane_led_into(obs: Observation, led_world: np.ndarray, ahead_m: float, match_m: float) -> tuple[str, LaneLine] | None:
