@@ -480,6 +480,14 @@ def test_a_cafe_goal_is_moved_on_by_the_depth_bias_measured_for_it(minilm):
         assert np.allclose(points[2.5, command] - points[0.0, command], [moved, 0.0], atol=2e-3), command
 
 
+def _straight_lane(y: float, x0: float = -50.0, x1: float = 60.0):
+    """A straight lane line y metres to the side of the car (ego frame), a point every 2 m from x0 to x1."""
+    from lego_protocol.snapshot import LaneLine
+
+    x = np.arange(x0, x1 + 1.0, 2.0)
+    return LaneLine(f"e_{y}", np.column_stack([x, np.full_like(x, y)]), x.copy())
+
+
 def test_a_lane_change_point_on_the_wrong_side_goes_to_the_lane_its_words_name(minilm, monkeypatch):
     """The words say which side, the network's point how far along: "switch to the right lane" put on
     the left lane 30 m ahead is kept, on the right lane 30 m ahead, where the snapshot has one; with no
@@ -490,17 +498,12 @@ def test_a_lane_change_point_on_the_wrong_side_goes_to_the_lane_its_words_name(m
 
     from lego_drive.agents import learned
     from lego_protocol.examples import example_observation
-    from lego_protocol.snapshot import LaneLine
-
-    def line(y):
-        x = np.arange(-50.0, 61.0, 2.0)
-        return LaneLine(f"e_{y}", np.column_stack([x, np.full_like(x, y)]), x.copy())
 
     monkeypatch.setattr(learned, "pixel_to_ground", lambda px, K, T: torch.tensor([[30.0, 3.2]]))
     monkeypatch.setattr(learned, "goal_confidence", lambda logits, presence=None: torch.tensor([0.9]))
     obs = example_observation("raw", 224, 160)
     both = replace(obs, command="Switch to the right lane", run_id="r",
-                   snapshot=replace(obs.snapshot, ego_lane=line(0.0), left_lanes=[line(3.2)], right_lanes=[line(-3.2)]))
+                   snapshot=replace(obs.snapshot, ego_lane=_straight_lane(0.0), left_lanes=[_straight_lane(3.2)], right_lanes=[_straight_lane(-3.2)]))
     no_right = replace(both, snapshot=replace(both.snapshot, right_lanes=[]))
     kept = {}
     for on in (True, False):
@@ -551,19 +554,14 @@ def test_a_car_that_left_its_junction_on_the_lane_beside_its_connection_s_is_sen
 
     from lego_drive.agents.learned_goal import lane_led_into, onto_lane
     from lego_protocol.examples import example_observation
-    from lego_protocol.snapshot import LaneLine
-
-    def line(y, x0=-50.0, x1=60.0):
-        x = np.arange(x0, x1 + 1.0, 2.0)
-        return LaneLine(f"e_{y}", np.column_stack([x, np.full_like(x, y)]), x.copy())
 
     obs = example_observation("none", 64, 48)
     snap = obs.snapshot
-    obs = replace(obs, snapshot=replace(snap, ego_lane=line(0.0), left_lanes=[line(3.2)], right_lanes=[line(-3.2)]))
+    obs = replace(obs, snapshot=replace(snap, ego_lane=_straight_lane(0.0), left_lanes=[_straight_lane(3.2)], right_lanes=[_straight_lane(-3.2)]))
     pose = (snap.ego.x_m, snap.ego.y_m, snap.ego.yaw_rad)
 
     def world(y, x0=0.0, x1=40.0):
-        return geo.local_to_world(line(y, x0, x1).centre, pose)
+        return geo.local_to_world(_straight_lane(y, x0, x1).centre, pose)
 
     side, lane = lane_led_into(obs, world(3.3), 8.0, 1.0)
     assert side == "left" and lane.lane_id == "e_3.2"
@@ -580,17 +578,12 @@ def test_driving_on_after_a_junction_the_agent_changes_back_onto_the_lane_its_co
     from dataclasses import replace
 
     from lego_protocol.examples import example_observation
-    from lego_protocol.snapshot import LaneLine
-
-    def line(y):
-        x = np.arange(-50.0, 61.0, 2.0)
-        return LaneLine(f"e_{y}", np.column_stack([x, np.full_like(x, y)]), x.copy())
 
     obs = example_observation("none", 64, 48)
     snap = obs.snapshot
     obs = replace(obs, command="Turn left at the next intersection", run_id="r",
-                  snapshot=replace(snap, ego_lane=line(0.0), left_lanes=[line(3.2)], right_lanes=[]))
-    led = geo.local_to_world(line(3.2).centre[25:], (snap.ego.x_m, snap.ego.y_m, snap.ego.yaw_rad))
+                  snapshot=replace(snap, ego_lane=_straight_lane(0.0), left_lanes=[_straight_lane(3.2)], right_lanes=[]))
+    led = geo.local_to_world(_straight_lane(3.2).centre[25:], (snap.ego.x_m, snap.ego.y_m, snap.ego.yaw_rad))
     asked = {}
     for on in (True, False):
         a = LeGoDriveAgent(text_encoder=minilm, follow_connection_lane=on)
