@@ -424,8 +424,9 @@ def test_past_a_slow_down_s_goal_the_car_plans_on_at_the_slow_speed(minilm):
     c_off = obs.snapshot.ego.centre_offset_m
     for command in ("Slow down at the cafe", "Stop at the cafe"):
         ep = a._sync(replace(obs, command=command, run_id=command))
-        ep.goal.track.point, ep.goal.track.confirmed = np.array([obs.snapshot.ego.x_m, obs.snapshot.ego.y_m]), True
-        a._track_goal = lambda obs, ep: np.array([c_off - 1.0, 0.0])  # a metre behind the body centre
+        ego = obs.snapshot.ego
+        behind = geo.local_to_world([(c_off - 1.0, 0.0)], (ego.x_m, ego.y_m, ego.yaw_rad))[0]
+        ep.goal.track.point, ep.goal.track.confirmed = behind, True  # a metre behind the body centre
         a._tracking(obs, ep)
     (ahead, mode, slow), stop = asked
     assert mode == "slow" and slow == a.cfg.slow_mps and ahead > c_off  # a slow zone along the lane ahead

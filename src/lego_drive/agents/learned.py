@@ -273,18 +273,17 @@ class LeGoDriveAgent:
         return self._along_lane(obs, self.cfg.approach_ahead_m, "slow", speed, ep.step.kind)
 
     def _tracking(self, obs: Observation, ep: _Episode) -> Plan:
-        mode, goal_ego = MODE_OF_KIND[ep.step.kind], self._track_goal(obs, ep)
+        mode = MODE_OF_KIND[ep.step.kind]
+        goal_ego, on_its_lane, led = self._goal_on_lanes(obs, ep)
         passed = goal_ego[0] < obs.snapshot.ego.centre_offset_m + self.cfg.passed_margin_m
         if passed and mode == "pass":  # the turn still ahead: follow the lane
             return self._along_lane(obs, self.cfg.search_ahead_m, "pass", kind=ep.step.kind)
         if self.cfg.turn_goal_needs_road and ep.step.kind in ("turn_left", "turn_right") and \
-                not ep.progress.through_junction and lane_point(obs, ep.step.kind, self._raw_goal(obs, ep),
-                                                                self.cfg.lane_snap_m, bend_rad=self.cfg.turn_bend_rad) is None:
+                not ep.progress.through_junction and not on_its_lane:
             # not put on the road turned into (not in the lane window yet, or too far from it): follow the lane
             return self._along_lane(obs, self.cfg.search_ahead_m, "pass", kind=ep.step.kind)
         if passed and mode == "slow":  # on past the goal at the slow speed (slow_past_m), a slow zone just ahead
             return self._along_lane(obs, self.cfg.approach_ahead_m, "slow", self.cfg.slow_mps, ep.step.kind)
-        led = self._lane_led_into(obs) if ep.step.kind in TURN_OF_KIND and ep.progress.through_junction else None
         return self._plan(obs, goal_ego, mode, kind=f"lane_{led[0]}" if led else ep.step.kind)
 
     def _settling(self, obs: Observation, ep: _Episode) -> Plan:
@@ -363,15 +362,24 @@ class LeGoDriveAgent:
 
     def _track_goal(self, obs: Observation, ep: _Episode) -> np.ndarray:
         """The current step's goal in the ego frame; a lane or turn goal on the lane its words name."""
-        g = self._raw_goal(obs, ep)
-        kind = ep.step.kind
-        if self.cfg.lane_snap_m > 0 and MODE_OF_KIND[kind] == "pass":
-            g = snap_to_lane(obs, kind, g, self.cfg.lane_snap_m, turned=ep.progress.through_junction,
-                             changed=ep.progress.changed_lane, bend_rad=self.cfg.turn_bend_rad)
-            led = self._lane_led_into(obs) if kind in TURN_OF_KIND and ep.progress.through_junction else None
+        return self._goal_on_lanes(obs, ep)[0]
+
+    def _goal_on_lanes(self, obs: Observation, ep: _Episode) -> tuple[np.ndarray, bool, tuple[str, LaneLine] | None]:
+        """(goal, on its lane, led): the current step's goal in the ego frame, a lane or turn goal on the
+        lane its words name (`lane_point`; within `lane_snap_m`, else as predicted); whether `lane_point`
+        could put it there; and, for a turn past its junction, the lane beside that its connection led
+        into (`_lane_led_into`), where the goal then goes."""
+        g, kind, cfg = self._raw_goal(obs, ep), ep.step.kind, self.cfg
+        if MODE_OF_KIND[kind] != "pass":
+            return g, False, None
+        led = self._lane_led_into(obs) if kind in TURN_OF_KIND and ep.progress.through_junction else None
+        on = lane_point(obs, kind, g, cfg.lane_snap_m, turned=ep.progress.through_junction,
+                        changed=ep.progress.changed_lane, bend_rad=cfg.turn_bend_rad)
+        if cfg.lane_snap_m > 0:
+            g = g if on is None else on
             if led is not None:  # past its junction, a turn's goal is on the lane the connection led into
                 g = onto_lane(led[1], g)
-        return g
+        return g, on is not None, led
 
     def _lane_led_into(self, obs: Observation) -> tuple[str, LaneLine] | None:
         """(side, lane): the lane beside the car's that the last junction's connection led into, where
