@@ -356,3 +356,39 @@ def test_a_trajectory_that_crosses_its_pass_goal_a_lane_over_is_planned_to_the_g
     assert off.plan(snap, goal, "turn_left").method == "neural"
     stop = replace(goal, mode="stop")  # a stop's goal is the plan's end, not a line crossed on the way
     assert agent.plan(snap, stop, "turn_left").method != "two_piece"
+
+
+def test_the_oracle_stands_behind_a_car_at_an_angle_whose_corner_is_in_its_path_not_one_beside_it():
+    """A car standing at 40 degrees ahead (waiting to turn inside a junction) with its centre 2.8 m to
+    the side, wider than the two half widths and the margin, and its rear corner in the car's path:
+    it is the car's leader, stood for short of that corner. Moved out until the
+    corner is beside the path, within the margin but outside the car's width, it is driven past."""
+    from dataclasses import replace
+
+    from lego_protocol import geometry as geo
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import GoalHint
+    from lego_protocol.snapshot import Obstacle
+    from lego_drive.agents.oracle import OracleAgent
+
+    obs = example_observation("none", 64, 48)
+    ego = replace(obs.snapshot.ego, speed_mps=5.0, accel_mps2=0.0)
+    free = replace(obs, snapshot=replace(obs.snapshot, ego=ego, obstacles=[], traffic_lights=[]),
+                   goal_hint=GoalHint(60.0, 0.0, 0.0, "pass", 0.0, np.zeros((0, 2))))
+    oracle, front = OracleAgent(), ego.length_m - ego.rear_overhang_m
+
+    def with_car(y_m):
+        car = Obstacle("t0", "car", 20.0, y_m, 0.7, 0.0, 0.0, 4.5, 1.8, False)
+        corners = geo.box_corners(car.x_m, car.y_m, car.heading_rad, car.length_m, car.width_m)
+        return replace(free, snapshot=replace(free.snapshot, obstacles=[car])), corners
+
+    assert oracle(free).speed_mps[-1] > 5.0
+    angled, corners = with_car(2.8)
+    assert abs(2.8) > (1.8 + ego.width_m) / 2 + oracle.cfg.leader_lateral_margin_m  # its centre is clear
+    assert corners[:, 1].min() < ego.width_m / 2  # its corner is not
+    plan = oracle(angled)
+    assert plan.speed_mps[-1] < 0.05
+    assert plan.x_m.max() + front < corners[:, 0].min() - 0.25  # at rest, its bumper short of that corner
+    beside, corners = with_car(3.4)
+    assert ego.width_m / 2 < corners[:, 1].min() < ego.width_m / 2 + oracle.cfg.leader_lateral_margin_m
+    assert oracle(beside).speed_mps[-1] > 5.0

@@ -156,8 +156,8 @@ class OracleAgent:
         sp, dp = fr.to_frenet(np.column_stack([plan.x_m, plan.y_m]))
         order = np.argsort(sp)
         front = ego.length_m - ego.rear_overhang_m
-        return any(v_ob >= cfg.moving_mps and so - ob.length_m / 2 - front - s0 < self._follow_gap(v_ob, ego.speed_mps)
-                   for ob, so, v_ob in self._leaders(people, ego, fr, s0, sp[order], dp[order]))
+        return any(v_ob >= cfg.moving_mps and s_back - front - s0 < self._follow_gap(v_ob, ego.speed_mps)
+                   for ob, s_back, v_ob in self._leaders(people, ego, fr, s0, sp[order], dp[order]))
 
     def _caps(self, snap: Snapshot, g: GoalHint, path: "_Path", sg: float, front: float):
         """The speed cap along the path (lane speed, curvature, the goal, the leader, the lights) and
@@ -297,18 +297,26 @@ class OracleAgent:
         return np.where(u < start, d0, eval_quintic(coeff, u - start, length))
 
     def _leaders(self, obstacles, ego, fr: FrenetFrame, s0: float, s_path, d_path):
-        """(obstacle, its s along `fr`, its forward speed) of each of `obstacles` ahead of the car and in
-        the way of the path at (`s_path`, `d_path`, increasing s): within half the two widths and
-        leader_lateral_margin_m of it."""
+        """(obstacle, the s along `fr` of its back, its forward speed) of each of `obstacles` ahead of
+        the car and in the way of the path at (`s_path`, `d_path`, increasing s): its centre within
+        half the two widths and leader_lateral_margin_m of it, or a corner of its body within half
+        the car's width of it (its back is then its nearest corner). A car standing at an angle in a
+        junction, waiting to turn, had its centre 2.8 m to the side of the path and its rear corner
+        in it, and was driven into; with the margin counted for corners too, the nose of a car
+        waiting at the junction's edge stood the car inside the junction, where it was turned into."""
         cfg = self.cfg
         for ob in obstacles:
             (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
             if so <= s0 + cfg.ahead_min_m:
                 continue
             d_at = float(np.interp(so, s_path, d_path))
-            if abs(do - d_at) > (ob.width_m + ego.width_m) / 2 + cfg.leader_lateral_margin_m:
+            if abs(do - d_at) <= (ob.width_m + ego.width_m) / 2 + cfg.leader_lateral_margin_m:
+                yield ob, so - ob.length_m / 2, max(ob.vx_mps, 0.0)
                 continue
-            yield ob, so, max(ob.vx_mps, 0.0)
+            sc, dc = fr.to_frenet(geo.box_corners(ob.x_m, ob.y_m, ob.heading_rad, ob.length_m, ob.width_m))
+            off = np.asarray(dc) - np.interp(sc, s_path, d_path)  # each corner's side of the path
+            if off.min() <= ego.width_m / 2 and off.max() >= -ego.width_m / 2:
+                yield ob, float(np.min(sc)), max(ob.vx_mps, 0.0)
 
     def _follow_gap(self, leader_mps: float, ego_mps: float) -> float:
         """The bumper gap kept to a leader: the standstill gap to one standing, a time gap to one moving."""
@@ -320,12 +328,12 @@ class OracleAgent:
     def _leader_cap(self, snap: Snapshot, fr: FrenetFrame, s_grid, d_grid, s0, front) -> np.ndarray:
         cfg, ego = self.cfg, snap.ego
         cap = np.full_like(s_grid, np.inf)
-        for ob, so, v_ob in self._leaders(snap.obstacles, ego, fr, s0, s_grid, d_grid):
-            free = so - ob.length_m / 2 - self._follow_gap(v_ob, ego.speed_mps) - front
+        for ob, s_back, v_ob in self._leaders(snap.obstacles, ego, fr, s0, s_grid, d_grid):
+            free = s_back - self._follow_gap(v_ob, ego.speed_mps) - front
             # a leader is followed at its speed once the gap has closed; a person nearer the bumper than
             # the standstill gap is stood for (Berlin's walker, slowing to 0.3 m/s 0.6 m ahead, was
             # followed at their pace into their back)
-            near = ob.cls == "pedestrian" and so - ob.length_m / 2 - front - s0 < cfg.standstill_gap_m
+            near = ob.cls == "pedestrian" and s_back - front - s0 < cfg.standstill_gap_m
             floor = 0.0 if near else v_ob
             cap = np.minimum(cap, np.sqrt(floor**2 + 2 * cfg.decel_mps2 * np.maximum(free - s_grid, 0.0)))
         return cap
