@@ -120,6 +120,8 @@ class World:
         self._vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_STOPSTATE, tc.VAR_ACCELERATION]
         self._person_vars = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID]
         self._ego_in_net = False
+        # (where, heading, ahead, behind) spawn_ego cleared, until the step after it
+        self._spawn_clearance: tuple | None = None
         self._stepped_pose: EgoPose | None = None
         self._dims: dict[str, tuple] = {}  # the other vehicles in the net: (class, length, width, height)
         self._walking: set[str] = set()  # the people in the net
@@ -204,11 +206,13 @@ class World:
     # -- the ego ------------------------------------------------------------------------
     def spawn_ego(self, lane_id: str, pos_m: float, speed_mps: float, route: list[str],
                   clear_ahead_m: float = 25.0, clear_behind_m: float = 15.0) -> None:
-        """Insert the ego on a lane, first removing moving traffic that would overlap it."""
+        """Insert the ego on a lane, first removing moving traffic that would overlap it (and, in the
+        step it enters the net, the traffic departing there: `_track_departed`)."""
         if lane_id not in self.nm.lanes:
             raise WorldError(f"unknown spawn lane {lane_id!r}")
         (x, y), h = self.nm.point_on_lane(lane_id, pos_m)
         self._clear_around(np.array([x, y]), h, clear_ahead_m, clear_behind_m)
+        self._spawn_clearance = (np.array([x, y]), h, clear_ahead_m, clear_behind_m)
         self.route = list(route)
         self.sumo.route.add("ego_route", self.route or [self.nm.lanes[lane_id].edge_id])
         self.sumo.vehicle.add(EGO_ID, "ego_route", typeID="ego_type", depart="now",
@@ -321,12 +325,20 @@ class World:
         (`vehicles`, `persons`): SUMO evaluating a subscription per road user at every step took as
         long as its own step in medium traffic, and the read-out needs them at the replans only."""
         sim = self.sumo.simulation
+        clearance, self._spawn_clearance = self._spawn_clearance, None
         for vid in sim.getDepartedIDList():
             if vid == EGO_ID:
                 self._ego_in_net = True  # its context subscription reports from now on
                 continue
             try:
-                self._dims[vid] = self._vehicle_dims(vid)
+                dims = self._vehicle_dims(vid)
+                if clearance is not None and _in_clearance(self._vehicle_centre(vid, dims[1]), clearance):
+                    # due in the step the ego entered, it was put where the spawn had cleared, before
+                    # the ego was there to keep a gap to: departing at full speed 1 m behind the car, it
+                    # ran into it 0.4 s in (suburb, light traffic, on `test`)
+                    self.sumo.vehicle.remove(vid)
+                    continue
+                self._dims[vid] = dims
             except self.sumo.TraCIException:
                 continue  # departed and already gone (removed or arrived) within the step
         for vid in sim.getArrivedIDList():
@@ -510,12 +522,14 @@ class World:
             self._persons = None
             self._forget_reads("persons")
 
+    def _vehicle_centre(self, vid: str, length_m: float) -> tuple[float, float]:
+        """Where a vehicle's body centre is (SUMO gives its front bumper), as `_state` puts it."""
+        (fx, fy), yaw = self.sumo.vehicle.getPosition(vid), geo.sumo_angle_to_yaw(self.sumo.vehicle.getAngle(vid))
+        return fx - length_m / 2 * math.cos(yaw), fy - length_m / 2 * math.sin(yaw)
+
     def _clear_around(self, xy: np.ndarray, heading: float, ahead: float, behind: float) -> None:
         for veh in self.vehicles():
-            if veh.parked:
-                continue
-            local = geo.world_to_local([(veh.x_m, veh.y_m)], (xy[0], xy[1], heading))[0]
-            if -behind <= local[0] <= ahead and abs(local[1]) <= 5.0:
+            if not veh.parked and _in_clearance((veh.x_m, veh.y_m), (xy, heading, ahead, behind)):
                 self.remove_vehicle(veh.id)
 
     # -- checks ---------------------------------------------------------------------------
@@ -656,3 +670,10 @@ class World:
             self._in_road[road] = any(ln.function == "crossing" for ln in lanes) or (
                 any(ln.function == "normal" for ln in lanes) and not any(ln.is_sidewalk for ln in lanes))
         return self._in_road[road]
+
+
+def _in_clearance(xy, clearance: tuple) -> bool:
+    """Whether a point lies in the box `spawn_ego` clears: (centre, heading, ahead m, behind m), 5 m to each side."""
+    centre, heading, ahead, behind = clearance
+    local = geo.world_to_local([tuple(xy)], (centre[0], centre[1], heading))[0]
+    return bool(-behind <= local[0] <= ahead and abs(local[1]) <= 5.0)

@@ -101,3 +101,23 @@ def test_a_lane_that_ends_within_the_window_says_so(town_assets):
 def _pose_on(nm, lane, pos_m):
     (x, y), h = nm.point_on_lane(lane, pos_m)
     return x, y, h
+
+
+def test_traffic_due_where_the_ego_is_put_in_the_step_it_enters_is_not_put_there(town_assets):
+    """A trip due to depart on the ego's edge in the very step the ego is put there departs before
+    the ego is in the net to keep a gap to: at full speed, 1 m behind the car, it ran into it 0.4 s
+    in. It is taken out as the spawn takes out the traffic already there; one due elsewhere departs."""
+    a = town_assets("grid")
+    trips = [(3.0, "car", "B1B2", "B2B3"), (3.0, "car", "D0D1", "D1D2")]
+    w = World(a.town, a.scene)
+    try:
+        w.start(routes_xml(a.netmap, trips, []), seed=1)
+        w.warmup(3.0)
+        w.spawn_ego("B1B2_1", 7.7, 5.0, ["B1B2", "B2B3"])
+        for _ in range(10):
+            w.step()
+            assert not w.ego_collisions()
+        ids = {v.id for v in w.vehicles()}
+        assert "t0" not in ids and "t1" in ids  # routes_xml names trips t0, t1 ... in departure order
+    finally:
+        w.close()
