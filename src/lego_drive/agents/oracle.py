@@ -305,18 +305,30 @@ class OracleAgent:
         in it, and was driven into; with the margin counted for corners too, the nose of a car
         waiting at the junction's edge stood the car inside the junction, where it was turned into."""
         cfg = self.cfg
-        for ob in obstacles:
-            (so,), (do,) = fr.to_frenet([(ob.x_m, ob.y_m)])
-            if so <= s0 + cfg.ahead_min_m:
+        obstacles = list(obstacles)
+        if not obstacles:
+            return
+        # projected together: one projection per obstacle cost more than the rest of the rules' plan
+        s_c, d_c = fr.to_frenet([(ob.x_m, ob.y_m) for ob in obstacles])
+        ahead = s_c > s0 + cfg.ahead_min_m
+        centred = np.abs(d_c - np.interp(s_c, s_path, d_path)) <= (
+            (np.array([ob.width_m for ob in obstacles]) + ego.width_m) / 2 + cfg.leader_lateral_margin_m)
+        angled = np.flatnonzero(ahead & ~centred)
+        if len(angled):
+            corners = np.concatenate([geo.box_corners(obstacles[i].x_m, obstacles[i].y_m, obstacles[i].heading_rad,
+                                                      obstacles[i].length_m, obstacles[i].width_m) for i in angled])
+            sc, dc = fr.to_frenet(corners)
+            off = (dc - np.interp(sc, s_path, d_path)).reshape(-1, 4)  # each corner's side of the path
+            sc = sc.reshape(-1, 4)
+            in_way = (off.min(axis=1) <= ego.width_m / 2) & (off.max(axis=1) >= -ego.width_m / 2)
+            corner_back = dict(zip(angled.tolist(), zip(in_way.tolist(), sc.min(axis=1).tolist())))
+        for i, ob in enumerate(obstacles):
+            if not ahead[i]:
                 continue
-            d_at = float(np.interp(so, s_path, d_path))
-            if abs(do - d_at) <= (ob.width_m + ego.width_m) / 2 + cfg.leader_lateral_margin_m:
-                yield ob, so - ob.length_m / 2, max(ob.vx_mps, 0.0)
-                continue
-            sc, dc = fr.to_frenet(geo.box_corners(ob.x_m, ob.y_m, ob.heading_rad, ob.length_m, ob.width_m))
-            off = np.asarray(dc) - np.interp(sc, s_path, d_path)  # each corner's side of the path
-            if off.min() <= ego.width_m / 2 and off.max() >= -ego.width_m / 2:
-                yield ob, float(np.min(sc)), max(ob.vx_mps, 0.0)
+            if centred[i]:
+                yield ob, float(s_c[i]) - ob.length_m / 2, max(ob.vx_mps, 0.0)
+            elif corner_back[i][0]:
+                yield ob, corner_back[i][1], max(ob.vx_mps, 0.0)
 
     def _follow_gap(self, leader_mps: float, ego_mps: float) -> float:
         """The bumper gap kept to a leader: the standstill gap to one standing, a time gap to one moving."""
