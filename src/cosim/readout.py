@@ -124,10 +124,13 @@ def _crossings(w, centre: np.ndarray, line: LaneLine, step_m: float = 0.5) -> li
 
 def _lights(w, fwd: list[Piece]) -> list[TrafficLightAhead]:
     front = w.ego_params.length_m / 2  # pieces start at the body centre's lane position
+    along = 0.0  # metres along the lanes' shapes: pieces count SUMO's lengths, which a net may draw otherwise
     for piece in fwd:
+        ln = w.nm.lanes[piece.lane_id]
+        along += (piece.to_m - piece.from_m) * w.nm.lane_arc(piece.lane_id)[-1] / max(ln.length_m, 1e-9)
         lk = piece.link
         if lk is not None and lk.tl_id:
-            dist = piece.start_s_m + (piece.to_m - piece.from_m) - front
+            dist = along - front
             if dist < -2.0:
                 continue
             return [TrafficLightAhead(lk.tl_id, float(dist), w.tl_state(lk.tl_id, lk.tl_index))]

@@ -121,3 +121,37 @@ def test_traffic_due_where_the_ego_is_put_in_the_step_it_enters_is_not_put_there
         assert "t0" not in ids and "t1" in ids  # routes_xml names trips t0, t1 ... in departure order
     finally:
         w.close()
+
+
+def test_the_stop_line_is_where_the_net_draws_it_on_a_lane_drawn_shorter_than_its_length():
+    """Ingolstadt (in the eclipse-sumo wheel) gives a signalised approach a length of 51.4 m and
+    draws it 47.2 m long. The lane position counts SUMO's length; the projection of the car on the
+    shape counts the drawing's: read as one, the stop line was 4.2 m further than it was, and the
+    car, stopping for red, stood over it. 8 m of shape before the line, the signal is 8 m ahead of
+    the body centre, less half the car, within a centimetre."""
+    from pathlib import Path
+
+    import sumo
+
+    from cosim.episode import TownAssets
+
+    a = TownAssets.load(net=str(Path(sumo.SUMO_HOME) / "tools" / "game" / "fkk_in" / "ingolstadt.net.xml.gz"))
+    lane = "30399663#1_2"
+    ln, drawn = a.netmap.lanes[lane], float(a.netmap.lane_arc(lane)[-1])
+    assert ln.length_m - drawn > 4.0 and any(lk.tl_id for lk in a.netmap.links[lane])
+    w = World(a.town, a.scene)
+    try:
+        w.start(routes_xml(a.netmap, [], []), seed=0)
+        w.spawn_ego(lane, 20.0, 0.0, [ln.edge_id])
+        w.step()
+        c = w.ego_params.centre_m
+        (x, y), h = a.netmap.point_on_lane(lane, drawn - 8.0)  # the body centre, on the shape
+        w.set_ego(EgoPose(x - c * math.cos(h), y - c * math.sin(h), h, 0.0))
+        w.step()
+        light, = w.snapshot().traffic_lights
+        pos = w.ego_lane_pos_m
+    finally:
+        w.close()
+    assert w.ego_lane == lane
+    assert light.distance_m == pytest.approx(8.0 - w.ego_params.length_m / 2, abs=0.01)
+    assert pos == pytest.approx((drawn - 8.0) * ln.length_m / drawn, abs=0.01)
