@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -392,3 +394,29 @@ def test_the_oracle_stands_behind_a_car_at_an_angle_whose_corner_is_in_its_path_
     beside, corners = with_car(3.4)
     assert ego.width_m / 2 < corners[:, 1].min() < ego.width_m / 2 + oracle.cfg.leader_lateral_margin_m
     assert oracle(beside).speed_mps[-1] > 5.0
+
+
+def test_the_oracle_follows_its_lane_to_a_goal_beside_it_that_faces_the_other_way():
+    """A turn back along a dual carriageway (berlin-a10's 'left' at the end of 225981818#3): its
+    goal lies 5.5 m across the median from the lane that leads to it, facing back. Read as a goal
+    beside the lane, the rules moved over to it through the median's lamp posts, 1.2 s in; facing
+    the other way, it is no goal beside the lane, which is followed. Facing the lane's way, the same
+    point is moved over to, as before."""
+    from dataclasses import replace
+
+    from lego_protocol.examples import example_observation
+    from lego_protocol.messages import GoalHint
+    from lego_drive.agents.oracle import OracleAgent
+
+    obs = example_observation("none", 64, 48)
+    ego = replace(obs.snapshot.ego, speed_mps=8.0, accel_mps2=0.0)
+    snap = replace(obs.snapshot, ego=ego, obstacles=[], traffic_lights=[])
+    oracle = OracleAgent()
+
+    def plan(heading_rad):
+        return oracle(replace(obs, snapshot=snap, goal_hint=GoalHint(40.0, 5.5, heading_rad, "pass", 0.0,
+                                                                   np.zeros((0, 2)))))
+
+    back, along = plan(math.pi), plan(0.0)
+    assert np.abs(back.y_m).max() < 0.3
+    assert along.y_m.max() > 4.0

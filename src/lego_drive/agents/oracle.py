@@ -103,8 +103,11 @@ class OracleAgent:
         rel = float(np.arctan2(np.sin(-fr.heading([s0])[0]), np.cos(fr.heading([s0])[0])))  # ego yaw is 0
         dd0 = math.tan(max(min(rel, cfg.max_start_heading_rad), -cfg.max_start_heading_rad))
         v0 = ego.speed_mps
-        if abs(dg) > cfg.goal_beside_max_m:
-            # not beside the lane line at all (past an acute corner it projects onto the line's start)
+        faces_back = abs(float(geo.wrap_angle(g.heading_rad - fr.heading([sg])[0]))) > math.pi / 2
+        if abs(dg) > cfg.goal_beside_max_m or faces_back:
+            # not beside the lane line at all (past an acute corner it projects onto the line's start),
+            # or beside it facing the other way: the goal of a turn that comes back along a dual
+            # carriageway lies across the median from the lane that leads to it (berlin-a10)
             sg, dg = float(line.s_m[-1]) + cfg.path_length_m, 0.0
         if sg > float(line.s_m[-1]) - cfg.window_end_margin_m:
             dg = 0.0  # the goal lies beyond the lane window: follow the lane until it comes into view
