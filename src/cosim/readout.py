@@ -126,8 +126,8 @@ def _lights(w, fwd: list[Piece]) -> list[TrafficLightAhead]:
     front = w.ego_params.length_m / 2  # pieces start at the body centre's lane position
     along = 0.0  # metres along the lanes' shapes: pieces count SUMO's lengths, which a net may draw otherwise
     for piece in fwd:
-        ln = w.nm.lanes[piece.lane_id]
-        along += (piece.to_m - piece.from_m) * w.nm.lane_arc(piece.lane_id)[-1] / max(ln.length_m, 1e-9)
+        if piece.to_m > piece.from_m:  # (a lane of no length adds nothing, and has no ratio)
+            along += (piece.to_m - piece.from_m) / w.nm.length_per_drawn(piece.lane_id)
         lk = piece.link
         if lk is not None and lk.tl_id:
             dist = along - front

@@ -113,7 +113,7 @@ def _lane_slice(nm: NetMap, lane_id: str, from_m: float, to_m: float) -> np.ndar
     """Vertices of a lane's centre line between two lane positions (SUMO lengths, not shape lengths)."""
     ln = nm.lanes[lane_id]
     cum = nm.lane_arc(lane_id)
-    scale = ln.length_m / max(cum[-1], 1e-9)
+    scale = nm.length_per_drawn(lane_id)
     a, b = max(from_m / scale, 0.0), min(to_m / scale, cum[-1])
     if b <= a:
         b = a

@@ -274,11 +274,10 @@ class World:
             lane, cur = nxt[0], nxt[0]
             ahead = pieces_ahead(self.nm, lane, 0.0, self.route, 40.0)
         self._lane = lane
-        # a lane position is in SUMO's length, as `route` reads it; the projection is along the shape,
-        # which an imported net may draw metres shorter or longer than its length (ingolstadt: a 51.4 m
-        # lane drawn 47.2 m long put the stop line 4.2 m further than it was, and the car over it on red)
-        ln = self.nm.lanes[lane]
-        self._lane_pos = float(np.clip(s[0] * ln.length_m / max(self.nm.lane_arc(lane)[-1], 1e-9), 0.0, ln.length_m))
+        # a lane position is in SUMO's length, as `route` reads it; the projection is along the shape
+        # (ingolstadt: a 51.4 m lane drawn 47.2 m long, read as one, put the stop line 4.2 m further
+        # than it was, and the car over it on red)
+        self._lane_pos = float(np.clip(s[0] * self.nm.length_per_drawn(lane), 0.0, self.nm.lanes[lane].length_m))
 
     def _prepared_lane(self, lane_id: str) -> geo.PreparedPolyline:
         """A lane's centre line prepared for projection (once per lane: the ego is projected every step)."""

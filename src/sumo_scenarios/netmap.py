@@ -162,6 +162,12 @@ class NetMap:
             cum = self._arc[lane_id] = geo.cumulative_length(self.lanes[lane_id].shape)
         return cum
 
+    def length_per_drawn(self, lane_id: str) -> float:
+        """SUMO's lane length per metre of the lane's drawn shape: lane positions count the one,
+        projections onto the shape the other (1 where they agree; an imported net may draw a lane
+        metres shorter or longer than its length)."""
+        return self.lanes[lane_id].length_m / max(self.lane_arc(lane_id)[-1], 1e-9)
+
     def car_lanes_of_edge(self, edge_id: str) -> list[str]:
         return [l for l in self.edges_lanes.get(edge_id, []) if self.lanes[l].allows_car]
 

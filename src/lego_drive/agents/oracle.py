@@ -317,21 +317,19 @@ class OracleAgent:
         centred = np.abs(d_c - np.interp(s_c, s_path, d_path)) <= (
             (np.array([ob.width_m for ob in obstacles]) + ego.width_m) / 2 + cfg.leader_lateral_margin_m)
         angled = np.flatnonzero(ahead & ~centred)
+        cornered, back = np.zeros(len(obstacles), bool), np.zeros(len(obstacles))  # a corner in the way; the nearest's s
         if len(angled):
             corners = np.concatenate([geo.box_corners(obstacles[i].x_m, obstacles[i].y_m, obstacles[i].heading_rad,
                                                       obstacles[i].length_m, obstacles[i].width_m) for i in angled])
             sc, dc = fr.to_frenet(corners)
             off = (dc - np.interp(sc, s_path, d_path)).reshape(-1, 4)  # each corner's side of the path
-            sc = sc.reshape(-1, 4)
-            in_way = (off.min(axis=1) <= ego.width_m / 2) & (off.max(axis=1) >= -ego.width_m / 2)
-            corner_back = dict(zip(angled.tolist(), zip(in_way.tolist(), sc.min(axis=1).tolist())))
+            cornered[angled] = (off.min(axis=1) <= ego.width_m / 2) & (off.max(axis=1) >= -ego.width_m / 2)
+            back[angled] = sc.reshape(-1, 4).min(axis=1)
         for i, ob in enumerate(obstacles):
-            if not ahead[i]:
-                continue
-            if centred[i]:
+            if ahead[i] and centred[i]:
                 yield ob, float(s_c[i]) - ob.length_m / 2, max(ob.vx_mps, 0.0)
-            elif corner_back[i][0]:
-                yield ob, corner_back[i][1], max(ob.vx_mps, 0.0)
+            elif ahead[i] and cornered[i]:
+                yield ob, float(back[i]), max(ob.vx_mps, 0.0)
 
     def _follow_gap(self, leader_mps: float, ego_mps: float) -> float:
         """The bumper gap kept to a leader: the standstill gap to one standing, a time gap to one moving."""
