@@ -343,7 +343,8 @@ def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = Tr
     log = ResultsLog(out_dir / "results.jsonl")
     meta_path = out_dir / "suite.json"
     meta = {"name": suite.name, "episodes": len(episodes), "suite_hash": suite_hash(suite), "code_hash": code_hash(),
-            "agent": suite.agent, "split": suite.split, "track": suite.track, "thresholds": suite.thresholds,
+            "agent": suite.agent, "agent_options": suite.agent_options, "split": suite.split, "track": suite.track,
+            "thresholds": suite.thresholds,
             "tolerances": suite.tolerances}
     if log.results:
         if not resume:
@@ -359,7 +360,7 @@ def run_suite(suite: Suite, out_dir: Path, workers: int = 1, progress: bool = Tr
                              f"(--force to do it anyway, or choose another --out)")
         if changed:
             meta["mixed_with"] = old.get("mixed_with", []) + [{k: old.get(k) for k in ("suite_hash", "code_hash")}]
-    meta_path.write_text(json.dumps(meta, indent=2))
+    meta_path.write_text(json.dumps(meta, indent=2, default=str))
     ids = {eid for eid, _ in episodes}
     todo_pairs = [(eid, cfg) for eid, cfg in episodes if eid not in log.results]
     media_root = out_dir / "episodes" if media else None

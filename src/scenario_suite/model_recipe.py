@@ -80,11 +80,12 @@ def _commit() -> str:
 
 
 def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool = True,
-               run_test: bool = True, spread: dict | None = None) -> dict:
+               run_test: bool = True, spread: dict | None = None, shipped_runs: dict | None = None) -> dict:
     """Run every step of `rc` into `out`; the model card (also out/model_card.json and MODEL_CARD.md).
     `run_dev=False`, `run_test=False` leave out the closed loops (the generalisation curve runs its own);
     `spread`, a `model seeds` result of this recipe (`read_spread`), has the card say whether its
-    distance from the shipped card is within what a change of seed moves."""
+    distance from the shipped card is within what a change of seed moves; `shipped_runs`
+    (`read_shipped_runs`) pairs its loops episode by episode with the shipped checkpoint's under this code."""
     from lego_drive.evaluate import evaluate
     from lego_drive.train import train
     from scenario_suite.kernels import kernels_in_use
@@ -116,7 +117,7 @@ def make_model(out: str | Path, rc: Recipe, progress: bool = True, run_dev: bool
             "checkpoint": str(checkpoint.relative_to(out)),  # beside the card
             "train_seconds": {"goal": goal["train_seconds"], "e2e": e2e["train_seconds"]},
             "timings": timings, "offline": offline["e2e"]["all"], "dev": dev, "test": test}
-    card["against_shipped"] = against_shipped(card, spread, checkpoint)
+    card["against_shipped"] = against_shipped(card, spread, checkpoint, _paired_loops(out, card, shipped_runs))
     write_card(out, card)
     return card
 
@@ -190,11 +191,14 @@ def ship_model(out: str | Path, dest: str | Path | None = None) -> dict:
     return shipped
 
 
-def judge_card(out: str | Path, spread: dict | None) -> dict:
+def judge_card(out: str | Path, spread: dict | None, shipped_runs: dict | None = None) -> dict:
     """A made model's card judged again against the shipped card and `spread` (a seeds result that
-    finished after the model did), rewritten in place; RecipeError, writing nothing, if `out` has no card."""
+    finished after the model did), and paired with `shipped_runs` (`read_shipped_runs`: the shipped
+    checkpoint's loops under the code of the card's own), rewritten in place; RecipeError, writing
+    nothing, if `out` has no card or a shipped run was driven by other code than the card's loop."""
     card = read_card(Path(out))
-    card["against_shipped"] = against_shipped(card, spread, Path(out) / card["checkpoint"])
+    paired = _paired_loops(Path(out), card, shipped_runs)
+    card["against_shipped"] = against_shipped(card, spread, Path(out) / card["checkpoint"], paired)
     write_card(Path(out), card)
     return card
 
@@ -227,11 +231,15 @@ def weights_difference(mine: str | Path, theirs: str | Path) -> dict:
     return {"tensors": len(set(a) | set(b)), "differ": differ, "max_abs": max(gaps, default=0.0)}
 
 
-def against_shipped(card: dict, spread: dict | None = None, checkpoint: str | Path | None = None) -> dict | None:
+def against_shipped(card: dict, spread: dict | None = None, checkpoint: str | Path | None = None,
+                    paired: dict | None = None) -> dict | None:
     """How this run's figures compare with the shipped card's, when both come from the same recipe:
     whether the data is the same (its hash), the differences of the offline and dev figures, with
-    `spread` (a `model seeds` result of the recipe) whether each offline difference is within it, and
-    with the run's `checkpoint` how many of its tensors differ from the shipped checkpoint's."""
+    `spread` (a `model seeds` result of the recipe) whether each offline difference is within it,
+    with the run's `checkpoint` how many of its tensors differ from the shipped checkpoint's, and
+    `paired` (`_paired_loops`) kept as it is. The closed-loop differences against the shipped card are
+    `same_code` only when its loops ran at this card's commit: else they mix the agent's changes since
+    with the model's, and only the paired loops tell the models apart."""
     from lego_drive.train import shipped_checkpoint
 
     ref = shipped_card()
@@ -240,6 +248,7 @@ def against_shipped(card: dict, spread: dict | None = None, checkpoint: str | Pa
     offline = {k: _delta(card["offline"].get(k), ref.get("offline", {}).get(k))
                for k in ("sr_3m", "sr_2m", "min_fde_m", "mask_iou", "goal_px_err")}
     out = {"shipped_commit": ref.get("code_commit"), "same_dataset": ref.get("dataset_hash") == card["dataset_hash"],
+           "same_code": bool(ref.get("code_commit")) and ref.get("code_commit") == card.get("code_commit"),
            "offline_delta": {k: v for k, v in offline.items() if v is not None},
            "dev_success_delta": _delta(card["dev"].get("success_rate"), ref.get("dev", {}).get("success_rate")),
            "test_success_delta": _delta(card.get("test", {}).get("success_rate"),
@@ -248,7 +257,87 @@ def against_shipped(card: dict, spread: dict | None = None, checkpoint: str | Pa
         out["seed_spread"] = seed_spread(card["offline"], ref.get("offline", {}), spread)
     if checkpoint is not None and Path(checkpoint).is_file() and shipped_checkpoint().is_file():
         out["weights"] = weights_difference(checkpoint, shipped_checkpoint())
+    if paired:
+        out["paired"] = paired
     return out
+
+
+SHIPPED_RUN_SPLITS = ("dev", "test")  # the recipe's loops
+
+
+def read_shipped_runs(runs: dict[str, str | Path], codes: dict[str, str | None]) -> dict[str, list[dict]]:
+    """The shipped checkpoint's suite runs (split -> run folder) to pair a card's loops with, their
+    results by split; RecipeError, before anything runs, unless each is a whole run of its split, by
+    the learned agent with the shipped checkpoint, under the code the card's loop of that split ran or
+    will run under (`codes`, split -> `code_hash`): a run under other code differs by the agent as well
+    as by the model."""
+    from lego_drive.train import shipped_checkpoint
+    from scenario_suite.regression import load_run, run_split
+
+    found = {}
+    for split, folder in runs.items():
+        if split not in SHIPPED_RUN_SPLITS:
+            raise RecipeError(f"a shipped run is of a recipe loop ({', '.join(SHIPPED_RUN_SPLITS)}), not {split!r}")
+        try:
+            _, meta, results = load_run(folder)
+            got = run_split(meta, results)
+        except (FileNotFoundError, ValueError) as e:
+            raise RecipeError(f"shipped run {folder}: {e}") from None
+        if got != split:
+            raise RecipeError(f"shipped run {folder} is a {got} run, not {split}")
+        if meta.get("agent") != "lego-drive":
+            raise RecipeError(f"shipped run {folder} was driven by agent {meta.get('agent')!r}, not lego-drive")
+        ck = (meta.get("agent_options") or {}).get("checkpoint")
+        if ck and Path(ck).resolve() != shipped_checkpoint().resolve():
+            raise RecipeError(f"shipped run {folder} drove checkpoint {ck}, not the shipped one")
+        code = codes.get(split)
+        if code is None:
+            raise RecipeError(f"the model has no {split} loop to pair shipped run {folder} with")
+        if meta.get("code_hash") != code:
+            raise RecipeError(f"shipped run {folder} ran under code {meta.get('code_hash')}, the card's loop under "
+                              f"{code}: run it again at the card's commit (lego-drive suite run {split} --agent "
+                              f"lego-drive)")
+        if len({r["episode_id"] for r in results}) != meta.get("episodes"):
+            raise RecipeError(f"shipped run {folder} holds {len(results)} of its {meta.get('episodes')} episodes: "
+                              f"finish it (lego-drive suite run {split} --resume --out {folder})")
+        found[split] = results
+    return found
+
+
+def loop_code_hash(out: Path, split: str) -> str | None:
+    """The code a made model's `split` loop ran under (its suite.json), if it ran."""
+    meta = out / split / "suite.json"
+    return json.loads(meta.read_text()).get("code_hash") if meta.is_file() else None
+
+
+def _paired_loops(out: Path, card: dict, shipped_runs: dict | None) -> dict | None:
+    """Per loop, the card's episodes paired with the shipped checkpoint's (`shipped_runs`, by split):
+    success of each, won and lost with the sign test, collisions (with people) of each."""
+    from scenario_suite.regression import paired
+
+    if not shipped_runs:
+        return None
+    result = {}
+    for split, base in shipped_runs.items():
+        f = out / split / "results.jsonl"
+        if not f.is_file():
+            raise RecipeError(f"{out} has no {split} loop to pair with the shipped run")
+        mine = [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
+        p = paired(mine, base)
+        common = {r["episode_id"] for r in mine} & {r["episode_id"] for r in base}
+        result[split] = {"episodes": p["episodes"], "this": _loop_counts(mine, common),
+                         "shipped": _loop_counts(base, common), "won": p["won"], "lost": p["lost"],
+                         "sign_test_p": p["sign_test_p"]}
+    return result
+
+
+def _loop_counts(results: list[dict], ids: set) -> dict:
+    """Episodes of `results` among `ids` that succeeded, had a collision, hit a person."""
+    rs = [r for r in results if r["episode_id"] in ids]
+    return {"success": sum(bool(r["success"]) for r in rs),
+            "collisions": sum(int(r.get("collisions") or 0) > 0 for r in rs),
+            "collisions_pedestrian": sum(int((r.get("infractions") or {}).get("collisions_pedestrian") or 0) > 0
+                                         for r in rs)}
 
 
 SPREAD_METHOD = "e2e"  # the shipped checkpoint is an E2E model: its figures are judged by E2E's seeds
@@ -423,10 +512,31 @@ def _against_markdown(a: dict | None) -> str:
         return ""
     deltas = ", ".join(f"{k} {v:+.4f}" for k, v in a["offline_delta"].items()) or "none comparable"
     dev, test = ("n/a" if a.get(k) is None else f"{a[k]:+.4f}" for k in ("dev_success_delta", "test_success_delta"))
+    loops = "" if a.get("same_code", True) else (
+        " (the shipped card's loops ran at its commit's code, this card's at another: these mix the agent's "
+        "changes with the model's; the paired loops below, if given, do not)")
     return f"""
 ## Against the shipped checkpoint (its card, commit `{a['shipped_commit']}`)
-Same dataset: {'yes' if a['same_dataset'] else 'no'}. Offline: {deltas}. Dev success: {dev}. Test success: {test}.
-{_weights_markdown(a.get("weights"))}{_spread_markdown(a.get("seed_spread"))}"""
+Same dataset: {'yes' if a['same_dataset'] else 'no'}. Offline: {deltas}. Dev success: {dev}. Test success: {test}{loops}.
+{_weights_markdown(a.get("weights"))}{_spread_markdown(a.get("seed_spread"))}{_paired_markdown(a.get("paired"))}"""
+
+
+def _paired_markdown(p: dict | None) -> str:
+    if not p:
+        return ""
+
+    def side(c):
+        return f"{c['success']} ({c['collisions']}, {c['collisions_pedestrian']})"
+    rows = "\n".join(f"| {split} | {x['episodes']} | {side(x['this'])} | {side(x['shipped'])} | {len(x['won'])} | "
+                     f"{len(x['lost'])} | {x['sign_test_p']} |" for split, x in p.items())
+    return f"""
+Paired with the shipped checkpoint driven by the same code, episode by episode (success, and in brackets
+episodes with a collision and with a person hit; won and lost are this run's against the shipped one's):
+
+| loop | episodes | this run | shipped | won | lost | sign test p |
+| --- | --- | --- | --- | --- | --- | --- |
+{rows}
+"""
 
 
 def _weights_markdown(w: dict | None) -> str:

@@ -50,6 +50,7 @@ def test_the_smoke_suite_runs_end_to_end(smoke_run):
     assert all("infractions" in r and 0.0 <= r["driving_score"] <= 1.0 for r in results)
     meta = json.loads((out / "suite.json").read_text())
     assert meta["code_hash"] and meta["suite_hash"] and meta["tolerances"]
+    assert meta["agent"] == load_suite("smoke").agent and meta["agent_options"] == load_suite("smoke").agent_options
 
 
 @pytest.mark.sim

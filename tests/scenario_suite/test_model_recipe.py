@@ -208,3 +208,59 @@ def test_the_held_out_loop_must_be_a_test_suite_and_the_dev_loop_a_dev_suite(tmp
     with pytest.raises(RecipeError, match="closed loop must be a dev suite, and test is test"):
         mr._recipe_loop(replace(RECIPES["tiny"], dev_suite="test"), "dev", tmp_path / "x.pt", tmp_path / "d", False)
     assert not (tmp_path / "t").exists() and not (tmp_path / "d").exists()
+
+
+def _run_folder(folder, split, rows, code="c" * 16, agent="lego-drive", options=None, episodes=None):
+    """A suite run's two files as `run_suite` writes them: results.jsonl and suite.json."""
+    folder.mkdir(parents=True)
+    (folder / "results.jsonl").write_text("".join(json.dumps(
+        {"episode_id": eid, "split": split, "success": ok, "collisions": hit, "infractions":
+         {"collisions_pedestrian": person}}) + "\n" for eid, ok, hit, person in rows))
+    (folder / "suite.json").write_text(json.dumps(
+        {"name": split, "episodes": len(rows) if episodes is None else episodes, "code_hash": code, "agent": agent,
+         "agent_options": options or {}, "split": split}))
+    return folder
+
+
+def test_a_card_pairs_its_loops_with_the_shipped_checkpoints_under_the_same_code(monkeypatch, tmp_path, capsys):
+    import scenario_suite.model_recipe as mr
+
+    monkeypatch.setattr(mr, "shipped_card", lambda: {"recipe": {"name": "shipped"}, "code_commit": "c0",
+                                                     "dataset_hash": "abc", "offline": {}, "dev": {"success_rate": 0.5}})
+    out = tmp_path / "made"
+    mine = [("a", True, 0, 0), ("b", False, 1, 1), ("c", True, 0, 0), ("d", False, 0, 0)]
+    theirs = [("a", True, 0, 0), ("b", True, 0, 0), ("c", False, 1, 0), ("d", True, 0, 0)]
+    _run_folder(out / "dev", "dev", mine)
+    (out / "model_card.json").write_text(json.dumps(
+        {"recipe": {"name": "shipped", "train": 1, "val": 1, "towns": ["grid"], "data_seed": 0, "preset": "tiny"},
+         "code_commit": "c1", "dataset_hash": "xyz", "checkpoint": "e2e/checkpoint.pt", "offline": {},
+         "train_seconds": {"goal": 1.0, "e2e": 1.0},
+         "timings": {"total_s": 1.0, "dataset_s": 0.0, "offline_eval_s": 0.0, "dev_closed_loop_s": 0.0},
+         "dev": {"suite": "dev", "success_rate": 0.5, "episodes": 4, "collisions": 1, "driving_score": 0.9},
+         "test": {"suite": "test", "success_rate": None}}))
+    shipped = _run_folder(tmp_path / "shipped-dev", "dev", theirs)
+    assert main(["model", "card", "--out", str(out), "--shipped-run", f"dev={shipped}"]) == 0
+    card = json.loads((out / "model_card.json").read_text())
+    p = card["against_shipped"]["paired"]["dev"]
+    assert p["episodes"] == 4 and p["won"] == ["c"] and sorted(p["lost"]) == ["b", "d"]
+    assert p["this"] == {"success": 2, "collisions": 1, "collisions_pedestrian": 1}
+    assert p["shipped"] == {"success": 3, "collisions": 1, "collisions_pedestrian": 0}
+    assert card["against_shipped"]["same_code"] is False  # the shipped card's loops ran at c0, these at c1
+    md = (out / "MODEL_CARD.md").read_text()
+    assert "| dev | 4 | 2 (1, 1) | 3 (1, 0) | 1 | 2 | 1.0 |" in md and "mix the agent's changes" in md
+
+    # refused before anything is written: another code, split, agent or checkpoint, a half-finished run
+    before = (out / "model_card.json").read_text()
+    bad = {"code": _run_folder(tmp_path / "b1", "dev", theirs, code="d" * 16),
+           "split": _run_folder(tmp_path / "b2", "test", theirs),
+           "agent": _run_folder(tmp_path / "b3", "dev", theirs, agent="oracle"),
+           "checkpoint": _run_folder(tmp_path / "b4", "dev", theirs, options={"checkpoint": str(tmp_path / "x.pt")}),
+           "half": _run_folder(tmp_path / "b5", "dev", theirs, episodes=320)}
+    for why, arg in (("ran under code", f"dev={bad['code']}"), ("is a test run, not dev", f"dev={bad['split']}"),
+                     ("agent 'oracle'", f"dev={bad['agent']}"), ("not the shipped one", f"dev={bad['checkpoint']}"),
+                     ("holds 4 of its 320 episodes", f"dev={bad['half']}"), ("takes SPLIT=DIR", str(shipped)),
+                     ("not 'val'", f"val={shipped}"), ("no test loop", f"test={bad['split']}"),
+                     ("no results.jsonl", f"dev={tmp_path / 'none'}")):
+        assert main(["model", "card", "--out", str(out), "--shipped-run", arg]) == 2
+        assert why in capsys.readouterr().err
+    assert (out / "model_card.json").read_text() == before

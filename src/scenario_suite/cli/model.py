@@ -3,6 +3,7 @@ card, the generalisation curve, and the methods compared over seeds."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 
 def register(sub) -> None:
@@ -25,6 +26,9 @@ def register(sub) -> None:
     m.add_argument("--data", help="seeds: train on this dataset instead of making the recipe's")
     m.add_argument("--spread", help="make, card: a `model seeds` result (seeds.json) of the recipe: the card says "
                                     "whether its distance from the shipped card is within the seeds' range")
+    m.add_argument("--shipped-run", action="append", default=[], metavar="SPLIT=DIR",
+                   help="make, card: the shipped checkpoint's dev or test suite run under the same code "
+                        "(repeatable): the card pairs its loop with it episode by episode")
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(fn=run)
 
@@ -34,13 +38,25 @@ def run(args) -> int:
         return _curve(args)
     if args.action == "seeds":
         return _seeds(args)
-    from scenario_suite.model_recipe import judge_card, make_model, read_spread, recipe, ship_model
+    from scenario_suite.model_recipe import (RecipeError, judge_card, loop_code_hash, make_model, read_shipped_runs,
+                                             read_spread, recipe, ship_model)
 
     rc = recipe(args.recipe)
     out = args.out or f"runs/model/{rc.name}"
     spread = read_spread(args.spread, rc.name) if args.spread else None  # before anything runs
+    shipped_runs = None
+    if args.shipped_run:
+        if args.action not in ("make", "card"):
+            raise RecipeError("--shipped-run pairs the loops of `model make` or `model card`")
+        runs = dict(_split_dir(text) for text in args.shipped_run)
+        if args.action == "card":
+            codes = {s: loop_code_hash(Path(out), s) for s in runs}
+        else:
+            from scenario_suite.batch import code_hash
+            codes = {s: code_hash() for s in runs}
+        shipped_runs = read_shipped_runs(runs, codes)
     if args.action == "card":
-        card = judge_card(out, spread)
+        card = judge_card(out, spread, shipped_runs)
         s = (card.get("against_shipped") or {}).get("seed_spread")
         print("no shipped card of this recipe to judge it by" if card["against_shipped"] is None else
               f"{s['within']} of {len(s['figures'])} offline figures within the seed spread" if s else
@@ -53,7 +69,7 @@ def run(args) -> int:
               f"(sha256 {card['checkpoint_sha256'][:12]}...) with its card: dev {card['dev']['success_rate']:.3f}, "
               f"test {card['test']['success_rate']:.3f}")
         return 0
-    card = make_model(out, rc, progress=not args.quiet, spread=spread)
+    card = make_model(out, rc, progress=not args.quiet, spread=spread, shipped_runs=shipped_runs)
     print(json.dumps({"dataset_hash": card["dataset_hash"], "sr_3m": card["offline"].get("sr_3m"),
                       "dev_success_rate": card["dev"]["success_rate"],
                       "test_success_rate": card["test"]["success_rate"], "total_s": card["timings"]["total_s"]}))
@@ -98,6 +114,16 @@ def _ints(text: str, error: ValueError) -> tuple[int, ...]:
         return tuple(int(p) for p in text.split(",") if p.strip())
     except ValueError:
         raise error from None
+
+
+def _split_dir(text: str) -> tuple[str, str]:
+    """'dev=runs/x' as ('dev', 'runs/x'); RecipeError for anything else."""
+    from scenario_suite.model_recipe import RecipeError
+
+    split, eq, folder = text.partition("=")
+    if not eq or not split.strip() or not folder.strip():
+        raise RecipeError(f"--shipped-run takes SPLIT=DIR (dev=runs/suite/dev), not {text!r}")
+    return split.strip(), folder.strip()
 
 
 def _names(text: str) -> tuple[str, ...]:
