@@ -240,6 +240,7 @@ def test_a_card_pairs_its_loops_with_the_shipped_checkpoints_under_the_same_code
          "test": {"suite": "test", "success_rate": None}}))
     shipped = _run_folder(tmp_path / "shipped-dev", "dev", theirs)
     assert main(["model", "card", "--out", str(out), "--shipped-run", f"dev={shipped}"]) == 0
+    assert "dev: 2/4 against the shipped checkpoint's 3 under the same code (1 won, 2 lost" in capsys.readouterr().out
     card = json.loads((out / "model_card.json").read_text())
     p = card["against_shipped"]["paired"]["dev"]
     assert p["episodes"] == 4 and p["won"] == ["c"] and sorted(p["lost"]) == ["b", "d"]

@@ -61,6 +61,10 @@ def run(args) -> int:
         print("no shipped card of this recipe to judge it by" if card["against_shipped"] is None else
               f"{s['within']} of {len(s['figures'])} offline figures within the seed spread" if s else
               "judged against the shipped card (no --spread)")
+        for split, x in ((card.get("against_shipped") or {}).get("paired") or {}).items():
+            print(f"{split}: {x['this']['success']}/{x['episodes']} against the shipped checkpoint's "
+                  f"{x['shipped']['success']} under the same code ({len(x['won'])} won, {len(x['lost'])} lost, "
+                  f"sign test p = {x['sign_test_p']})")
         print(f"wrote {out}/model_card.json, MODEL_CARD.md")
         return 0
     if args.action == "ship":
