@@ -265,3 +265,18 @@ def test_a_card_pairs_its_loops_with_the_shipped_checkpoints_under_the_same_code
         assert main(["model", "card", "--out", str(out), "--shipped-run", arg]) == 2
         assert why in capsys.readouterr().err
     assert (out / "model_card.json").read_text() == before
+
+
+# The shipped recipe's own dataset (4500 / 1000 frames of the six towns), pinned as the small one is in
+# test_dataset.py: that 80-frame pin missed two of the three changes that moved the data's drives since
+# the shipped checkpoint's `e31a0037…` (a68bb0d, 330c359; docs/model.md, "Since a68bb0d"). HEAD draws
+# this since 035a036. Re-pin on purpose, and say in the commit that `make model` draws other data.
+PINNED_RECIPE_HASH = "e8d22c33aeafd470e3c96b2dba4d2b6ae0a360f4971755a1f4a1dea67443a026"
+
+
+@pytest.mark.training
+def test_the_shipped_recipes_dataset_hash_is_pinned(tmp_path):
+    from scenario_suite.model_recipe import make_recipe_dataset
+
+    manifest = make_recipe_dataset(recipe("shipped"), tmp_path / "data", progress=False)
+    assert manifest["content_hash"] == PINNED_RECIPE_HASH, "the shipped recipe draws other data now"
