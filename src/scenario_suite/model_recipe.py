@@ -195,7 +195,7 @@ def judge_card(out: str | Path, spread: dict | None, shipped_runs: dict | None =
     """A made model's card judged again against the shipped card and `spread` (a seeds result that
     finished after the model did), and paired with `shipped_runs` (`read_shipped_runs`: the shipped
     checkpoint's loops under the code of the card's own), rewritten in place; RecipeError, writing
-    nothing, if `out` has no card or a shipped run was driven by other code than the card's loop."""
+    nothing, if `out` has no card or no loop of a split in `shipped_runs`."""
     card = read_card(Path(out))
     paired = _paired_loops(Path(out), card, shipped_runs)
     card["against_shipped"] = against_shipped(card, spread, Path(out) / card["checkpoint"], paired)
@@ -313,16 +313,16 @@ def loop_code_hash(out: Path, split: str) -> str | None:
 def _paired_loops(out: Path, card: dict, shipped_runs: dict | None) -> dict | None:
     """Per loop, the card's episodes paired with the shipped checkpoint's (`shipped_runs`, by split):
     success of each, won and lost with the sign test, collisions (with people) of each."""
-    from scenario_suite.regression import paired
+    from scenario_suite.regression import load_run, paired
 
     if not shipped_runs:
         return None
     result = {}
     for split, base in shipped_runs.items():
-        f = out / split / "results.jsonl"
-        if not f.is_file():
-            raise RecipeError(f"{out} has no {split} loop to pair with the shipped run")
-        mine = [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
+        try:
+            _, _, mine = load_run(out / split)
+        except FileNotFoundError:
+            raise RecipeError(f"{out} has no {split} loop to pair with the shipped run") from None
         p = paired(mine, base)
         common = {r["episode_id"] for r in mine} & {r["episode_id"] for r in base}
         result[split] = {"episodes": p["episodes"], "this": _loop_counts(mine, common),

@@ -83,7 +83,7 @@ def test_dataset_loads_at_two_resolutions(small):
 # The small dataset's content hash (64 / 16 frames, seed 3), pinned: a change to what the generator
 # draws (the towns, the world, the oracle that drives it, the renderer, the labels) shows up here.
 # When such a change is meant, re-pin it on purpose and say why in the commit.
-# Re-pinned 2026-12-25 for the world's lane position in SUMO's length (75196d5): the labels of 12 of
+# Re-pinned 2026-12-25 for the world's lane position in SUMO's length (035a036): the labels of 12 of
 # the 80 frames changed (village's, on lanes drawn up to 0.4 m off their length: goals moved by at most
 # 0.15 m; two of grid's by 2 mm).
 PINNED_SMALL_HASH = "a854b3a08a4fa005b2ac00fecc51dd5ef6a1a8c8cdfa2c5ad51a4fa8c8176212"

@@ -328,7 +328,7 @@ class OracleAgent:
         for i, ob in enumerate(obstacles):
             if ahead[i] and centred[i]:
                 yield ob, float(s_c[i]) - ob.length_m / 2, max(ob.vx_mps, 0.0)
-            elif ahead[i] and cornered[i]:
+            elif cornered[i]:  # (set only for those ahead)
                 yield ob, float(back[i]), max(ob.vx_mps, 0.0)
 
     def _follow_gap(self, leader_mps: float, ego_mps: float) -> float:
